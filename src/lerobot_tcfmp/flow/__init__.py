@@ -1,0 +1,1 @@
+"""Flow matching maths: probability path, ODE solvers, classifier-free guidance."""

@@ -1,0 +1,345 @@
+"""TC-FMP: Text-Conditioned Flow Matching Policy (LeRobot policy).
+
+Flow time runs from t = 0 (Gaussian noise) to t = 1 (the demonstrated action chunk); see
+`lerobot_tcfmp.flow.paths`. Training (the paper's Algorithm 1): x_t = t z + (1 - t) eps with
+t ~ U[0, 1], regress v(x_t, t, c) on z - eps, with the text replaced by a learned null embedding
+with probability `cfg_drop_prob`. Inference (Algorithm 2): encode the H_o observations and the
+instruction once per chunk, integrate the guided velocity from noise with Heun or Euler, execute
+H_a of the H_p actions, re-plan.
+
+Shape letters: B batch, S = H_o observation steps, N cameras, T = H_p chunk length, A action dim.
+"""
+
+import logging
+from collections import deque
+
+import einops
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
+
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.policies.utils import populate_queues
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+
+from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.flow import guidance, paths, solvers
+from lerobot_tcfmp.nn.embeddings import TimeEmbedding
+from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
+from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D, VelocityNetwork
+from lerobot_tcfmp.nn.vision import ResNetKeypointEncoder
+
+TASK = "task"
+
+
+class TCFMPPolicy(PreTrainedPolicy):
+    """LeRobot shell of TC-FMP: observation/action queues, instruction handling, EMA, the LeRobot API."""
+
+    config_class = TCFMPConfig
+    name = "tcfmp"
+
+    def __init__(self, config: TCFMPConfig, **kwargs):
+        """`kwargs` (dataset_stats, dataset_meta from `make_policy`) are accepted and unused:
+        normalisation lives in the processors."""
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = TCFMPModel(config)
+        self.ema = (
+            AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(config.ema_decay), use_buffers=True)
+            if config.use_ema
+            else None
+        )
+        self.text_encoder = (
+            CachedTextEncoder(lambda: sentence_transformer_encode_fn(config.text_encoder), config.text_embed_dim)
+            if config.use_text
+            else None
+        )
+        self._warned_no_text = False
+        self._queues: dict[str, deque] = {}
+        self.reset()
+
+    # ---- LeRobot contract -------------------------------------------------------------------------
+    def get_optim_params(self) -> dict:
+        return [p for p in self.model.parameters() if p.requires_grad]
+
+    def update(self) -> None:
+        """Called by lerobot-train after every optimiser step: advance the EMA of the weights."""
+        if self.ema is not None:
+            self.ema.update_parameters(self.model)
+
+    def reset(self) -> None:
+        """Clear the observation and action queues; call on every `env.reset()`."""
+        self._queues = {
+            OBS_STATE: deque(maxlen=self.config.n_obs_steps),
+            ACTION: deque(maxlen=self.config.n_action_steps),
+        }
+        if self.config.image_features:
+            self._queues[OBS_IMAGES] = deque(maxlen=self.config.n_obs_steps)
+        if self.config.env_state_feature:
+            self._queues[OBS_ENV_STATE] = deque(maxlen=self.config.n_obs_steps)
+
+    @property
+    def inference_model(self) -> "TCFMPModel":
+        return self.ema.module if self.ema is not None else self.model
+
+    def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
+        """Flow-matching loss of a training batch.
+
+        Batch: observation.state (B, S, Ds); observation.image* (B, S, C, H, W) and/or
+        observation.environment_state (B, S, De); action (B, T, A); action_is_pad (B, T);
+        task: list of B strings (unless `instruction` is set or `use_text` is False).
+        Returns the mean loss (or (B,) losses with reduction="none") and a log dict.
+        """
+        batch = self._stack_images(batch, add_time_dim=self.config.n_obs_steps == 1)
+        text_emb = None
+        if self.config.use_text:
+            texts = self._instructions(batch, batch[OBS_STATE].shape[0])
+            if texts is None:
+                raise ValueError(
+                    "TC-FMP with use_text=true needs an instruction per sample, but the batch has no 'task'. "
+                    "Use a dataset whose frames carry a task string, set `--policy.instruction=\"...\"`, "
+                    "or train FMP without text with `--policy.use_text=false`."
+                )
+            text_emb = self.text_encoder(texts, device=batch[OBS_STATE].device)
+        losses = self.model.compute_loss(batch, text_emb)  # (B,)
+        info = {"fm_loss": losses.mean().item()}
+        if reduction == "none":
+            return losses, info
+        if reduction != "mean":
+            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}.")
+        return losses.mean(), info
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
+        """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
+        observations (B, S, ...))."""
+        texts = self._instructions(batch, batch[OBS_STATE].shape[0])
+        if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
+            obs = {k: torch.stack(list(self._queues[k]), dim=1) for k in self._queues if k != ACTION}
+        else:
+            obs = self._stack_images(batch, add_time_dim=True)
+        return self._generate(obs, texts, noise)
+
+    @torch.no_grad()
+    def select_action(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
+        """(B, A) action for the current step: re-plans a chunk every H_a steps (receding horizon).
+
+        Observations are (B, ...) for one step; `batch["task"]` (list of B strings) is optional.
+        """
+        batch = self._stack_images(batch, add_time_dim=False)
+        self._check_step_shapes(batch)
+        self._queues = populate_queues(self._queues, batch)
+        if len(self._queues[ACTION]) == 0:
+            texts = self._instructions(batch, batch[OBS_STATE].shape[0])
+            obs = {k: torch.stack(list(self._queues[k]), dim=1) for k in self._queues if k != ACTION}
+            actions = self._generate(obs, texts, noise)  # (B, H_a, A)
+            self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
+        return self._queues[ACTION].popleft()
+
+    # ---- helpers ----------------------------------------------------------------------------------
+    def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
+        text_emb = None
+        if self.config.use_text:
+            if texts is None:
+                if not self._warned_no_text:
+                    logging.warning(
+                        "TC-FMP got no instruction (no batch['task'] and no `instruction` in the config): "
+                        "sampling with the null text condition, without guidance."
+                    )
+                    self._warned_no_text = True
+            else:
+                text_emb = self.text_encoder(texts, device=obs[OBS_STATE].device)
+        return self.inference_model.generate_actions(obs, text_emb, noise=noise)
+
+    def _instructions(self, batch: dict, batch_size: int) -> list[str] | None:
+        """The instruction strings of a batch: `config.instruction` if set, else batch['task'], else None."""
+        if self.config.instruction is not None:
+            return [self.config.instruction] * batch_size
+        texts = batch.get(TASK)
+        if texts is None:
+            return None
+        if isinstance(texts, str):
+            texts = [texts]
+        texts = list(texts)
+        if len(texts) == 1 and batch_size > 1:
+            texts = texts * batch_size
+        if len(texts) != batch_size or not all(isinstance(t, str) for t in texts):
+            raise ValueError(
+                f"batch['task'] must be a string or a list of {batch_size} strings (one per sample), got {texts!r}."
+            )
+        return texts
+
+    def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
+        """Add observation.images = the cameras stacked on a camera axis: (B, [S,] N, C, H, W)."""
+        if not self.config.image_features:
+            return batch
+        batch = dict(batch)  # shallow copy: never modify the caller's batch
+        images = []
+        for key in self.config.image_features:
+            if key not in batch:
+                raise KeyError(f"Missing camera `{key}` in the batch; the policy was configured with it.")
+            img = batch[key]
+            images.append(img.unsqueeze(1) if add_time_dim and img.ndim == 4 else img)
+        batch[OBS_IMAGES] = torch.stack(images, dim=-4)
+        return batch
+
+    def _check_step_shapes(self, batch: dict) -> None:
+        expected = self.config.robot_state_feature.shape[0]
+        state = batch.get(OBS_STATE)
+        if state is None or state.ndim != 2 or state.shape[-1] != expected:
+            got = None if state is None else tuple(state.shape)
+            raise ValueError(
+                f"select_action expects `{OBS_STATE}` of shape (B, {expected}) for one step, got {got}. "
+                "Check the env's features_map and the policy's input_features."
+            )
+        if self.config.env_state_feature is not None:
+            expected_env = self.config.env_state_feature.shape[0]
+            env = batch.get(OBS_ENV_STATE)
+            if env is None or env.shape[-1] != expected_env:
+                got = None if env is None else tuple(env.shape)
+                raise ValueError(
+                    f"select_action expects `{OBS_ENV_STATE}` of shape (B, {expected_env}), got {got}: "
+                    "for gym-pusht use `--env.obs_type=environment_state_agent_pos`."
+                )
+
+
+class TCFMPModel(nn.Module):
+    """The maths of TC-FMP: observation encoding, flow-matching loss, guided sampling."""
+
+    def __init__(self, config: TCFMPConfig):
+        super().__init__()
+        self.config = config
+        obs_dim = config.robot_state_feature.shape[0]
+        if config.image_features:
+            image_shape = next(iter(config.image_features.values())).shape
+            n_cams = len(config.image_features)
+
+            def encoder():
+                return ResNetKeypointEncoder(
+                    image_shape=image_shape,
+                    backbone=config.vision_backbone,
+                    pretrained_weights=config.pretrained_backbone_weights,
+                    use_group_norm=config.use_group_norm,
+                    freeze_backbone=config.freeze_backbone,
+                    crop_shape=config.crop_shape,
+                    crop_is_random=config.crop_is_random,
+                    num_keypoints=config.spatial_softmax_num_keypoints,
+                )
+
+            if config.use_separate_rgb_encoder_per_camera:
+                self.rgb_encoder = nn.ModuleList([encoder() for _ in range(n_cams)])
+                obs_dim += self.rgb_encoder[0].feature_dim * n_cams
+            else:
+                self.rgb_encoder = encoder()
+                obs_dim += self.rgb_encoder.feature_dim * n_cams
+        if config.env_state_feature:
+            obs_dim += config.env_state_feature.shape[0]
+        cond_dim = obs_dim * config.n_obs_steps
+        if config.use_text:
+            cond_dim += config.text_embed_dim
+            self.null_text_embedding = nn.Parameter(torch.zeros(config.text_embed_dim))
+        action_dim = config.action_feature.shape[0]
+        self.velocity_net = VelocityNetwork(
+            unet=ConditionalUnet1D(
+                action_dim=action_dim,
+                cond_dim=cond_dim + config.time_embed_dim,
+                down_dims=tuple(config.down_dims),
+                kernel_size=config.kernel_size,
+                n_groups=config.n_groups,
+                use_film_scale_modulation=config.use_film_scale_modulation,
+            ),
+            time_embedding=TimeEmbedding(config.time_embed_dim),
+        )
+
+    def encode_observations(self, batch: dict[str, Tensor]) -> Tensor:
+        """observation.state (B, S, Ds) [+ observation.images (B, S, N, C, H, W)]
+        [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim)."""
+        state = batch[OBS_STATE]
+        if state.ndim != 3 or state.shape[1] != self.config.n_obs_steps:
+            raise ValueError(
+                f"`{OBS_STATE}` must be (B, n_obs_steps={self.config.n_obs_steps}, D), got {tuple(state.shape)}. "
+                "With a LeRobot dataset this comes from `observation_delta_indices`."
+            )
+        batch_size, n_steps = state.shape[:2]
+        feats = [state]
+        if self.config.image_features:
+            images = batch[OBS_IMAGES]
+            if self.config.use_separate_rgb_encoder_per_camera:
+                per_cam = einops.rearrange(images, "b s n ... -> n (b s) ...")
+                img = torch.cat([enc(x) for enc, x in zip(self.rgb_encoder, per_cam, strict=True)])
+                img = einops.rearrange(img, "(n b s) d -> b s (n d)", b=batch_size, s=n_steps)
+            else:
+                img = self.rgb_encoder(einops.rearrange(images, "b s n ... -> (b s n) ..."))
+                img = einops.rearrange(img, "(b s n) d -> b s (n d)", b=batch_size, s=n_steps)
+            feats.append(img)
+        if self.config.env_state_feature:
+            feats.append(batch[OBS_ENV_STATE])
+        return torch.cat(feats, dim=-1).flatten(start_dim=1)  # (B, S, obs_dim) -> (B, S * obs_dim)
+
+    def conditioning(self, obs_cond: Tensor, text_emb: Tensor | None) -> Tensor:
+        """Conditioning vector c = [observation features, text embedding]; None text -> null embedding."""
+        if not self.config.use_text:
+            return obs_cond
+        if text_emb is None:
+            text_emb = self.null_text_embedding.expand(obs_cond.shape[0], -1)
+        return torch.cat([obs_cond, text_emb], dim=-1)
+
+    def compute_loss(self, batch: dict[str, Tensor], text_emb: Tensor | None) -> Tensor:
+        """Per-sample flow-matching loss (B,), padding-masked; text dropped with probability p."""
+        x_1 = batch[ACTION]  # (B, T, A)
+        if x_1.shape[1] != self.config.horizon:
+            raise ValueError(
+                f"`{ACTION}` must be (B, horizon={self.config.horizon}, A), got {tuple(x_1.shape)}."
+            )
+        obs_cond = self.encode_observations(batch)
+        if text_emb is not None:
+            drop = torch.rand(x_1.shape[0], 1, device=x_1.device) < self.config.cfg_drop_prob  # (B, 1)
+            text_emb = torch.where(drop, self.null_text_embedding.expand_as(text_emb), text_emb)
+        cond = self.conditioning(obs_cond, text_emb)
+
+        x_0 = torch.randn_like(x_1)
+        t = torch.rand(x_1.shape[0], device=x_1.device, dtype=x_1.dtype)
+        x_t = paths.interpolate(x_0, x_1, t)
+        v = self.velocity_net(x_t, t, cond)
+        loss = F.mse_loss(v, paths.target_velocity(x_0, x_1), reduction="none")  # (B, T, A)
+
+        if self.config.do_mask_loss_for_padding and "action_is_pad" in batch:
+            valid = (~batch["action_is_pad"]).unsqueeze(-1).to(loss.dtype)  # (B, T, 1)
+            return (loss * valid).sum(dim=(1, 2)) / (valid.sum(dim=(1, 2)) * loss.shape[-1]).clamp_min(1)
+        return loss.mean(dim=(1, 2))
+
+    def velocity_fn(self, obs_cond: Tensor, text_emb: Tensor | None) -> solvers.VelocityFn:
+        """The (guided) velocity field for one chunk; the observation is already encoded."""
+        cond = self.conditioning(obs_cond, text_emb)
+        guided = self.config.use_text and text_emb is not None and self.config.guidance_scale != 1.0
+        null_cond = self.conditioning(obs_cond, None) if guided else None
+        return guidance.guided_velocity(
+            self.velocity_net, cond, null_cond, self.config.guidance_scale, batched=self.config.batched_cfg
+        )
+
+    def sample_chunk(
+        self, obs_cond: Tensor, text_emb: Tensor | None, noise: Tensor | None = None
+    ) -> Tensor:
+        """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1)."""
+        batch_size = obs_cond.shape[0]
+        shape = (batch_size, self.config.horizon, self.config.action_feature.shape[0])
+        if noise is None:
+            noise = torch.randn(shape, device=obs_cond.device, dtype=obs_cond.dtype)
+        elif tuple(noise.shape) != shape:
+            raise ValueError(f"`noise` must have shape {shape}, got {tuple(noise.shape)}.")
+        return solvers.integrate(
+            self.velocity_fn(obs_cond, text_emb),
+            noise,
+            num_steps=self.config.num_inference_steps,
+            method=self.config.solver,
+        )
+
+    def generate_actions(
+        self, batch: dict[str, Tensor], text_emb: Tensor | None, noise: Tensor | None = None
+    ) -> Tensor:
+        """Observations (B, S, ...) -> the H_a actions to execute, (B, H_a, A)."""
+        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise)
+        start = self.config.n_obs_steps - 1  # the chunk starts at the oldest observation
+        return chunk[:, start : start + self.config.n_action_steps]
