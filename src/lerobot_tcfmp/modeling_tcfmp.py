@@ -60,6 +60,31 @@ class TCFMPPolicy(PreTrainedPolicy):
         self._queues: dict[str, deque] = {}
         self.reset()
 
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        """LeRobot's loader, with a corrupt file and missing/unexpected weights turned into clear errors
+        (LeRobot loads with strict=False and only logs missing keys)."""
+        try:
+            model = super()._load_as_safetensor(model, model_file, map_location, strict=False)
+        except Exception as e:  # safetensors raises its own error types for truncated/garbled files
+            raise ValueError(
+                f"Could not read the TC-FMP weights {model_file}: {e}. The checkpoint is corrupt or truncated; "
+                "re-download it (from_pretrained(..., force_download=True)) or re-save it from training."
+            ) from e
+        from safetensors import safe_open
+
+        with safe_open(model_file, framework="pt") as f:
+            saved = set(f.keys())
+        expected = set(model.state_dict())
+        missing, unexpected = sorted(expected - saved), sorted(saved - expected)
+        if missing or unexpected:
+            raise ValueError(
+                f"{model_file} does not match this TC-FMP config: missing {missing[:5]}"
+                f"{'...' if len(missing) > 5 else ''}, unexpected {unexpected[:5]}"
+                f"{'...' if len(unexpected) > 5 else ''}. Load it with the config.json saved next to it."
+            )
+        return model
+
     # ---- LeRobot contract -------------------------------------------------------------------------
     def get_optim_params(self) -> dict:
         return [p for p in self.model.parameters() if p.requires_grad]
@@ -102,7 +127,7 @@ class TCFMPPolicy(PreTrainedPolicy):
                     "Use a dataset whose frames carry a task string, set `--policy.instruction=\"...\"`, "
                     "or train FMP without text with `--policy.use_text=false`."
                 )
-            text_emb = self.text_encoder(texts, device=batch[OBS_STATE].device)
+            text_emb = self._embed(texts, device=batch[OBS_STATE].device)
         losses = self.model.compute_loss(batch, text_emb)  # (B,)
         info = {"fm_loss": losses.mean().item()}
         if reduction == "none":
@@ -129,10 +154,11 @@ class TCFMPPolicy(PreTrainedPolicy):
         Observations are (B, ...) for one step; `batch["task"]` (list of B strings) is optional.
         """
         batch = self._stack_images(batch, add_time_dim=False)
-        self._check_step_shapes(batch)
-        self._queues = populate_queues(self._queues, batch)
+        self._check_step_shapes(batch)  # validate everything before the queues change
+        texts = self._instructions(batch, batch[OBS_STATE].shape[0])
+        # The env pipeline carries an `action: None` entry: never queue it as an action.
+        self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
         if len(self._queues[ACTION]) == 0:
-            texts = self._instructions(batch, batch[OBS_STATE].shape[0])
             obs = {k: torch.stack(list(self._queues[k]), dim=1) for k in self._queues if k != ACTION}
             actions = self._generate(obs, texts, noise)  # (B, H_a, A)
             self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
@@ -142,16 +168,25 @@ class TCFMPPolicy(PreTrainedPolicy):
     def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
         text_emb = None
         if self.config.use_text:
-            if texts is None:
-                if not self._warned_no_text:
-                    logging.warning(
-                        "TC-FMP got no instruction (no batch['task'] and no `instruction` in the config): "
-                        "sampling with the null text condition, without guidance."
-                    )
-                    self._warned_no_text = True
-            else:
-                text_emb = self.text_encoder(texts, device=obs[OBS_STATE].device)
+            text_emb = self._embed(texts, device=obs[OBS_STATE].device)
+            if text_emb is None and not self._warned_no_text:
+                logging.warning(
+                    "TC-FMP got no instruction (batch['task'] missing or empty and no `instruction` in the "
+                    "config): sampling with the null text condition, without guidance. Pass "
+                    "`--policy.instruction=\"...\"` to condition on text."
+                )
+                self._warned_no_text = True
         return self.inference_model.generate_actions(obs, text_emb, noise=noise)
+
+    def _embed(self, texts: list[str] | None, device: torch.device) -> Tensor | None:
+        """(B, D) text embeddings, the learned null embedding for empty strings; None if there is no text."""
+        if texts is None or not any(texts):
+            return None
+        emb = self.text_encoder(texts, device=device)
+        empty = torch.tensor([not t for t in texts], device=device).unsqueeze(-1)  # (B, 1)
+        if empty.any():
+            emb = torch.where(empty, self.model.null_text_embedding.expand_as(emb), emb)
+        return emb
 
     def _instructions(self, batch: dict, batch_size: int) -> list[str] | None:
         """The instruction strings of a batch: `config.instruction` if set, else batch['task'], else None."""
@@ -203,6 +238,12 @@ class TCFMPPolicy(PreTrainedPolicy):
                     f"select_action expects `{OBS_ENV_STATE}` of shape (B, {expected_env}), got {got}: "
                     "for gym-pusht use `--env.obs_type=environment_state_agent_pos`."
                 )
+        queued = self._queues[OBS_STATE]
+        if len(queued) > 0 and queued[-1].shape[0] != state.shape[0]:
+            raise ValueError(
+                f"The batch size changed from {queued[-1].shape[0]} to {state.shape[0]} within an episode: "
+                "call `policy.reset()` when the environments are reset."
+            )
 
 
 class TCFMPModel(nn.Module):

@@ -1,0 +1,91 @@
+"""lerobot-train and lerobot-eval end to end on a tiny converted PushT subset, CPU, offline, no discovery flag."""
+
+import json
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+TINY = [
+    "--policy.down_dims=[32,64]",
+    "--policy.n_groups=8",
+    "--policy.time_embed_dim=32",
+    "--policy.num_inference_steps=2",
+]
+
+
+def _env() -> dict:
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
+    env.pop("PYTHONPATH", None)  # prove discovery works from the installed distribution alone
+    return env
+
+
+def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
+    proc = subprocess.run(cmd, cwd=cwd, env=_env(), capture_output=True, text=True, timeout=900)
+    if proc.returncode != 0:
+        raise AssertionError(f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}")
+    return proc
+
+
+def _bin(name: str) -> str:
+    return str(Path(sys.executable).parent / name)
+
+
+@pytest.mark.parametrize(
+    "mode,train_steps,convert_flags,eval_flags,extra",
+    [
+        ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], []),
+        ("image", 3, [], ["--env.obs_type=pixels_agent_pos"], ["--policy.crop_shape=[84,84]"]),
+    ],
+)
+def test_train_then_eval_pusht(tmp_path, mode, train_steps, convert_flags, eval_flags, extra):
+    data = tmp_path / "data"
+    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags], tmp_path)
+    train_dir = tmp_path / "train"
+    _run(
+        [
+            _bin("lerobot-train"),
+            "--policy.type=tcfmp",
+            "--dataset.repo_id=local/pusht",
+            f"--dataset.root={data}",
+            "--dataset.video_backend=pyav",
+            "--policy.push_to_hub=false",
+            "--policy.device=cpu",
+            "--policy.instruction=Push the T-shaped gray block to goal zone in green.",
+            f"--steps={train_steps}",
+            "--batch_size=8",
+            f"--save_freq={train_steps}",
+            "--log_freq=10",
+            "--num_workers=0",
+            f"--output_dir={train_dir}",
+            "--wandb.enable=false",
+            *TINY,
+            *extra,
+        ],
+        tmp_path,
+    )
+    ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
+    assert (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file()
+    assert json.loads((ckpt / "config.json").read_text())["type"] == "tcfmp"
+
+    eval_dir = tmp_path / "eval"
+    _run(
+        [
+            _bin("lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--env.type=pusht",
+            *eval_flags,
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            "--eval.use_async_envs=false",
+            "--policy.device=cpu",
+            f"--output_dir={eval_dir}",
+        ],
+        tmp_path,
+    )
+    info = json.loads((eval_dir / "eval_info.json").read_text())
+    overall = info["overall"]
+    assert overall["n_episodes"] == 2
+    assert 0.0 <= overall["avg_max_reward"] <= 1.0 and 0.0 <= overall["pc_success"] <= 100.0

@@ -1,0 +1,85 @@
+"""Tiny TC-FMP configs and batches for fast CPU tests."""
+
+import numpy as np
+import torch
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+
+from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.nn.text import CachedTextEncoder
+
+TEXT_DIM = 8
+
+
+def tiny_config(image: bool = False, env_state: bool = True, **overrides) -> TCFMPConfig:
+    inputs = {"observation.state": PolicyFeature(FeatureType.STATE, (2,))}
+    if image:
+        inputs["observation.image"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
+    if env_state:
+        inputs["observation.environment_state"] = PolicyFeature(FeatureType.ENV, (16,))
+    kwargs = dict(
+        input_features=inputs,
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        down_dims=(16, 32),
+        n_groups=4,
+        time_embed_dim=16,
+        crop_shape=(28, 28) if image else None,
+        text_embed_dim=TEXT_DIM,
+        device="cpu",
+        push_to_hub=False,
+    )
+    kwargs.update(overrides)
+    return TCFMPConfig(**kwargs)
+
+
+class CountingEncode:
+    """A deterministic fake sentence encoder (hash-seeded vectors) that counts its calls."""
+
+    def __init__(self, dim: int = TEXT_DIM):
+        self.dim = dim
+        self.calls: list[list[str]] = []
+
+    def __call__(self, texts: list[str]) -> np.ndarray:
+        self.calls.append(list(texts))
+        out = []
+        for t in texts:
+            rng = np.random.default_rng(sum(map(ord, t)) + 7 * len(t))
+            out.append(rng.standard_normal(self.dim).astype(np.float32))
+        return np.stack(out)
+
+
+def tiny_policy(fake_text: bool = True, **config_overrides) -> TCFMPPolicy:
+    torch.manual_seed(0)
+    policy = TCFMPPolicy(tiny_config(**config_overrides))
+    if fake_text and policy.text_encoder is not None:
+        encode = CountingEncode(policy.config.text_embed_dim)
+        policy.text_encoder = CachedTextEncoder(lambda: encode, policy.config.text_embed_dim)
+        policy.fake_encode = encode
+    return policy
+
+
+def step_observation(config: TCFMPConfig, batch_size: int = 1, task: str | None = "Push the block to goal zone."):
+    obs = {"observation.state": torch.rand(batch_size, 2)}
+    if "observation.environment_state" in config.input_features:
+        obs["observation.environment_state"] = torch.rand(batch_size, 16)
+    if "observation.image" in config.input_features:
+        obs["observation.image"] = torch.rand(batch_size, 3, 32, 32)
+    if task is not None:
+        obs["task"] = [task] * batch_size
+    return obs
+
+
+def training_batch(config: TCFMPConfig, batch_size: int = 4, tasks: list[str] | None = None):
+    s, t = config.n_obs_steps, config.horizon
+    batch = {
+        "observation.state": torch.rand(batch_size, s, 2),
+        "action": torch.rand(batch_size, t, 2) * 2 - 1,
+        "action_is_pad": torch.zeros(batch_size, t, dtype=torch.bool),
+        "task": tasks or ["Push the block to goal zone."] * batch_size,
+    }
+    if "observation.environment_state" in config.input_features:
+        batch["observation.environment_state"] = torch.rand(batch_size, s, 16)
+    if "observation.image" in config.input_features:
+        batch["observation.image"] = torch.rand(batch_size, s, 3, 32, 32)
+    return batch

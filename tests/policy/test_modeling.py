@@ -1,0 +1,199 @@
+import pytest
+import torch
+
+from lerobot_tcfmp.flow import guidance
+from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D
+
+from .helpers import step_observation, tiny_config, tiny_policy, training_batch
+
+
+@pytest.mark.parametrize("horizon", [8, 16, 32])
+@pytest.mark.parametrize("down_dims", [(16,), (16, 32), (16, 32, 64)])
+def test_unet_output_shape(horizon, down_dims):
+    net = ConditionalUnet1D(action_dim=3, cond_dim=10, down_dims=down_dims, kernel_size=5, n_groups=4)
+    out = net(torch.randn(2, horizon, 3), torch.randn(2, 10))
+    assert out.shape == (2, horizon, 3)
+
+
+@pytest.mark.parametrize("image", [False, True])
+def test_forward_loss_and_backward(image):
+    policy = tiny_policy(image=image, env_state=not image)
+    batch = training_batch(policy.config)
+    loss, info = policy.forward(batch)
+    assert loss.ndim == 0 and torch.isfinite(loss) and "fm_loss" in info
+    loss.backward()
+    grads = [p.grad for p in policy.model.velocity_net.parameters()]
+    assert all(g is not None for g in grads)
+    per_sample, _ = policy.forward(batch, reduction="none")
+    assert per_sample.shape == (4,)
+
+
+def test_loss_target_is_z_minus_eps(monkeypatch):
+    """With a velocity net that outputs exactly z - eps the loss is 0: the target is the OT velocity."""
+    policy = tiny_policy()
+    batch = training_batch(policy.config)
+    captured = {}
+    real_randn_like = torch.randn_like
+
+    def fake_randn_like(x):
+        captured["eps"] = real_randn_like(x)
+        return captured["eps"]
+
+    monkeypatch.setattr(torch, "randn_like", fake_randn_like)
+    z = batch["action"]
+    policy.model.velocity_net.forward = lambda x_t, t, cond: z - captured["eps"]
+    loss, _ = policy.forward(batch)
+    assert loss.item() == pytest.approx(0.0, abs=1e-10)
+
+
+def test_padding_mask():
+    policy = tiny_policy()
+    batch = training_batch(policy.config, batch_size=2)
+    batch["action_is_pad"][:, 10:] = True
+    # A position-wise velocity net (the U-Net mixes positions through its convolutions).
+    policy.model.velocity_net.forward = lambda x_t, t, cond: 0.5 * x_t
+    torch.manual_seed(1)
+    l1, _ = policy.forward(batch, reduction="none")
+    batch["action"][:, 10:] = 1e6  # padded actions must not matter
+    torch.manual_seed(1)
+    l2, _ = policy.forward(batch, reduction="none")
+    assert torch.allclose(l1, l2)
+
+
+def test_cfg_drop_replaces_text_with_null(monkeypatch):
+    policy = tiny_policy(cfg_drop_prob=0.5)
+    seen = []
+    real = policy.model.velocity_net.forward
+    policy.model.velocity_net.forward = lambda x, t, cond: seen.append(cond) or real(x, t, cond)
+    torch.manual_seed(0)
+    policy.forward(training_batch(policy.config, batch_size=64))
+    text_part = seen[0][:, -policy.config.text_embed_dim :]
+    is_null = (text_part == policy.model.null_text_embedding).all(dim=1)
+    assert 10 < is_null.sum().item() < 54  # about half of 64 dropped
+
+
+def test_missing_instruction_is_a_clear_training_error():
+    policy = tiny_policy()
+    batch = training_batch(policy.config)
+    del batch["task"]
+    with pytest.raises(ValueError, match="instruction"):
+        policy.forward(batch)
+    policy.config.instruction = "Push the block to goal zone."
+    policy.forward(batch)  # the configured instruction overrides / replaces the dataset's
+
+
+def test_text_cache_encodes_each_string_once():
+    policy = tiny_policy()
+    policy.eval()
+    for task in ["P1", "P2", "P1", "P2", "P1"]:
+        policy.reset()
+        policy.select_action(step_observation(policy.config, batch_size=3, task=task))
+    assert policy.fake_encode.calls == [["P1"], ["P2"]]
+    policy.train()
+    policy.forward(training_batch(policy.config, tasks=["P1", "P3", "P3", "P2"]))
+    assert policy.fake_encode.calls[-1] == ["P3"] and len(policy.fake_encode.calls) == 3
+
+
+def test_select_action_queue_and_reset():
+    policy = tiny_policy()
+    policy.eval()
+    calls = []
+    real = policy.model.encode_observations
+    policy.model.encode_observations = lambda b: calls.append(1) or real(b)
+    obs = step_observation(policy.config, batch_size=2)
+    actions = [policy.select_action(obs) for _ in range(2 * policy.config.n_action_steps + 1)]
+    assert all(a.shape == (2, 2) for a in actions)
+    assert len(calls) == 3  # one chunk per n_action_steps steps; the observation encoded once per chunk
+    assert len(policy._queues["action"]) == policy.config.n_action_steps - 1
+    policy.reset()
+    assert len(policy._queues["action"]) == 0 and len(policy._queues["observation.state"]) == 0
+    policy.select_action(obs)
+    assert len(calls) == 4
+
+
+def test_passes_per_chunk_batched_cfg_and_skips():
+    """Heun with S steps = 2S passes; CFG batched in the same passes; w = 1 or no text -> batch B."""
+    policy = tiny_policy(num_inference_steps=3, solver="heun")
+    policy.eval()
+    sizes = []
+    real = policy.model.velocity_net.forward
+    policy.model.velocity_net.forward = lambda x, t, c: sizes.append(x.shape[0]) or real(x, t, c)
+    policy.select_action(step_observation(policy.config, batch_size=2))
+    assert sizes == [4] * 6
+    sizes.clear()
+    policy.reset()
+    policy.select_action(step_observation(policy.config, batch_size=2, task=None))  # no text: no guidance
+    assert sizes == [2] * 6
+    sizes.clear()
+    policy.reset()
+    policy.select_action(step_observation(policy.config, batch_size=2, task=""))  # empty task: null cond
+    assert sizes == [2] * 6
+    sizes.clear()
+    policy.config.guidance_scale = 1.0
+    policy.reset()
+    policy.select_action(step_observation(policy.config, batch_size=2))
+    assert sizes == [2] * 6
+
+
+def test_chunk_equals_manual_guided_heun():
+    policy = tiny_policy(num_inference_steps=2, solver="heun", guidance_scale=3.0)
+    policy.eval()
+    obs = step_observation(policy.config, batch_size=1)
+    noise = torch.randn(1, policy.config.horizon, 2)
+    actions = policy.select_action(obs, noise=noise)
+    model = policy.model
+    stacked = {k: v.unsqueeze(1).repeat(1, 2, *([1] * (v.ndim - 1))) for k, v in obs.items() if k != "task"}
+    obs_cond = model.encode_observations(stacked)
+    emb = policy.text_encoder(obs["task"])
+    c, c0 = model.conditioning(obs_cond, emb), model.conditioning(obs_cond, None)
+
+    def v(x, t):
+        tb = t.expand(1)
+        return guidance.combine(model.velocity_net(x, tb, c0), model.velocity_net(x, tb, c), 3.0)
+
+    x, h = noise, 0.5
+    for i in range(2):
+        t = torch.tensor(i * h)
+        k1 = v(x, t)
+        k2 = v(x + h * k1, t + h)
+        x = x + h / 2 * (k1 + k2)
+    assert torch.allclose(actions, x[:, 1], atol=1e-5)  # executed actions start at n_obs_steps - 1
+
+
+def test_bad_inputs_are_named():
+    policy = tiny_policy()
+    policy.eval()
+    obs = step_observation(policy.config)
+    obs["observation.state"] = torch.rand(1, 5)
+    with pytest.raises(ValueError, match=r"observation.state.*\(B, 2\)"):
+        policy.select_action(obs)
+    obs = step_observation(policy.config)
+    del obs["observation.environment_state"]
+    with pytest.raises(ValueError, match="environment_state"):
+        policy.select_action(obs)
+    obs = step_observation(policy.config, batch_size=2)
+    obs["task"] = ["a", "b", "c"]
+    with pytest.raises(ValueError, match="task"):
+        policy.select_action(obs)
+    with pytest.raises(ValueError, match="noise"):
+        policy.select_action(step_observation(policy.config), noise=torch.randn(1, 3, 2))
+
+
+def test_fmp_without_text_and_ema():
+    policy = tiny_policy(use_text=False, cfg_drop_prob=0.0, solver="euler", use_ema=True, ema_decay=0.5)
+    assert policy.text_encoder is None
+    batch = training_batch(policy.config)
+    del batch["task"]
+    opt = torch.optim.SGD(policy.get_optim_params(), lr=0.1)
+    for _ in range(2):  # the first update copies the weights, the second averages
+        opt.zero_grad()
+        loss, _ = policy.forward(batch)
+        loss.backward()
+        opt.step()
+        policy.update()
+    p_model = next(policy.model.velocity_net.parameters())
+    p_ema = next(policy.ema.module.velocity_net.parameters())
+    assert not torch.equal(p_model, p_ema)  # EMA lags the weights
+    assert any(k.startswith("ema.") for k in policy.state_dict())
+    policy.eval()
+    assert policy.select_action(step_observation(policy.config, task=None)).shape == (1, 2)
