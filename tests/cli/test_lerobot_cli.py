@@ -89,3 +89,31 @@ def test_train_then_eval_pusht(tmp_path, mode, train_steps, convert_flags, eval_
     overall = info["overall"]
     assert overall["n_episodes"] == 2
     assert 0.0 <= overall["avg_max_reward"] <= 1.0 and 0.0 <= overall["pc_success"] <= 100.0
+
+
+def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
+    data = tmp_path / "data"
+    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "3", "--no-progress",
+          "--no-images", "--environment-state"], tmp_path)
+    out = tmp_path / "train"
+    _run(
+        [
+            _bin("tcfmp-train"),
+            "--config_path=configs/pusht_state_cpu.json",
+            f"--dataset.root={data}",
+            f"--output_dir={out}",
+            "--steps=6",
+            "--save_freq=3",
+            "--log_freq=3",
+            "--batch_size=8",
+            *TINY,
+        ],
+        Path(__file__).resolve().parents[2],
+    )
+    for step in ("000003", "000006"):
+        pm = out / "checkpoints" / step / "pretrained_model"
+        assert (pm / "model.safetensors").is_file() and (pm / "train_config.json").is_file()
+        assert (out / "checkpoints" / step / "training_state" / "optimizer_state.safetensors").is_file()
+    assert (out / "checkpoints" / "last").resolve().name == "000006"
+    cfg = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
+    assert cfg["type"] == "tcfmp" and cfg["down_dims"] == [32, 64]

@@ -1,0 +1,53 @@
+#!/usr/bin/env bash
+# The main job: convert the offline PushT demos, train TC-FMP with lerobot-train, evaluate it in gym-pusht
+# with lerobot-eval, print success rate and average max reward. CPU-sized (state-based) by default.
+#
+#   bash examples/pusht_main.sh                        # state mode, configs/pusht_state_cpu.json
+#   MODE=image bash examples/pusht_main.sh             # the paper's image recipe (GPU-sized)
+#   STEPS=2000 EPISODES=10 bash examples/pusht_main.sh # a shorter run
+#
+# Environment: OUT (default outputs/pusht_main_<mode>), STEPS, EPISODES (eval episodes, default 50),
+# DEVICE (default cpu), PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
+
+MODE=${MODE:-state}
+OUT=${OUT:-outputs/pusht_main_${MODE}}
+EPISODES=${EPISODES:-50}
+DEVICE=${DEVICE:-cpu}
+ZARR_ARG=()
+[ -n "${PUSHT_ZARR:-}" ] && ZARR_ARG=(--zarr "$PUSHT_ZARR")
+
+case "$MODE" in
+  state) CONFIG=configs/pusht_state_cpu.json; CONVERT=(--no-images --environment-state)
+         OBS_TYPE=environment_state_agent_pos ;;
+  image) CONFIG=configs/pusht_image.json; CONVERT=(); OBS_TYPE=pixels_agent_pos ;;
+  *) echo "MODE must be 'state' or 'image', got '$MODE'" >&2; exit 2 ;;
+esac
+STEPS_ARG=()
+[ -n "${STEPS:-}" ] && STEPS_ARG=(--steps="$STEPS" --save_freq="$STEPS")
+
+DATA="$OUT/data"
+if [ ! -f "$DATA/meta/info.json" ]; then
+  rm -rf "$DATA"
+  tcfmp-convert-pusht --root "$DATA" "${CONVERT[@]}" "${ZARR_ARG[@]}"
+fi
+
+if [ -e "$OUT/train" ]; then
+  echo "$OUT/train exists: remove it or set OUT=<new dir> (a run is never overwritten)." >&2; exit 2
+fi
+# tcfmp-train = lerobot-train (same flags, config and checkpoints) with the dataset held in memory.
+tcfmp-train --config_path="$CONFIG" --dataset.root="$(realpath "$DATA")" --output_dir="$OUT/train" \
+  --policy.device="$DEVICE" --dataset.video_backend=pyav "${STEPS_ARG[@]}"
+
+lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht \
+  --env.obs_type="$OBS_TYPE" --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
+  --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$OUT/eval"
+
+python - "$OUT/eval/eval_info.json" <<'PY'
+import json, sys
+o = json.load(open(sys.argv[1]))["overall"]
+print(f"TC-FMP on PushT ({o['n_episodes']} episodes): success rate {o['pc_success']:.1f}%, "
+      f"average max reward {o['avg_max_reward']:.3f}, {o['eval_ep_s']:.1f} s per episode")
+PY

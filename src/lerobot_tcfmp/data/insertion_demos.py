@@ -1,0 +1,243 @@
+"""Record scripted demonstrations of the bimanual insertion task as a LeRobotDataset v3.
+
+Each episode starts from a seeded random start pose (seed = --seed + attempt). The env adds
+the chosen level of action and observation noise; the dataset stores the noisy observation
+and the expert's intended (clean) action, so demonstrations contain recoveries from the
+perturbations. Only successful episodes are kept; the command reports how many were
+discarded. Example:
+
+    tcfmp-generate-insertion --root data/insertion_low --repo-id local/insertion_low --noise low
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import time
+from pathlib import Path
+
+from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS, resolve_instruction
+from lerobot_tcfmp.envs.configs import CAMERAS, NOISE_CHOICES
+
+FPS = 50
+ARM_STATE_NAMES = [
+    *(f"rot6d_{i}" for i in range(6)),
+    "dpos_x", "dpos_y", "dpos_z",
+    "peg_cbrt_x", "peg_cbrt_y", "peg_cbrt_z",
+    "force_x", "force_y", "force_z",
+    "torque_x", "torque_y", "torque_z",
+]  # fmt: skip
+ARM_ACTION_NAMES = [*(f"drot6d_{i}" for i in range(6)), "dx", "dy", "dz"]
+
+
+def dataset_features(cameras: tuple[str, ...], height: int, width: int, use_videos: bool) -> dict:
+    """LeRobot feature spec: 36-D state, 18-D action and one image (or video) per camera."""
+    features = {
+        "observation.state": {
+            "dtype": "float32",
+            "shape": (36,),
+            "names": [f"{arm}_{n}" for arm in ("left", "right") for n in ARM_STATE_NAMES],
+        },
+        "action": {
+            "dtype": "float32",
+            "shape": (18,),
+            "names": [f"{arm}_{n}" for arm in ("left", "right") for n in ARM_ACTION_NAMES],
+        },
+    }
+    for cam in cameras:
+        features[f"observation.images.{cam}"] = {
+            "dtype": "video" if use_videos else "image",
+            "shape": (height, width, 3),
+            "names": ["height", "width", "channels"],
+        }
+    return features
+
+
+def rollout(env, expert, seed: int, max_steps: int) -> tuple[list[dict], bool, str | None]:
+    """One expert episode: frames {"state", "action", "images"}, success, failure reason."""
+    obs, _ = env.reset(seed=seed)
+    expert.reset()
+    frames = []
+    info: dict = {}
+    for _ in range(max_steps):
+        action = expert.act(env)
+        frames.append({"state": obs["agent_pos"], "action": action, "images": obs.get("pixels", {})})
+        obs, _, terminated, truncated, info = env.step(action)
+        if terminated or truncated:
+            break
+    return frames, bool(info.get("is_success", False)), info.get("failure_reason")
+
+
+def generate(
+    root: Path,
+    repo_id: str,
+    episodes: int = 200,
+    noise: str = "none",
+    images: bool = False,
+    cameras: tuple[str, ...] = CAMERAS,
+    image_size: int = 96,
+    use_videos: bool = False,
+    instruction: str = "P1",
+    seed: int = 0,
+    max_steps: int = 300,
+    max_attempts: int | None = None,
+    overwrite: bool = False,
+    progress: bool = True,
+) -> dict:
+    """Record `episodes` successful expert episodes; returns counts and timing.
+
+    Raises:
+        FileExistsError: if `root` exists and `overwrite` is False.
+        RuntimeError: if `max_attempts` (default 2 x episodes) run out first.
+    """
+    os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    import datasets
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
+    from tqdm import tqdm
+
+    datasets.disable_progress_bars()  # one "Map" bar per saved episode otherwise
+
+    from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
+    from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
+
+    root = Path(root)
+    if root.exists():
+        if not overwrite:
+            raise FileExistsError(f"--root {root} already exists (pass --overwrite to replace it)")
+        shutil.rmtree(root)
+    task = resolve_instruction(instruction)
+    cams = tuple(cameras) if images else ()
+    env = BimanualInsertionEnv(
+        obs_type="pixels_agent_pos" if images else "state",
+        cameras=cams if images else (),
+        observation_width=image_size,
+        observation_height=image_size,
+        noise=noise,
+        instruction=task,
+    )
+    expert = InsertionExpert()
+    dataset = LeRobotDataset.create(
+        repo_id=repo_id,
+        fps=FPS,
+        features=dataset_features(cams, image_size, image_size, use_videos),
+        root=root,
+        robot_type="floating_grippers",
+        use_videos=use_videos,
+        image_writer_threads=4 if images else 0,
+    )
+    max_attempts = 2 * episodes if max_attempts is None else max_attempts
+    kept, discarded, attempts, failures = 0, 0, 0, {}
+    t0 = time.perf_counter()
+    bar = tqdm(total=episodes, desc=f"insertion demos ({noise})", unit="ep", disable=not progress)
+    try:
+        while kept < episodes:
+            if attempts >= max_attempts:
+                raise RuntimeError(
+                    f"only {kept} of {episodes} episodes succeeded in {attempts} attempts; "
+                    "raise --max-attempts"
+                )
+            frames, success, reason = rollout(env, expert, seed + attempts, max_steps)
+            attempts += 1
+            if not success:
+                discarded += 1
+                key = reason.split(" during")[0] if reason else "not seated in time"
+                failures[key] = failures.get(key, 0) + 1
+                bar.set_postfix(discarded=discarded)
+                continue
+            for fr in frames:
+                frame = {"observation.state": fr["state"], "action": fr["action"], "task": task}
+                for cam in cams:
+                    frame[f"observation.images.{cam}"] = fr["images"][cam]
+                dataset.add_frame(frame)
+            dataset.save_episode()
+            kept += 1
+            bar.update(1)
+    finally:
+        bar.close()
+        dataset.finalize()
+        env.close()
+    elapsed = time.perf_counter() - t0
+    summary = {
+        "kept": kept,
+        "discarded": discarded,
+        "attempts": attempts,
+        "failures": failures,
+        "frames": dataset.meta.total_frames,
+        "seconds": elapsed,
+        "root": str(root),
+    }
+    return summary
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="tcfmp-generate-insertion",
+        description="Record scripted expert demonstrations of the bimanual insertion task as a "
+        "LeRobotDataset "
+        "(v3). Only successful episodes are kept.",
+    )
+    p.add_argument(
+        "--root", type=Path, required=True, help="output folder (must not exist unless --overwrite)"
+    )
+    p.add_argument(
+        "--repo-id", default="local/bimanual_insertion", help="dataset repo id stored in the metadata"
+    )
+    p.add_argument("--episodes", type=int, default=200, help="number of successful episodes to record")
+    p.add_argument(
+        "--noise", choices=NOISE_CHOICES, default="none", help="action and observation noise level"
+    )
+    p.add_argument("--images", action="store_true", help="also record camera images")
+    p.add_argument(
+        "--cameras", default=",".join(CAMERAS), help=f"comma-separated cameras with --images, among {CAMERAS}"
+    )
+    p.add_argument("--image-size", type=int, default=96, help="square image size in pixels")
+    p.add_argument("--videos", action="store_true", help="store images as MP4 videos instead of PNG images")
+    p.add_argument(
+        "--instruction",
+        default="P1",
+        help=f"task instruction: one of {list(PROMPTS)} or any string (default P1)",
+    )
+    p.add_argument("--seed", type=int, default=0, help="seed of the first attempt (attempt i uses seed + i)")
+    p.add_argument("--max-steps", type=int, default=300, help="step limit of an episode")
+    p.add_argument(
+        "--max-attempts", type=int, default=None, help="give up after this many (default 2 x episodes)"
+    )
+    p.add_argument("--overwrite", action="store_true", help="delete --root first if it exists")
+    p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    return p
+
+
+def main(argv: list[str] | None = None) -> None:
+    args = build_parser().parse_args(argv)
+    if args.episodes < 1:
+        raise SystemExit(f"--episodes must be >= 1, got {args.episodes}")
+    cameras = tuple(c.strip() for c in args.cameras.split(",") if c.strip())
+    bad = [c for c in cameras if c not in CAMERAS]
+    if bad:
+        raise SystemExit(f"--cameras must be among {CAMERAS}, got unknown {bad}")
+    summary = generate(
+        root=args.root,
+        repo_id=args.repo_id,
+        episodes=args.episodes,
+        noise=args.noise,
+        images=args.images,
+        cameras=cameras,
+        image_size=args.image_size,
+        use_videos=args.videos,
+        instruction=args.instruction,
+        seed=args.seed,
+        max_steps=args.max_steps,
+        max_attempts=args.max_attempts,
+        overwrite=args.overwrite,
+        progress=not args.no_progress,
+    )
+    print(
+        f"kept {summary['kept']} episodes ({summary['frames']} frames), discarded {summary['discarded']} of "
+        f"{summary['attempts']} attempts {summary['failures'] or ''}, in {summary['seconds']:.1f} s "
+        f"-> {summary['root']}"
+    )
+
+
+if __name__ == "__main__":
+    main()
