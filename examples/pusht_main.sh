@@ -10,6 +10,8 @@
 # DEVICE (default cpu), PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+# Use the README's virtual environment when it is not active.
+if [ -z "${VIRTUAL_ENV:-}" ] && [ -f .venv/bin/activate ]; then . .venv/bin/activate; fi
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
 
 MODE=${MODE:-state}

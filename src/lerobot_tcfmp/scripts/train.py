@@ -59,7 +59,8 @@ def train(cfg: TrainPipelineConfig) -> Path:
 
     policy.train()
     last_dir = None
-    t_log, loss_sum, n_log = time.perf_counter(), 0.0, 0
+    t_start = t_log = time.perf_counter()
+    loss_sum, n_log = 0.0, 0
     for step in range(1, cfg.steps + 1):
         batch = preprocessor(windows.sample(cfg.batch_size))
         loss, _ = policy.forward(batch)
@@ -76,13 +77,14 @@ def train(cfg: TrainPipelineConfig) -> Path:
         loss_sum, n_log = loss_sum + loss.item(), n_log + 1
 
         if cfg.log_freq > 0 and step % cfg.log_freq == 0:
-            elapsed = time.perf_counter() - t_log
+            now = time.perf_counter()
+            eta_min = (now - t_start) / step * (cfg.steps - step) / 60
             logging.info(
-                "step %d/%d loss %.4f grad_norm %.3f lr %.2e %.1f samples/s",
+                "step %d/%d loss %.4f grad_norm %.3f lr %.2e %.1f samples/s, ETA %.1f min",
                 step, cfg.steps, loss_sum / n_log, grad_norm.item(), optimizer.param_groups[0]["lr"],
-                n_log * cfg.batch_size / elapsed,
+                n_log * cfg.batch_size / (now - t_log), eta_min,
             )
-            t_log, loss_sum, n_log = time.perf_counter(), 0.0, 0
+            t_log, loss_sum, n_log = now, 0.0, 0
         if cfg.save_checkpoint and should_save_checkpoint(step, cfg.save_freq, cfg.steps):
             checkpoint_dir = get_step_checkpoint_dir(cfg.output_dir, cfg.steps, step)
             save_checkpoint(
@@ -112,7 +114,7 @@ def main():
     init_logging()
     from lerobot.utils.import_utils import register_third_party_plugins
 
-    register_third_party_plugins()
+    register_third_party_plugins()  # as lerobot-train: other installed policy/env plugins become usable
     _main()
 
 

@@ -1,0 +1,33 @@
+"""The latency benchmark's quick mode runs and writes a well-formed table (no timing is asserted)."""
+
+import importlib.util
+import json
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, REPO / "benchmarks" / f"{name}.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_latency_quick(tmp_path):
+    result = _load("latency").main(["--quick", "--out", str(tmp_path)])
+    saved = json.loads((tmp_path / "latency.json").read_text())
+    assert saved["quick"] is True and saved["rows"] == json.loads(json.dumps(result["rows"]))
+    by_name = {r["name"]: r for r in saved["rows"]}
+    # network passes per chunk are exact counts: DDPM 100, DDIM 10, Euler S, Heun 2S; CFG batched = batch 2
+    assert by_name["Diffusion Policy DDPM-100"]["passes_per_chunk"] == 100
+    assert by_name["Diffusion Policy DDIM-10"]["passes_per_chunk"] == 10
+    assert by_name["FMP Euler-2"]["passes_per_chunk"] == 2 and by_name["FMP Euler-2"]["batch_per_pass"] == 1
+    batched, two_pass = by_name["TC-FMP Heun-2 CFG batched"], by_name["TC-FMP Heun-2 CFG two-pass"]
+    assert (batched["passes_per_chunk"], batched["batch_per_pass"]) == (4, 2)
+    assert (two_pass["passes_per_chunk"], two_pass["batch_per_pass"]) == (8, 1)
+    assert by_name["Diffusion Policy DDPM-100"]["ratio_to_ddpm100"] == 1.0
+    assert all(r["median_ms"] > 0 and r["p90_ms"] >= r["median_ms"] for r in saved["rows"])
+    assert {t["method"] for t in saved["training"]} == {"tcfmp", "diffusion"}
+    table = (tmp_path / "latency.md").read_text()
+    assert "TC-FMP Heun-2 CFG batched" in table and "samples/s" in table
