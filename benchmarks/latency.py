@@ -122,22 +122,44 @@ def machine() -> dict:
         pass
     try:
         commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
+        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
+                                    capture_output=True, text=True).stdout.strip())
     except OSError:
-        commit = None
+        commit, dirty = None, None
     return {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__,
-            "threads": torch.get_num_threads(), "device": "cpu", "git_commit": commit}
+            "threads": torch.get_num_threads(), "device": "cpu", "git_commit": commit, "git_dirty": dirty}
+
+
+def run_default(args) -> dict:
+    """Only TC-FMP at its shipped defaults (PushT image config, Heun, default steps, w = 3, batched CFG)."""
+    hw, crop = 96, 84
+    policy = make_tcfmp(OURS, hw, crop)
+    cfg = policy.config
+    obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
+           "task": [PROMPT]}
+    torch.manual_seed(0)
+    r = time_chunks(policy, policy.model.velocity_net, obs, args.chunks, args.warmup)
+    r.update(name=f"TC-FMP defaults ({cfg.solver}-{cfg.num_inference_steps}, w={cfg.guidance_scale}, "
+                  f"batched CFG={cfg.batched_cfg})", size="ours", down_dims=list(OURS),
+             params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+             velocity_net_params_M=round(sum(p.numel() for p in policy.model.velocity_net.parameters()) / 1e6, 2))
+    sps = training_throughput(make_tcfmp(OURS, hw, crop), args.train_batch, hw, steps=args.train_steps)
+    return {"machine": machine(), "row": r, "training": {"batch_size": args.train_batch, "samples_per_s": sps,
+            "step_s": args.train_batch / sps}, "command": "python benchmarks/latency.py --default-only"}
 
 
 def run(args) -> dict:
     hw, crop = (32, 28) if args.quick else (96, 84)
     sizes = {"tiny": (16, 32)} if args.quick else {"ours": OURS, "lerobot": LEROBOT}
-    steps_list = [1, 2] if args.quick else [1, 2, 5, 10]
+    steps_list = [1, 2] if args.quick else [1, 2, 3, 5, 10]  # 3 = TCFMPConfig's default
     n, warmup = (2, 1) if args.quick else (args.chunks, args.warmup)
     obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
            "task": [PROMPT]}
     rows = []
 
-    def add(name, method, size, solver, steps, policy, net, n_chunks=n):
+    def add(name, method, size, solver, steps, policy, net, n_chunks=None):
+        if n_chunks is None:
+            n_chunks = args.lerobot_chunks if size == "lerobot" and not args.quick else n
         torch.manual_seed(0)
         r = time_chunks(policy, net, obs, n_chunks, warmup)
         r.update(name=name, method=method, size=size, down_dims=list(sizes[size]), solver=solver, steps=steps,
@@ -149,7 +171,7 @@ def run(args) -> dict:
     for size, dims in sizes.items():
         for sched, steps in (("DDPM", 100), ("DDIM", 10)):
             dp = make_diffusion(dims, sched, steps, hw, crop)
-            slow = args.slow_chunks if (steps == 100 and size == "lerobot") else n
+            slow = args.slow_chunks if (steps == 100 and size == "lerobot") else None
             add(f"Diffusion Policy {sched}-{steps}", "diffusion", size, sched, steps, dp, dp.diffusion.unet, slow)
         for steps in steps_list:
             fmp = make_tcfmp(dims, hw, crop, use_text=False, cfg_drop_prob=0.0, solver="euler",
@@ -208,12 +230,23 @@ def main(argv=None):
     parser.add_argument("--chunks", type=int, default=50, help="timed chunks per configuration")
     parser.add_argument("--slow-chunks", type=int, default=50,
                         help="timed chunks for DDPM-100 at LeRobot's size (8-9 s a chunk on 2 CPU cores)")
+    parser.add_argument("--lerobot-chunks", type=int, default=50,
+                        help="timed chunks for the other configurations at LeRobot's size")
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--train-batch", type=int, default=64)
     parser.add_argument("--train-steps", type=int, default=5)
+    parser.add_argument("--default-only", action="store_true",
+                        help="only TC-FMP at its default config -> latency_default.json")
     args = parser.parse_args(argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s")
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", force=True)
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
+    if args.default_only:
+        result = run_default(args)
+        args.out.mkdir(parents=True, exist_ok=True)
+        (args.out / "latency_default.json").write_text(json.dumps(result, indent=2))
+        logging.info("%s", json.dumps(result["row"]))
+        logging.info("training at batch %d: %.2f s/step", args.train_batch, result["training"]["step_s"])
+        return result
     result = run(args)
     args.out.mkdir(parents=True, exist_ok=True)
     (args.out / "latency.json").write_text(json.dumps(result, indent=2))

@@ -24,7 +24,7 @@ ZARR_ARG=()
 case "$MODE" in
   state) CONFIG=configs/pusht_state_cpu.json; CONVERT=(--no-images --environment-state)
          OBS_TYPE=environment_state_agent_pos ;;
-  image) CONFIG=configs/pusht_image.json; CONVERT=(); OBS_TYPE=pixels_agent_pos ;;
+  image) CONFIG=configs/pusht_image.json; CONVERT=(); OBS_TYPE=pixels_agent_pos ;;  # 96x96 like the data
   *) echo "MODE must be 'state' or 'image', got '$MODE'" >&2; exit 2 ;;
 esac
 STEPS_ARG=()
@@ -44,7 +44,7 @@ tcfmp-train --config_path="$CONFIG" --dataset.root="$(realpath "$DATA")" --outpu
   --policy.device="$DEVICE" --dataset.video_backend=pyav "${STEPS_ARG[@]}"
 
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht \
-  --env.obs_type="$OBS_TYPE" --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
+  --env.obs_type="$OBS_TYPE" --env.observation_height=96 --env.observation_width=96 --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
   --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$OUT/eval"
 
 python - "$OUT/eval/eval_info.json" <<'PY'

@@ -238,6 +238,15 @@ class TCFMPPolicy(PreTrainedPolicy):
                     f"select_action expects `{OBS_ENV_STATE}` of shape (B, {expected_env}), got {got}: "
                     "for gym-pusht use `--env.obs_type=environment_state_agent_pos`."
                 )
+        for key, ft in self.config.image_features.items():
+            img = batch.get(key)
+            if img is None or tuple(img.shape[-3:]) != tuple(ft.shape):
+                got = None if img is None else tuple(img.shape)
+                raise ValueError(
+                    f"select_action expects `{key}` of shape (B, {', '.join(map(str, ft.shape))}), got {got}. "
+                    f"Render the env at the training size, e.g. for gym-pusht `--env.observation_height="
+                    f"{ft.shape[1]} --env.observation_width={ft.shape[2]}`."
+                )
         queued = self._queues[OBS_STATE]
         if len(queued) > 0 and queued[-1].shape[0] != state.shape[0]:
             raise ValueError(

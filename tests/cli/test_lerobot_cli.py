@@ -37,7 +37,7 @@ def _bin(name: str) -> str:
     "mode,train_steps,convert_flags,eval_flags,extra",
     [
         ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], []),
-        ("image", 3, [], ["--env.obs_type=pixels_agent_pos"], ["--policy.crop_shape=[84,84]"]),
+        ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96", "--env.observation_width=96"], ["--policy.crop_shape=[84,84]"]),
     ],
 )
 def test_train_then_eval_pusht(tmp_path, mode, train_steps, convert_flags, eval_flags, extra):

@@ -197,3 +197,12 @@ def test_fmp_without_text_and_ema():
     assert any(k.startswith("ema.") for k in policy.state_dict())
     policy.eval()
     assert policy.select_action(step_observation(policy.config, task=None)).shape == (1, 2)
+
+
+def test_wrong_image_size_names_the_env_flags():
+    policy = tiny_policy(image=True, env_state=False)
+    policy.eval()
+    obs = step_observation(policy.config)
+    obs["observation.image"] = torch.rand(1, 3, 48, 48)
+    with pytest.raises(ValueError, match="observation_height=32"):
+        policy.select_action(obs)

@@ -1,0 +1,59 @@
+#!/usr/bin/env bash
+# The state-mode PushT comparison sweep: 6 methods x seeds 0 1 2, one benchmarks/pusht_comparison.py run
+# each. A run whose result file exists (<OUT>/pusht/<MODE>/<method>/seed<S>_*.json, not *.partial.json)
+# is skipped, so the sweep resumes where it stopped. Then writes the report.
+#
+#   bash benchmarks/sweep.sh
+#   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
+#
+# Environment: STEPS (default: the mode config's), CHECKPOINTS (10), EPISODES (eval episodes per
+# checkpoint, 50), SEEDS ("0 1 2"), METHODS (all six), MODE (state), OUT (benchmarks/results),
+# BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100), DEVICE (cpu),
+# EXTRA_ARGS (more runner flags), REPORT (1: run benchmarks/report.py at the end; 0: skip).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
+
+MODE=${MODE:-state}
+OUT=${OUT:-benchmarks/results}
+SEEDS=${SEEDS:-"0 1 2"}
+METHODS=${METHODS:-"tcfmp_p1 tcfmp_p2 tcfmp_p3 tcfmp_p4 fmp diffusion"}
+CHECKPOINTS=${CHECKPOINTS:-10}
+EPISODES=${EPISODES:-50}
+PYTHON=${PYTHON:-python}
+
+ARGS=(--mode "$MODE" --checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --out "$OUT")
+ARGS+=(--device "${DEVICE:-cpu}")
+[ -n "${STEPS:-}" ] && ARGS+=(--steps "$STEPS")
+[ -n "${BATCH_SIZE:-}" ] && ARGS+=(--batch-size "$BATCH_SIZE")
+# shellcheck disable=SC2206
+[ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
+
+done_run() {  # $1 method, $2 seed: does a finished result file exist?
+  local f
+  for f in "$OUT/pusht/$MODE/$1/seed$2_"*.json; do
+    [ -e "$f" ] || continue
+    case "$f" in *.partial.json) continue ;; esac
+    return 0
+  done
+  return 1
+}
+
+for seed in $SEEDS; do
+  for method in $METHODS; do
+    if done_run "$method" "$seed"; then
+      echo "[sweep] skip $method seed $seed: result exists" >&2
+      continue
+    fi
+    extra=()
+    if [ "$method" = diffusion ] && [ -n "${DIFFUSION_INFERENCE_STEPS:-}" ]; then
+      extra=(--diffusion-inference-steps "$DIFFUSION_INFERENCE_STEPS")
+    fi
+    echo "[sweep] $(date -u +%FT%TZ) $method seed $seed" >&2
+    "$PYTHON" benchmarks/pusht_comparison.py --method "$method" --seed "$seed" "${ARGS[@]}" "${extra[@]}"
+  done
+done
+
+if [ "${REPORT:-1}" = 1 ]; then
+  "$PYTHON" benchmarks/report.py --results "$OUT"
+fi

@@ -1,0 +1,218 @@
+"""The PushT comparison pipeline end to end at its `--quick` budget: runner -> result file -> report.
+
+Each quick run converts 3 episodes (once, shared), trains 4 steps at widths [16, 32], saves 2
+checkpoints and rolls each out for 2 episodes of 50 steps in gym-pusht through LeRobot's eval code.
+"""
+
+import json
+import math
+import os
+import re
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+RUNNER = REPO_ROOT / "benchmarks" / "pusht_comparison.py"
+REPORT = REPO_ROOT / "benchmarks" / "report.py"
+SWEEP = REPO_ROOT / "benchmarks" / "sweep.sh"
+QUICK_METHODS = ("tcfmp_p1", "fmp", "diffusion")
+P1 = "Push the block to goal zone."
+
+sys.path.insert(0, str(REPO_ROOT / "benchmarks"))
+import report as report_module  # noqa: E402
+
+
+def _env() -> dict:
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
+    env.pop("PYTHONPATH", None)
+    return env
+
+
+@pytest.fixture(scope="module")
+def bench_dir(tmp_path_factory) -> Path:
+    return tmp_path_factory.mktemp("bench")
+
+
+@pytest.fixture(scope="module")
+def quick_results(bench_dir) -> dict:
+    """Run the three quick runs once for the module (lazily, in order); method -> result path."""
+    return {}
+
+
+def _quick_run(method: str, bench_dir: Path, cache: dict) -> Path:
+    if method in cache:
+        return cache[method]
+    out = bench_dir / "results"
+    cmd = [sys.executable, str(RUNNER), "--method", method, "--mode", "state", "--seed", "0", "--quick",
+           "--out", str(out), "--data-root", str(bench_dir / "data"), "--work-dir", str(bench_dir / "work")]
+    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+    files = sorted((out / "pusht" / "state" / method).glob("*.json"))
+    assert len(files) == 1, f"expected one result file for {method}, got {files}"
+    cache[method] = files[0]
+    return files[0]
+
+
+def _check_schema(path: Path, method: str) -> dict:
+    assert re.fullmatch(r"seed0_[^_/]+_\d{8}T\d{6}Z\.json", path.name), path.name
+    assert not list(path.parent.glob("*.partial.json")), "the partial file must be removed after the run"
+    r = json.loads(path.read_text())
+    assert r["method"] == method and r["mode"] == "state" and r["seed"] == 0
+    assert r["quick"] is True and r["complete"] is True
+    assert r["steps"] == 4 and r["batch_size"] == 8 and r["n_checkpoints"] == 2 and r["save_freq"] == 2
+    assert r["down_dims"] == [16, 32]
+    assert r["policy_config"]["down_dims"] == [16, 32]
+    assert r["train_wall_s"] > 0 and r["eval_wall_s"] > 0
+    assert r["train_command"][0] == "tcfmp-train" and "--seed=0" in r["train_command"]
+    assert set(r["machine"]) >= {"hostname", "cpu_model", "cpu_cores", "torch", "device"}
+    assert r["machine"]["device"] == "cpu"
+    assert set(r["git"]) == {"commit", "dirty"}
+    assert r["data"]["episodes"] == 3 and r["data"]["all_episodes"] is False
+    assert Path(r["data"]["dataset_root"]).is_dir()
+    assert r["eval"]["obs_type"] == "environment_state_agent_pos"
+    assert r["eval"]["seeds"] == [100000, 100001] and r["eval"]["episodes_per_checkpoint"] == 2
+    assert r["optimizer"]["lr"] > 0 and r["scheduler"] is not None
+    assert [c["step"] for c in r["checkpoints"]] == [2, 4]
+    for c in r["checkpoints"]:
+        assert c["n_episodes"] == 2 and c["seeds"] == [100000, 100001]
+        assert len(c["max_rewards"]) == len(c["sum_rewards"]) == len(c["successes"]) == 2
+        assert all(0.0 <= x <= 1.0 for x in c["max_rewards"])
+        assert 0.0 <= c["avg_max_reward"] <= 1.0
+        assert math.isclose(c["avg_max_reward"], sum(c["max_rewards"]) / 2, rel_tol=1e-6, abs_tol=1e-9)
+        assert 0.0 <= c["pc_success"] <= 100.0
+        assert math.isclose(c["pc_success"], 100.0 * sum(c["successes"]) / 2)
+        # Sum of per-step rewards in [0, 1] over at most 50 steps, and at least the episode's max.
+        assert all(m - 1e-9 <= s <= 50.0 for m, s in zip(c["max_rewards"], c["sum_rewards"]))
+        assert c["eval_s"] > 0 and math.isclose(c["eval_ep_s"], c["eval_s"] / 2, rel_tol=0.05)
+        assert (Path(c["path"]) / "model.safetensors").is_file()
+    return r
+
+
+def test_quick_tcfmp_p1(bench_dir, quick_results):
+    r = _check_schema(_quick_run("tcfmp_p1", bench_dir, quick_results), "tcfmp_p1")
+    cfg = r["policy_config"]
+    assert cfg["type"] == "tcfmp" and cfg["use_text"] is True and cfg["instruction"] == P1
+    assert cfg["solver"] == "heun" and cfg["guidance_scale"] == 3.0 and cfg["cfg_drop_prob"] > 0
+    assert r["instruction"] == P1
+
+
+def test_quick_fmp(bench_dir, quick_results):
+    r = _check_schema(_quick_run("fmp", bench_dir, quick_results), "fmp")
+    cfg = r["policy_config"]
+    assert cfg["type"] == "tcfmp" and cfg["use_text"] is False and cfg["cfg_drop_prob"] == 0
+    assert cfg["solver"] == "euler"
+    # FMP keeps TC-FMP's default step count (configs/pusht_state_cpu.json).
+    tcfmp_cfg = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    assert cfg["num_inference_steps"] == tcfmp_cfg["num_inference_steps"]
+
+
+def test_quick_diffusion(bench_dir, quick_results):
+    r = _check_schema(_quick_run("diffusion", bench_dir, quick_results), "diffusion")
+    cfg = r["policy_config"]
+    assert cfg["type"] == "diffusion"
+    assert (cfg["horizon"], cfg["n_action_steps"], cfg["n_obs_steps"]) == (16, 8, 2)
+    assert cfg["noise_scheduler_type"] == "DDIM" and cfg["num_inference_steps"] == 2
+    assert r["diffusion_inference_steps"] == 2
+    assert cfg["pretrained_backbone_weights"] is None and cfg["use_group_norm"] is True
+
+
+def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
+    for method in QUICK_METHODS:
+        _quick_run(method, bench_dir, quick_results)
+    results = bench_dir / "results"
+    # A killed run's partial file is not a result; a latency file is rendered generically.
+    partial = results / "pusht" / "state" / "tcfmp_p2" / "seed0_host_20260101T000000Z.partial.json"
+    partial.parent.mkdir(parents=True, exist_ok=True)
+    partial.write_text(
+        json.dumps({"method": "tcfmp_p2", "mode": "state", "complete": False, "checkpoints": []})
+    )
+    (results / "latency.json").write_text(json.dumps([
+        {"name": "tcfmp-heun3", "method": "tcfmp", "size": "cpu", "solver": "heun", "steps": 3,
+         "passes_per_chunk": 6, "median_ms": 12.5, "p90_ms": 14.0, "ratio_to_ddpm100": 0.07},
+    ]))
+    out = tmp_path / "BENCHMARKS.md"
+    cmd = [sys.executable, str(REPORT), "--results", str(results), "--out", str(out), "--include-quick"]
+    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    text = out.read_text()
+    state, image = text.split("## Image-based PushT")
+    assert "ours, not in the paper" in state and "--quick" in state
+    state_table = state.split("\nCells:")[0]  # the results table only
+    rows = {
+        line.split(" | ")[0].lstrip("| "): line for line in state_table.splitlines() if line.startswith("| ")
+    }
+    for label in ("TC-FMP, P1", "Flow Matching Policy (FMP)", "Diffusion Policy (LeRobot `diffusion`)"):
+        assert label in rows, f"missing row {label}"
+        assert "| 1 (0) | 4 | 2 x 2 (50-step episodes) |" in rows[label], rows[label]
+    for label in ("TC-FMP, P2", "TC-FMP, P3", "TC-FMP, P4"):
+        assert "| not run |" in rows[label], rows[label]
+    assert "| not implemented |" in rows["Streaming Flow Policy"]
+    assert "DDIM-2" in rows["Diffusion Policy (LeRobot `diffusion`)"]
+    assert "fewer than 5 checkpoints" in state
+    settings = state.split("Training settings")[1].split("Paper reference")[0]
+    assert "| Diffusion Policy (LeRobot `diffusion`) | [16, 32] | 8 | adam |" in settings
+    assert "| TC-FMP, P1 | [16, 32] | 8 | adamw |" in settings
+    # Paper reference rows, with the caveats.
+    assert "| Diffusion Policy | 91.8 | 96.0 | 7 s |" in text
+    assert "| Flow Matching Policy | 84.5 | 86.6 | 4 s |" in text
+    assert "| Streaming Flow Policy | 89.5 | 91.9 | 1 s |" in text
+    assert "89.2 to 95.9" in text and "91.3 to 100.0" in text and "1 seed x 10 rollouts" in text
+    assert "P2 and P3" in text
+    assert "bash benchmarks/sweep.sh" in state and "--method tcfmp_p1 --mode state --seed S --quick" in state
+    # Image mode: nothing ran.
+    image_table = image.split("Paper reference")[0]
+    assert image_table.count("| not run |") == 6 and "| not implemented |" in image_table
+    # Latency table and plot.
+    assert "## Inference latency" in text and "tcfmp-heun3" in text and "ratio_to_ddpm100" in text
+    png = results / "return_by_prompt.png"
+    assert png.is_file() and png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+    # The numbers: with one seed, the cell is the run's own mean of (all, < 5) checkpoints.
+    r = json.loads(quick_results["tcfmp_p1"].read_text())
+    expected = 100 * sum(c["avg_max_reward"] for c in r["checkpoints"]) / len(r["checkpoints"])
+    assert f"| {expected:.1f} (1 seed) |" in rows["TC-FMP, P1"]
+
+    # Without --include-quick the quick results are ignored.
+    out2 = tmp_path / "B2.md"
+    proc = subprocess.run([sys.executable, str(REPORT), "--results", str(results), "--out", str(out2)],
+                          cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    assert "from 0 result files" in out2.read_text() and "(1 seed)" not in out2.read_text()
+
+
+def test_report_statistics():
+    assert report_module.top_k_mean([1, 2, 3]) == 2  # fewer than 5: mean of all
+    assert report_module.top_k_mean([0, 10, 9, 8, 7, 6, 1]) == 8  # mean of the 5 highest
+    runs = []
+    for seed, values in enumerate(([0.5, 0.9, 0.7], [0.6, 0.8, 1.0])):
+        runs.append({"seed": seed, "steps": 6, "batch_size": 8, "policy_config": {"type": "tcfmp"},
+                     "checkpoints": [{"avg_max_reward": v, "pc_success": 100 * v, "eval_ep_s": 1.0,
+                                      "n_episodes": 10} for v in values]})
+    cell = report_module.aggregate(runs)
+    assert math.isclose(cell["reward_top5"]["mean"], (70 + 80) / 2)
+    assert math.isclose(cell["reward_best"]["mean"], (90 + 100) / 2)
+    assert math.isclose(cell["reward_best"]["std"], math.sqrt(50))  # sample std of 90, 100
+    assert (cell["reward_best"]["min"], cell["reward_best"]["max"]) == (90, 100)
+
+
+def test_sweep_skips_finished_runs(tmp_path):
+    out = tmp_path / "results"
+    done = out / "pusht" / "state" / "fmp"
+    done.mkdir(parents=True)
+    (done / "seed0_host_20260101T000000Z.json").write_text("{}")
+    (done / "seed1_host_20260101T000000Z.partial.json").write_text("{}")
+    env = dict(_env(), OUT=str(out), SEEDS="0 1", METHODS="fmp diffusion", PYTHON="echo", REPORT="0",
+               STEPS="20", CHECKPOINTS="2", EPISODES="3")
+    proc = subprocess.run(
+        ["bash", str(SWEEP)], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60
+    )
+    assert proc.returncode == 0, proc.stderr
+    launched = [line for line in proc.stdout.splitlines() if "pusht_comparison.py" in line]
+    assert len(launched) == 3, launched  # fmp seed 0 is done; a partial file does not count
+    assert not any("--method fmp --seed 0 " in line for line in launched)
+    assert any("--method fmp --seed 1 " in line for line in launched)
+    for line in launched:
+        assert "--steps 20" in line and "--checkpoints 2" in line and "--episodes 3" in line, line
