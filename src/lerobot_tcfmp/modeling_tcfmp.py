@@ -142,7 +142,7 @@ class TCFMPPolicy(PreTrainedPolicy):
         observations (B, S, ...))."""
         texts = self._instructions(batch, batch[OBS_STATE].shape[0])
         if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
-            obs = {k: torch.stack(list(self._queues[k]), dim=1) for k in self._queues if k != ACTION}
+            obs = self._queued_observations()
         else:
             obs = self._stack_images(batch, add_time_dim=True)
         return self._generate(obs, texts, noise)
@@ -159,12 +159,16 @@ class TCFMPPolicy(PreTrainedPolicy):
         # The env pipeline carries an `action: None` entry: never queue it as an action.
         self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
         if len(self._queues[ACTION]) == 0:
-            obs = {k: torch.stack(list(self._queues[k]), dim=1) for k in self._queues if k != ACTION}
+            obs = self._queued_observations()
             actions = self._generate(obs, texts, noise)  # (B, H_a, A)
             self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
         return self._queues[ACTION].popleft()
 
     # ---- helpers ----------------------------------------------------------------------------------
+    def _queued_observations(self) -> dict[str, Tensor]:
+        """The H_o queued observations, stacked on a time axis: (B, S, ...)."""
+        return {k: torch.stack(list(q), dim=1) for k, q in self._queues.items() if k != ACTION}
+
     def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
         text_emb = None
         if self.config.use_text:

@@ -26,8 +26,8 @@ def _column(dataset: LeRobotDataset, key: str) -> Tensor:
             rows = dataset.hf_dataset[start : start + 1024][key]  # float (C, H, W) in [0, 1]
             images.append((torch.stack(rows) * 255).round().to(torch.uint8))
         return torch.cat(images)
-    table = dataset.hf_dataset.data.table if hasattr(dataset.hf_dataset.data, "table") else None
-    column = (table or dataset.hf_dataset.data).column(key).combine_chunks()
+    column = dataset.hf_dataset.data.column(key).combine_chunks()
+    # fixed-size list columns (vectors) flatten to their values; scalar columns are already flat
     values = column.flatten().to_numpy(zero_copy_only=False) if hasattr(column, "flatten") else column.to_numpy()
     return torch.from_numpy(np.array(values).reshape(len(column), *feature["shape"]))  # copy: writable
 
