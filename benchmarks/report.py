@@ -58,6 +58,11 @@ LATENCY_COLUMNS = ("name", "method", "size", "solver", "steps", "passes_per_chun
                    "ratio_to_ddpm100")
 PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp")
 PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP"}
+# Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
+COMPARISONS = (
+    ("tcfmp_p2", "tcfmp_p1"), ("tcfmp_p3", "tcfmp_p1"), ("tcfmp_p4", "tcfmp_p1"),
+    ("tcfmp_p1", "fmp"), ("tcfmp_p4", "fmp"), ("fmp", "diffusion"), ("tcfmp_p4", "diffusion"),
+)
 
 
 # ----------------------------------------------------------------------------------------------- loading
@@ -144,6 +149,47 @@ def sampler_description(run: dict) -> str:
     return str(cfg.get("type", "?"))
 
 
+def difference(a: dict, b: dict) -> dict:
+    """Difference of two cells' seed means, with the standard error of that difference
+    (sqrt(s_a^2 / n_a + s_b^2 / n_b), Welch's form; None unless both cells have >= 2 seeds)."""
+    diff = a["mean"] - b["mean"]
+    se = None
+    if a["std"] is not None and b["std"] is not None:
+        se = (a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]) ** 0.5
+    return {"diff": diff, "se": se}
+
+
+def verdict(d: dict) -> str:
+    if d["se"] is None:
+        return "spread not measured (1 seed)"
+    if d["se"] == 0:
+        return "no spread" if d["diff"] == 0 else "differs (zero spread)"
+    z = d["diff"] / d["se"]
+    if abs(z) < 2:
+        return f"within the spread ({z:+.1f} SE)"
+    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE)"
+
+
+def comparison_table(cells: dict[str, dict]) -> list[str]:
+    """Pairwise differences behind the paper's claims, against the spread over training seeds."""
+    rows = []
+    for a, b in COMPARISONS:
+        if a not in cells or b not in cells:
+            continue
+        r = difference(cells[a]["reward_top5"], cells[b]["reward_top5"])
+        sc = difference(cells[a]["success_top5"], cells[b]["success_top5"])
+        se = "" if r["se"] is None else f"{r['se']:.1f}"
+        sse = "" if sc["se"] is None else f" ± {sc['se']:.1f}"
+        rows.append(f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
+                    f"{verdict(r)} | {sc['diff']:+.1f}{sse} |")
+    if not rows:
+        return []
+    return ["", "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
+            "error of the difference of the two seed means; 'within the spread' = less than 2 SE):", "",
+            "| comparison | avg max reward x100 | SE | verdict | success % ± SE |", "|---|---|---|---|---|",
+            *rows]
+
+
 def fmt_spread(s: dict, digits: int = 1) -> str:
     if s["n"] == 1:
         return f"{s['mean']:.{digits}f} (1 seed)"
@@ -221,6 +267,7 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str) ->
         lines += ["", "Training data: the PushT human demonstrations (pusht_cchi_v7_replay), "
                   f"{fmt_set(data)} episodes (206 = all of them, as LeRobot trains; the Diffusion Policy "
                   "paper used the first 90)."]
+    lines += comparison_table(cells)
     lines += settings_table(by_method, methods)
     lines += ["", "Paper reference, TC-FMP paper Table I (image-based PushT; 1 seed x 10 rollouts per "
               "checkpoint, mean of the 5 best of 10 checkpoints):", "",
@@ -300,7 +347,41 @@ def latency_table(path: Path) -> list[str]:
     lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
     lines += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
     lines += ["", f"From `{path.as_posix()}` (written by `benchmarks/latency.py`).", ""]
+    lines += latency_ratios(rows)
+    training = data.get("training") if isinstance(data, dict) else None
+    if training:
+        lines += ["Training throughput (same run, image config, random batch already in memory; median of the timed "
+                  "forward + backward + AdamW steps after one warm-up step):",
+                  "", "| method | down_dims | batch | s / step | samples / s |", "|---|---|---|---|---|"]
+        lines += [f"| {t.get('method')} | {t.get('down_dims')} | {t.get('batch_size')} | "
+                  f"{t.get('step_s', float('nan')):.2f} | {t.get('samples_per_s', float('nan')):.1f} |"
+                  for t in training]
+        lines.append("")
     return lines
+
+
+def latency_ratios(rows: list[dict]) -> list[str]:
+    """TC-FMP (Heun + CFG) per-chunk time against DDPM-100 and against FMP Euler at equal steps."""
+    out = []
+    for size in dict.fromkeys(r.get("size") for r in rows if r.get("size")):
+        sized = [r for r in rows if r.get("size") == size and "median_ms" in r]
+        ddpm = next((r for r in sized if r.get("method") == "diffusion" and r.get("steps") == 100), None)
+        fmp = {r["steps"]: r for r in sized if r.get("method") == "fmp"}
+        for r in sized:
+            if r.get("method") != "tcfmp" or r.get("solver") != "heun":
+                continue
+            ref = fmp.get(r.get("steps"))
+            out.append(
+                f"| {size} | {r['name']} | {r['median_ms']:.1f} | "
+                + (f"{r['median_ms'] / ddpm['median_ms']:.3f}" if ddpm else "not measured") + " | "
+                + (f"{ref['median_ms']:.1f} | {r['median_ms'] / ref['median_ms']:.2f}" if ref
+                   else "not measured | not measured") + " |")
+    if not out:
+        return []
+    return ["TC-FMP per-chunk median against Diffusion Policy DDPM-100 and FMP Euler with the same number "
+            "of steps, same size, same run:", "",
+            "| size | TC-FMP | median ms | x DDPM-100 | FMP Euler, same steps, ms | x FMP |",
+            "|---|---|---|---|---|---|", *out, ""]
 
 
 def embedded_markdown(path: Path, title: str) -> list[str]:

@@ -216,3 +216,32 @@ def test_sweep_skips_finished_runs(tmp_path):
     assert any("--method fmp --seed 1 " in line for line in launched)
     for line in launched:
         assert "--steps 20" in line and "--checkpoints 2" in line and "--episodes 3" in line, line
+
+
+def test_report_differences_against_spread():
+    a = {"mean": 60.0, "std": 3.0, "n": 3, "min": 57.0, "max": 63.0}
+    b = {"mean": 50.0, "std": 4.0, "n": 3, "min": 46.0, "max": 54.0}
+    d = report_module.difference(a, b)
+    assert math.isclose(d["diff"], 10.0)
+    assert math.isclose(d["se"], math.sqrt(9 / 3 + 16 / 3))  # Welch standard error of the difference
+    assert report_module.verdict(d).startswith("higher")
+    assert report_module.verdict(report_module.difference(b, a)).startswith("lower")
+    close = dict(a, mean=52.0)
+    assert report_module.verdict(report_module.difference(close, b)).startswith("within the spread")
+    one_seed = {"mean": 60.0, "std": None, "n": 1, "min": 60.0, "max": 60.0}
+    assert report_module.difference(one_seed, b)["se"] is None
+    assert "not measured" in report_module.verdict(report_module.difference(one_seed, b))
+
+
+def test_report_latency_ratios():
+    rows = [
+        {"name": "DP DDPM-100", "method": "diffusion", "size": "ours", "steps": 100, "median_ms": 500.0},
+        {"name": "FMP Euler-2", "method": "fmp", "size": "ours", "steps": 2, "median_ms": 20.0},
+        {"name": "TC-FMP Heun-2", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 2,
+         "median_ms": 50.0},
+        {"name": "TC-FMP Heun-3", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 3,
+         "median_ms": 70.0},
+    ]
+    lines = report_module.latency_ratios(rows)
+    assert "| ours | TC-FMP Heun-2 | 50.0 | 0.100 | 20.0 | 2.50 |" in lines
+    assert "| ours | TC-FMP Heun-3 | 70.0 | 0.140 | not measured | not measured |" in lines
