@@ -1,12 +1,14 @@
 """TC-FMP: a text-conditioned flow-matching visuomotor policy, as a LeRobot 0.6.1 plugin.
 
-Importing this package registers the `tcfmp` policy config with LeRobot and the bimanual
+Importing this package registers the `tcfmp` policy config (and `sfp`, the Streaming Flow Policy
+baseline, `lerobot_tcfmp.sfp`) with LeRobot and the bimanual
 insertion task (gym id `lerobot_tcfmp/BimanualInsertion-v0`, LeRobot env type
 `bimanual_insertion`). Heavy dependencies (sentence-transformers, mujoco) load lazily.
 """
 
 from lerobot_tcfmp import envs  # noqa: F401  (registers the gym env and its EnvConfig)
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 
-__all__ = ["TCFMPConfig"]
+__all__ = ["SFPConfig", "TCFMPConfig"]
 __version__ = "0.1.0"

@@ -13,7 +13,6 @@ Shape letters: B batch, S = H_o observation steps, N cameras, T = H_p chunk leng
 import logging
 from collections import deque
 
-import einops
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
@@ -21,14 +20,16 @@ from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import populate_queues
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
+from lerobot_tcfmp.checkpoint import load_safetensors_strict
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.flow import guidance, paths, solvers
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
+from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
 from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D, VelocityNetwork
-from lerobot_tcfmp.nn.vision import ResNetKeypointEncoder
+from lerobot_tcfmp.queues import check_batch_size, make_queues, queued_observations
 
 TASK = "task"
 
@@ -62,28 +63,8 @@ class TCFMPPolicy(PreTrainedPolicy):
 
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        """LeRobot's loader, with a corrupt file and missing/unexpected weights turned into clear errors
-        (LeRobot loads with strict=False and only logs missing keys)."""
-        try:
-            model = super()._load_as_safetensor(model, model_file, map_location, strict=False)
-        except Exception as e:  # safetensors raises its own error types for truncated/garbled files
-            raise ValueError(
-                f"Could not read the TC-FMP weights {model_file}: {e}. The checkpoint is corrupt or truncated; "
-                "re-download it (from_pretrained(..., force_download=True)) or re-save it from training."
-            ) from e
-        from safetensors import safe_open
-
-        with safe_open(model_file, framework="pt") as f:
-            saved = set(f.keys())
-        expected = set(model.state_dict())
-        missing, unexpected = sorted(expected - saved), sorted(saved - expected)
-        if missing or unexpected:
-            raise ValueError(
-                f"{model_file} does not match this TC-FMP config: missing {missing[:5]}"
-                f"{'...' if len(missing) > 5 else ''}, unexpected {unexpected[:5]}"
-                f"{'...' if len(unexpected) > 5 else ''}. Load it with the config.json saved next to it."
-            )
-        return model
+        """LeRobot's loader, with a corrupt file and missing/unexpected weights turned into clear errors."""
+        return load_safetensors_strict(super()._load_as_safetensor, model, model_file, map_location, "TC-FMP")
 
     # ---- LeRobot contract -------------------------------------------------------------------------
     def get_optim_params(self) -> dict:
@@ -96,14 +77,7 @@ class TCFMPPolicy(PreTrainedPolicy):
 
     def reset(self) -> None:
         """Clear the observation and action queues; call on every `env.reset()`."""
-        self._queues = {
-            OBS_STATE: deque(maxlen=self.config.n_obs_steps),
-            ACTION: deque(maxlen=self.config.n_action_steps),
-        }
-        if self.config.image_features:
-            self._queues[OBS_IMAGES] = deque(maxlen=self.config.n_obs_steps)
-        if self.config.env_state_feature:
-            self._queues[OBS_ENV_STATE] = deque(maxlen=self.config.n_obs_steps)
+        self._queues = make_queues(self.config)
 
     @property
     def inference_model(self) -> "TCFMPModel":
@@ -166,8 +140,7 @@ class TCFMPPolicy(PreTrainedPolicy):
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _queued_observations(self) -> dict[str, Tensor]:
-        """The H_o queued observations, stacked on a time axis: (B, S, ...)."""
-        return {k: torch.stack(list(q), dim=1) for k, q in self._queues.items() if k != ACTION}
+        return queued_observations(self._queues)
 
     def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
         text_emb = None
@@ -212,17 +185,7 @@ class TCFMPPolicy(PreTrainedPolicy):
 
     def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
         """Add observation.images = the cameras stacked on a camera axis: (B, [S,] N, C, H, W)."""
-        if not self.config.image_features:
-            return batch
-        batch = dict(batch)  # shallow copy: never modify the caller's batch
-        images = []
-        for key in self.config.image_features:
-            if key not in batch:
-                raise KeyError(f"Missing camera `{key}` in the batch; the policy was configured with it.")
-            img = batch[key]
-            images.append(img.unsqueeze(1) if add_time_dim and img.ndim == 4 else img)
-        batch[OBS_IMAGES] = torch.stack(images, dim=-4)
-        return batch
+        return stack_cameras(batch, self.config.image_features, add_time_dim)
 
     def _check_step_shapes(self, batch: dict) -> None:
         expected = self.config.robot_state_feature.shape[0]
@@ -251,12 +214,7 @@ class TCFMPPolicy(PreTrainedPolicy):
                     f"Render the env at the training size, e.g. for gym-pusht `--env.observation_height="
                     f"{ft.shape[1]} --env.observation_width={ft.shape[2]}`."
                 )
-        queued = self._queues[OBS_STATE]
-        if len(queued) > 0 and queued[-1].shape[0] != state.shape[0]:
-            raise ValueError(
-                f"The batch size changed from {queued[-1].shape[0]} to {state.shape[0]} within an episode: "
-                "call `policy.reset()` when the environments are reset."
-            )
+        check_batch_size(self._queues, state.shape[0])
 
 
 class TCFMPModel(nn.Module):
@@ -265,32 +223,8 @@ class TCFMPModel(nn.Module):
     def __init__(self, config: TCFMPConfig):
         super().__init__()
         self.config = config
-        obs_dim = config.robot_state_feature.shape[0]
-        if config.image_features:
-            image_shape = next(iter(config.image_features.values())).shape
-            n_cams = len(config.image_features)
-
-            def encoder():
-                return ResNetKeypointEncoder(
-                    image_shape=image_shape,
-                    backbone=config.vision_backbone,
-                    pretrained_weights=config.pretrained_backbone_weights,
-                    use_group_norm=config.use_group_norm,
-                    freeze_backbone=config.freeze_backbone,
-                    crop_shape=config.crop_shape,
-                    crop_is_random=config.crop_is_random,
-                    num_keypoints=config.spatial_softmax_num_keypoints,
-                )
-
-            if config.use_separate_rgb_encoder_per_camera:
-                self.rgb_encoder = nn.ModuleList([encoder() for _ in range(n_cams)])
-                obs_dim += self.rgb_encoder[0].feature_dim * n_cams
-            else:
-                self.rgb_encoder = encoder()
-                obs_dim += self.rgb_encoder.feature_dim * n_cams
-        if config.env_state_feature:
-            obs_dim += config.env_state_feature.shape[0]
-        cond_dim = obs_dim * config.n_obs_steps
+        self.obs_encoder = observation_encoder_from_config(config)
+        cond_dim = self.obs_encoder.output_dim
         if config.use_text:
             cond_dim += config.text_embed_dim
             self.null_text_embedding = nn.Parameter(torch.zeros(config.text_embed_dim))
@@ -310,27 +244,7 @@ class TCFMPModel(nn.Module):
     def encode_observations(self, batch: dict[str, Tensor]) -> Tensor:
         """observation.state (B, S, Ds) [+ observation.images (B, S, N, C, H, W)]
         [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim)."""
-        state = batch[OBS_STATE]
-        if state.ndim != 3 or state.shape[1] != self.config.n_obs_steps:
-            raise ValueError(
-                f"`{OBS_STATE}` must be (B, n_obs_steps={self.config.n_obs_steps}, D), got {tuple(state.shape)}. "
-                "With a LeRobot dataset this comes from `observation_delta_indices`."
-            )
-        batch_size, n_steps = state.shape[:2]
-        feats = [state]
-        if self.config.image_features:
-            images = batch[OBS_IMAGES]
-            if self.config.use_separate_rgb_encoder_per_camera:
-                per_cam = einops.rearrange(images, "b s n ... -> n (b s) ...")
-                img = torch.cat([enc(x) for enc, x in zip(self.rgb_encoder, per_cam, strict=True)])
-                img = einops.rearrange(img, "(n b s) d -> b s (n d)", b=batch_size, s=n_steps)
-            else:
-                img = self.rgb_encoder(einops.rearrange(images, "b s n ... -> (b s n) ..."))
-                img = einops.rearrange(img, "(b s n) d -> b s (n d)", b=batch_size, s=n_steps)
-            feats.append(img)
-        if self.config.env_state_feature:
-            feats.append(batch[OBS_ENV_STATE])
-        return torch.cat(feats, dim=-1).flatten(start_dim=1)  # (B, S, obs_dim) -> (B, S * obs_dim)
+        return self.obs_encoder(batch)
 
     def conditioning(self, obs_cond: Tensor, text_emb: Tensor | None) -> Tensor:
         """Conditioning vector c = [observation features, text embedding]; None text -> null embedding."""

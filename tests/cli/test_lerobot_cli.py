@@ -14,6 +14,11 @@ TINY = [
     "--policy.time_embed_dim=32",
     "--policy.num_inference_steps=2",
 ]
+POLICY_FLAGS = {
+    "tcfmp": ["--policy.type=tcfmp", "--policy.instruction=Push the T-shaped gray block to goal zone in green.",
+              *TINY],
+    "sfp": ["--policy.type=sfp", "--policy.hidden_dims=[32,32]", "--policy.time_embed_dim=16"],
+}
 
 
 def _env() -> dict:
@@ -33,27 +38,27 @@ def _bin(name: str) -> str:
     return str(Path(sys.executable).parent / name)
 
 
+STATE = ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], [])
+IMAGE = ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96",
+                          "--env.observation_width=96"], ["--policy.crop_shape=[84,84]"])
+
+
 @pytest.mark.parametrize(
-    "mode,train_steps,convert_flags,eval_flags,extra",
-    [
-        ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], []),
-        ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96", "--env.observation_width=96"], ["--policy.crop_shape=[84,84]"]),
-    ],
+    "policy,mode,train_steps,convert_flags,eval_flags,extra",
+    [("tcfmp", *STATE), ("tcfmp", *IMAGE), ("sfp", *STATE)],
 )
-def test_train_then_eval_pusht(tmp_path, mode, train_steps, convert_flags, eval_flags, extra):
+def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flags, eval_flags, extra):
     data = tmp_path / "data"
     _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags], tmp_path)
     train_dir = tmp_path / "train"
     _run(
         [
             _bin("lerobot-train"),
-            "--policy.type=tcfmp",
             "--dataset.repo_id=local/pusht",
             f"--dataset.root={data}",
             "--dataset.video_backend=pyav",
             "--policy.push_to_hub=false",
             "--policy.device=cpu",
-            "--policy.instruction=Push the T-shaped gray block to goal zone in green.",
             f"--steps={train_steps}",
             "--batch_size=8",
             f"--save_freq={train_steps}",
@@ -61,14 +66,14 @@ def test_train_then_eval_pusht(tmp_path, mode, train_steps, convert_flags, eval_
             "--num_workers=0",
             f"--output_dir={train_dir}",
             "--wandb.enable=false",
-            *TINY,
+            *POLICY_FLAGS[policy],
             *extra,
         ],
         tmp_path,
     )
     ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
     assert (ckpt / "model.safetensors").is_file() and (ckpt / "config.json").is_file()
-    assert json.loads((ckpt / "config.json").read_text())["type"] == "tcfmp"
+    assert json.loads((ckpt / "config.json").read_text())["type"] == policy
 
     eval_dir = tmp_path / "eval"
     _run(

@@ -1,0 +1,1 @@
+"""Streaming Flow Policy (SFP), the TC-FMP paper's fastest baseline, as the LeRobot policy type `sfp`."""

@@ -1,0 +1,193 @@
+"""Streaming Flow Policy (LeRobot type `sfp`): the actions are the flow's own trajectory.
+
+Training: from each sample's action window take the n_action_steps + 1 actions from the current step,
+xi = their piecewise-linear interpolant over tau in [0, 1]; draw tau ~ U[0, 1] and
+a = xi(tau) + sigma0 exp(-k tau) eps; regress v(a, tau | obs) on xi'(tau) - k (a - xi(tau))
+(`lerobot_tcfmp.flow.streaming`). Inference: encode the observations once, start from the action the
+previous chunk ended at (from the robot state after a reset), and take Euler steps of
+1 / n_action_steps in tau: each step's end point is the next action. One small-MLP pass per action
+(times `integration_steps_per_action`), one observation encoding per chunk.
+
+Shape letters: B batch, S = H_o observation steps, A action dim.
+"""
+
+import torch
+import torch.nn.functional as F  # noqa: N812
+from torch import Tensor, nn
+
+from lerobot.policies.pretrained import PreTrainedPolicy
+from lerobot.policies.utils import populate_queues
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+
+from lerobot_tcfmp.checkpoint import load_safetensors_strict
+from lerobot_tcfmp.flow import streaming
+from lerobot_tcfmp.nn.embeddings import TimeEmbedding
+from lerobot_tcfmp.nn.film_mlp import FiLMMLP
+from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
+from lerobot_tcfmp.queues import check_batch_size, make_queues, queued_observations
+from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
+
+
+class SFPPolicy(PreTrainedPolicy):
+    """LeRobot shell of SFP: observation queues, the streamed action queue, the chunk-to-chunk carry."""
+
+    config_class = SFPConfig
+    name = "sfp"
+
+    def __init__(self, config: SFPConfig, dataset_stats: dict | None = None, **kwargs):
+        """`dataset_stats` (from `make_policy` in training) fixes the state -> action map of the first
+        flow start; a loaded checkpoint carries it in its weights."""
+        super().__init__(config)
+        config.validate_features()
+        self.config = config
+        self.model = SFPModel(config)
+        if dataset_stats is not None:
+            self.model.set_state_to_action_map(dataset_stats)
+        self._queues: dict = {}
+        self._carry: Tensor | None = None
+        self.reset()
+
+    @classmethod
+    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
+        return load_safetensors_strict(super()._load_as_safetensor, model, model_file, map_location, "SFP")
+
+    def get_optim_params(self) -> list:
+        return [p for p in self.model.parameters() if p.requires_grad]
+
+    def reset(self) -> None:
+        """Clear the queues and the carried action; call on every `env.reset()`."""
+        self._queues = make_queues(self.config)
+        self._carry = None
+
+    def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
+        """Streaming-flow loss; batch as for TC-FMP (observations (B, S, ...), action (B, horizon, A))."""
+        losses = self.model.compute_loss(self._stack_images(batch, add_time_dim=self.config.n_obs_steps == 1))
+        info = {"sfp_loss": losses.mean().item()}
+        if reduction == "none":
+            return losses, info
+        if reduction != "mean":
+            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}.")
+        return losses.mean(), info
+
+    @torch.no_grad()
+    def predict_action_chunk(self, batch: dict, start: Tensor | None = None, **kwargs) -> Tensor:
+        """(B, H_a, A) actions from observations (B, S, ...), starting at `start` (B, A) (normalised
+        action units) or at the current state."""
+        obs = self._stack_images(batch, add_time_dim=True)
+        actions, _ = self.model.stream(obs, start)
+        return actions
+
+    @torch.no_grad()
+    def select_action(self, batch: dict, **kwargs) -> Tensor:
+        """(B, A) action for this step; a new chunk of H_a actions is streamed every H_a steps."""
+        batch = self._stack_images(batch, add_time_dim=False)
+        self._check_step_shapes(batch)
+        self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
+        if len(self._queues[ACTION]) == 0:
+            obs = queued_observations(self._queues)
+            actions, self._carry = self.model.stream(obs, self._carry)
+            self._queues[ACTION].extend(actions.transpose(0, 1))
+        return self._queues[ACTION].popleft()
+
+    def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
+        return stack_cameras(batch, self.config.image_features, add_time_dim)
+
+    def _check_step_shapes(self, batch: dict) -> None:
+        expected = {OBS_STATE: self.config.robot_state_feature.shape}
+        if self.config.env_state_feature is not None:
+            expected[OBS_ENV_STATE] = self.config.env_state_feature.shape
+        expected.update({k: ft.shape for k, ft in self.config.image_features.items()})
+        for key, shape in expected.items():
+            x = batch.get(key)
+            if x is None or x.ndim != len(shape) + 1 or tuple(x.shape[1:]) != tuple(shape):
+                raise ValueError(
+                    f"select_action expects `{key}` of shape (B, {', '.join(map(str, shape))}) for one step, got "
+                    f"{None if x is None else tuple(x.shape)}. Check the env's features_map / observation size."
+                )
+        check_batch_size(self._queues, batch[OBS_STATE].shape[0])
+
+
+class SFPModel(nn.Module):
+    """The maths of SFP: observation encoding, the streaming-flow loss, Euler streaming of actions."""
+
+    def __init__(self, config: SFPConfig):
+        super().__init__()
+        self.config = config
+        action_dim = config.action_feature.shape[0]
+        self.obs_encoder = observation_encoder_from_config(config)
+        self.time_embedding = TimeEmbedding(config.time_embed_dim)
+        self.velocity_net = FiLMMLP(
+            in_dim=action_dim,
+            cond_dim=self.obs_encoder.output_dim + config.time_embed_dim,
+            out_dim=action_dim,
+            hidden_dims=tuple(config.hidden_dims),
+        )
+        # Normalised state[:A] -> normalised action (identity until dataset statistics are given).
+        self.register_buffer("state_to_action_scale", torch.ones(action_dim))
+        self.register_buffer("state_to_action_offset", torch.zeros(action_dim))
+
+    def set_state_to_action_map(self, stats: dict) -> None:
+        """Fix the affine map between MIN_MAX-normalised state[:A] and action from the dataset stats."""
+        a = self.state_to_action_scale.shape[0]
+        try:
+            s_min, s_max = (torch.as_tensor(stats[OBS_STATE][k], dtype=torch.float32)[:a] for k in ("min", "max"))
+            a_min, a_max = (torch.as_tensor(stats[ACTION][k], dtype=torch.float32) for k in ("min", "max"))
+        except KeyError:
+            return  # no min/max statistics: keep the identity map
+        s_range = (s_max - s_min).clamp_min(1e-8)
+        a_range = (a_max - a_min).clamp_min(1e-8)
+        # s = (s_n + 1) s_range / 2 + s_min;  a_n = 2 (s - a_min) / a_range - 1.
+        self.state_to_action_scale.copy_(s_range / a_range)
+        self.state_to_action_offset.copy_(s_range / a_range + 2 * (s_min - a_min) / a_range - 1)
+
+    def velocity(self, a: Tensor, tau: Tensor, obs_cond: Tensor) -> Tensor:
+        """v(a, tau | obs): a (B, A), tau (B,), obs_cond (B, D) -> (B, A)."""
+        return self.velocity_net(a, torch.cat([obs_cond, self.time_embedding(tau)], dim=-1))
+
+    def compute_loss(self, batch: dict[str, Tensor]) -> Tensor:
+        """Per-sample loss (B,); samples whose trajectory point lies in the copy-padding are masked."""
+        actions = batch[ACTION]
+        if actions.ndim != 3 or actions.shape[1] != self.config.horizon:
+            raise ValueError(f"`{ACTION}` must be (B, horizon={self.config.horizon}, A), got {tuple(actions.shape)}.")
+        current = self.config.n_obs_steps - 1
+        knots = actions[:, current : current + self.config.n_action_steps + 1]  # (B, H_a + 1, A)
+        obs_cond = self.obs_encoder(batch)
+        b = actions.shape[0]
+        tau = torch.rand(b, device=actions.device, dtype=actions.dtype)
+        xi, xi_dot = streaming.piecewise_linear(knots, tau)
+        a = streaming.sample_conditional(xi, tau, self.config.sigma0, self.config.stabilization_gain,
+                                         torch.randn_like(xi))
+        target = streaming.target_velocity(a, xi, xi_dot, self.config.stabilization_gain)
+        loss = F.mse_loss(self.velocity(a, tau, obs_cond), target, reduction="none").mean(dim=-1)  # (B,)
+        if "action_is_pad" in batch:
+            pad = batch["action_is_pad"][:, current : current + self.config.n_action_steps + 1]
+            seg = (tau * self.config.n_action_steps).floor().long().clamp(max=self.config.n_action_steps - 1)
+            seg_pad = pad.gather(1, (seg + 1).unsqueeze(1)).squeeze(1)  # the segment's end is padding
+            loss = loss * (~seg_pad).to(loss.dtype)
+        return loss
+
+    def start_point(self, obs: dict[str, Tensor], carry: Tensor | None) -> Tensor:
+        if carry is not None:
+            return carry
+        state = obs[OBS_STATE][:, -1]  # (B, Ds), the current step
+        a = self.state_to_action_scale.shape[0]
+        if self.config.start_from_state:
+            return state[:, :a] * self.state_to_action_scale + self.state_to_action_offset
+        return torch.zeros(state.shape[0], a, device=state.device, dtype=state.dtype)
+
+    def stream(self, obs: dict[str, Tensor], carry: Tensor | None = None) -> tuple[Tensor, Tensor]:
+        """Observations (B, S, ...) -> (the H_a actions (B, H_a, A), the flow's end point (B, A))."""
+        obs_cond = self.obs_encoder(obs)
+        a = self.start_point(obs, carry)
+        if tuple(a.shape) != (obs_cond.shape[0], self.state_to_action_scale.shape[0]):
+            raise ValueError(f"The flow start must be (B, A) = {(obs_cond.shape[0], self.state_to_action_scale.shape[0])}, "
+                             f"got {tuple(a.shape)}.")
+        n_sub = self.config.integration_steps_per_action
+        dt = 1.0 / (self.config.n_action_steps * n_sub)
+        out = []
+        for i in range(self.config.n_action_steps):
+            out.append(a)  # a(tau_i): the action of step i
+            for j in range(n_sub):
+                tau = torch.full((a.shape[0],), (i * n_sub + j) * dt, device=a.device, dtype=a.dtype)
+                a = a + dt * self.velocity(a, tau, obs_cond)
+        return torch.stack(out, dim=1), a
