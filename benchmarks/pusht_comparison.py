@@ -12,6 +12,9 @@ One call = one (method, mode, seed) run:
 Methods (same data, steps, batch size, seed and eval seeds for all):
 - tcfmp_p1 .. tcfmp_p4: TC-FMP with the paper's prompt P1..P4 (text, CFG w = 3, Heun, config's steps);
 - fmp: the same network without text (`use_text=false`, `cfg_drop_prob=0`), Euler, same step count;
+- sfp: Streaming Flow Policy (policy type `sfp` of this package): same observations, horizons, image
+  encoder and optimiser preset; its velocity network is a FiLM MLP over one action (`SFP_HIDDEN_DIMS`),
+  so "the same widths" does not apply: the result file records its parameter count;
 - diffusion: LeRobot's built-in diffusion policy, classic PushT recipe, the same U-Net widths.
 
     python benchmarks/pusht_comparison.py --method tcfmp_p1 --mode state --seed 0
@@ -58,7 +61,8 @@ PROMPTS = {
     "tcfmp_p3": "Push the gray block to goal zone in green.",
     "tcfmp_p4": "Push the T-shaped gray block to goal zone in green.",
 }
-METHODS = (*PROMPTS, "fmp", "diffusion")
+METHODS = (*PROMPTS, "fmp", "sfp", "diffusion")
+SFP_HIDDEN_DIMS = [512, 512, 512]
 MODE_CONFIGS = {
     "state": REPO_ROOT / "configs/pusht_state_cpu.json",
     "image": REPO_ROOT / "configs/pusht_image.json",
@@ -71,7 +75,8 @@ DEFAULT_EVAL_EPISODES = 50
 
 # --quick: a smoke test of the whole pipeline, never a result.
 QUICK = {"episodes_converted": 3, "steps": 4, "checkpoints": 2, "eval_episodes": 2, "batch_size": 8,
-         "down_dims": [16, 32], "diffusion_inference_steps": 2, "max_episode_steps": 50}
+         "down_dims": [16, 32], "diffusion_inference_steps": 2, "max_episode_steps": 50,
+         "sfp_hidden_dims": [32, 32]}
 
 
 def mode_defaults(mode: str) -> dict:
@@ -92,9 +97,15 @@ def dims_flag(dims: list[int]) -> str:
 
 
 def method_flags(
-    method: str, mode: str, down_dims: list[int], diffusion_inference_steps: int | None
+    method: str, mode: str, down_dims: list[int], diffusion_inference_steps: int | None,
+    sfp_hidden_dims: list[int] = SFP_HIDDEN_DIMS,
 ) -> list[str]:
     """`tcfmp-train` policy flags of a method (everything except data, budget and output)."""
+    crop = ["--policy.crop_shape=[84,84]"] if mode == "image" else ["--policy.crop_shape=null"]
+    if method == "sfp":
+        return ["--policy.type=sfp", "--policy.push_to_hub=false", "--policy.horizon=16",
+                "--policy.n_action_steps=8", "--policy.n_obs_steps=2",
+                f"--policy.hidden_dims={dims_flag(sfp_hidden_dims)}", "--dataset.video_backend=pyav", *crop]
     if method in PROMPTS or method == "fmp":
         flags = [f"--config_path={MODE_CONFIGS[mode]}", f"--policy.down_dims={dims_flag(down_dims)}"]
         if method == "fmp":
@@ -112,7 +123,7 @@ def method_flags(
             f"--policy.down_dims={dims_flag(down_dims)}",
             "--dataset.video_backend=pyav",
         ]
-        flags += ["--policy.crop_shape=[84,84]"] if mode == "image" else ["--policy.crop_shape=null"]
+        flags += crop
         if diffusion_inference_steps is not None:
             # DDIM shares DDPM's forward (noising) process and beta schedule: training is unchanged,
             # only sampling takes `diffusion_inference_steps` steps instead of 100.
@@ -192,6 +203,21 @@ def write_json_atomic(path: Path, obj: dict) -> None:
     os.replace(tmp, path)
 
 
+def count_parameters(model_dir: Path) -> int:
+    """Number of weights in a checkpoint's model.safetensors (buffers included)."""
+    from safetensors import safe_open
+
+    with safe_open(str(model_dir / "model.safetensors"), framework="pt") as f:
+        return sum(_numel(f.get_slice(k).get_shape()) for k in f.keys())
+
+
+def _numel(shape) -> int:
+    n = 1
+    for d in shape:
+        n *= int(d)
+    return n
+
+
 def list_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
     ckpt_root = train_dir / "checkpoints"
     out = []
@@ -261,7 +287,8 @@ def run(args: argparse.Namespace) -> Path:
     save_freq = steps // n_ckpt
     train_cmd = [
         *tcfmp_train_command(),
-        *method_flags(args.method, args.mode, down_dims, diff_steps),
+        *method_flags(args.method, args.mode, down_dims, diff_steps,
+                      QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS),
         "--dataset.repo_id=local/pusht", f"--dataset.root={dataset_root}",
         f"--output_dir={train_dir}", f"--job_name={args.method}_{args.mode}_seed{args.seed}",
         f"--steps={steps}", f"--save_freq={save_freq}", f"--batch_size={batch_size}", f"--seed={args.seed}",
@@ -294,6 +321,7 @@ def run(args: argparse.Namespace) -> Path:
         "instruction": PROMPTS.get(args.method),
         "diffusion_inference_steps": diff_steps,
         "policy_config": json.loads((last_model / "config.json").read_text()),
+        "params": count_parameters(last_model),
         "optimizer": train_config.get("optimizer"),
         "scheduler": train_config.get("scheduler"),
         "train_command": ["tcfmp-train", *train_cmd[len(tcfmp_train_command()):]],

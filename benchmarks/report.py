@@ -38,7 +38,7 @@ METHOD_LABELS = {
     "tcfmp_p3": "TC-FMP, P3",
     "tcfmp_p4": "TC-FMP, P4",
 }
-NOT_IMPLEMENTED = {"sfp"}
+NOT_IMPLEMENTED: set[str] = set()
 PROMPTS = {
     "tcfmp_p1": "Push the block to goal zone.",
     "tcfmp_p2": "Push the gray block to goal zone.",
@@ -143,6 +143,9 @@ def sampler_description(run: dict) -> str:
         scheduler = cfg.get("noise_scheduler_type", "DDPM")
         steps = cfg.get("num_inference_steps") or cfg.get("num_train_timesteps")
         return f"{scheduler}-{steps}"
+    if cfg.get("type") == "sfp":
+        return (f"Euler, {cfg.get('n_action_steps')} x {cfg.get('integration_steps_per_action')} steps "
+                f"(1 per streamed action), sigma0={cfg.get('sigma0')}, k={cfg.get('stabilization_gain')}")
     if cfg.get("type") == "tcfmp":
         text = f"CFG w={cfg.get('guidance_scale')}" if cfg.get("use_text") else "no text"
         return f"{cfg.get('solver')} {cfg.get('num_inference_steps')} steps, {text}"
@@ -301,9 +304,12 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
     if not rows:
         return []
     return ["", "Training settings (from the checkpoints' config.json / train_config.json):", "",
-            "| Method | down_dims | batch | optimiser | lr | betas | weight decay | grad clip | scheduler | "
-            "EMA | train data episodes |",
-            "|---|---|---|---|---|---|---|---|---|---|---|", *rows]
+            "| Method | network widths | parameters | batch | optimiser | lr | betas | weight decay | grad clip | "
+            "scheduler | EMA | train data episodes |",
+            "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows,
+            "", "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
+            "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
+            "not in it); 'not recorded' for result files written before the count was added."]
 
 
 def _settings(run: dict) -> tuple[str, ...]:
@@ -311,8 +317,10 @@ def _settings(run: dict) -> tuple[str, ...]:
     sch = run.get("scheduler") or {}
     cfg = run.get("policy_config", {})
     scheduler = f"{sch.get('name') or sch.get('type', '?')}, {sch.get('num_warmup_steps', '?')} warm-up"
+    widths = cfg.get("hidden_dims") if cfg.get("type") == "sfp" else cfg.get("down_dims")
+    params = f"{run['params'] / 1e6:.2f} M" if run.get("params") else "not recorded"
     return (
-        str(cfg.get("down_dims")), str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
+        str(widths), params, str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
         str(opt.get("betas")), str(opt.get("weight_decay")), str(opt.get("grad_clip_norm")), scheduler,
         "yes" if cfg.get("use_ema") else "no", str(run.get("data", {}).get("episodes")),
     )

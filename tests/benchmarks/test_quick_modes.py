@@ -18,7 +18,7 @@ REPO_ROOT = Path(__file__).resolve().parents[2]
 RUNNER = REPO_ROOT / "benchmarks" / "pusht_comparison.py"
 REPORT = REPO_ROOT / "benchmarks" / "report.py"
 SWEEP = REPO_ROOT / "benchmarks" / "sweep.sh"
-QUICK_METHODS = ("tcfmp_p1", "fmp", "diffusion")
+QUICK_METHODS = ("tcfmp_p1", "fmp", "sfp", "diffusion")
 P1 = "Push the block to goal zone."
 
 sys.path.insert(0, str(REPO_ROOT / "benchmarks"))
@@ -64,7 +64,11 @@ def _check_schema(path: Path, method: str) -> dict:
     assert r["quick"] is True and r["complete"] is True
     assert r["steps"] == 4 and r["batch_size"] == 8 and r["n_checkpoints"] == 2 and r["save_freq"] == 2
     assert r["down_dims"] == [16, 32]
-    assert r["policy_config"]["down_dims"] == [16, 32]
+    if method == "sfp":
+        assert r["policy_config"]["hidden_dims"] == [32, 32]
+    else:
+        assert r["policy_config"]["down_dims"] == [16, 32]
+    assert isinstance(r["params"], int) and r["params"] > 0
     assert r["train_wall_s"] > 0 and r["eval_wall_s"] > 0
     assert r["train_command"][0] == "tcfmp-train" and "--seed=0" in r["train_command"]
     assert set(r["machine"]) >= {"hostname", "cpu_model", "cpu_cores", "torch", "device"}
@@ -109,6 +113,13 @@ def test_quick_fmp(bench_dir, quick_results):
     assert cfg["num_inference_steps"] == tcfmp_cfg["num_inference_steps"]
 
 
+def test_quick_sfp(bench_dir, quick_results):
+    r = _check_schema(_quick_run("sfp", bench_dir, quick_results), "sfp")
+    cfg = r["policy_config"]
+    assert cfg["type"] == "sfp" and (cfg["horizon"], cfg["n_action_steps"], cfg["n_obs_steps"]) == (16, 8, 2)
+    assert cfg["sigma0"] > 0 and cfg["start_from_state"] is True
+
+
 def test_quick_diffusion(bench_dir, quick_results):
     r = _check_schema(_quick_run("diffusion", bench_dir, quick_results), "diffusion")
     cfg = r["policy_config"]
@@ -144,17 +155,18 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     rows = {
         line.split(" | ")[0].lstrip("| "): line for line in state_table.splitlines() if line.startswith("| ")
     }
-    for label in ("TC-FMP, P1", "Flow Matching Policy (FMP)", "Diffusion Policy (LeRobot `diffusion`)"):
+    for label in ("TC-FMP, P1", "Flow Matching Policy (FMP)", "Streaming Flow Policy",
+                  "Diffusion Policy (LeRobot `diffusion`)"):
         assert label in rows, f"missing row {label}"
         assert "| 1 (0) | 4 | 2 x 2 (50-step episodes) |" in rows[label], rows[label]
     for label in ("TC-FMP, P2", "TC-FMP, P3", "TC-FMP, P4"):
         assert "| not run |" in rows[label], rows[label]
-    assert "| not implemented |" in rows["Streaming Flow Policy"]
+    assert "1 per streamed action" in rows["Streaming Flow Policy"]
     assert "DDIM-2" in rows["Diffusion Policy (LeRobot `diffusion`)"]
     assert "fewer than 5 checkpoints" in state
     settings = state.split("Training settings")[1].split("Paper reference")[0]
-    assert "| Diffusion Policy (LeRobot `diffusion`) | [16, 32] | 8 | adam |" in settings
-    assert "| TC-FMP, P1 | [16, 32] | 8 | adamw |" in settings
+    assert re.search(r"\| Diffusion Policy \(LeRobot `diffusion`\) \| \[16, 32\] \| [0-9.]+ M \| 8 \| adam \|", settings)
+    assert re.search(r"\| TC-FMP, P1 \| \[16, 32\] \| [0-9.]+ M \| 8 \| adamw \|", settings)
     # Paper reference rows, with the caveats.
     assert "| Diffusion Policy | 91.8 | 96.0 | 7 s |" in text
     assert "| Flow Matching Policy | 84.5 | 86.6 | 4 s |" in text
@@ -164,7 +176,7 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     assert "bash benchmarks/sweep.sh" in state and "--method tcfmp_p1 --mode state --seed S --quick" in state
     # Image mode: nothing ran.
     image_table = image.split("Paper reference")[0]
-    assert image_table.count("| not run |") == 6 and "| not implemented |" in image_table
+    assert image_table.count("| not run |") == 7  # SFP included: implemented, not run
     # Latency table and plot.
     assert "## Inference latency" in text and "tcfmp-heun3" in text and "ratio_to_ddpm100" in text
     png = results / "return_by_prompt.png"
