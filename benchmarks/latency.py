@@ -1,10 +1,12 @@
-"""Per-chunk inference latency and training throughput: TC-FMP vs FMP vs LeRobot's Diffusion Policy.
+"""Per-chunk inference latency and training throughput: TC-FMP vs FMP vs SFP vs LeRobot's Diffusion Policy.
 
 One machine, one run, batch 1, PushT image observation (96 x 96 RGB + 2-D agent position, H_o = 2,
 H_p = 16, H_a = 8). For each policy/solver/step count: median and p90 wall time of
 `predict_action_chunk` over `--chunks` chunks after `--warmup` warm-up chunks, the number of
 velocity/denoiser network passes per chunk (counted with a forward hook) and the batch of each pass,
-and the ratio to Diffusion Policy DDPM-100 measured in the same run. Training throughput (samples/s)
+and the ratio to Diffusion Policy DDPM-100 measured in the same run. Streaming Flow Policy (MLP
+velocity, 1 pass per streamed action, `SFP_HIDDEN` widths) at our size only: it has no U-Net to size
+like LeRobot's. TC-FMP's default step count (3) is timed at our size only. Training throughput (samples/s)
 of TC-FMP and Diffusion Policy at equal U-Net widths, batch 64 by default.
 
     python benchmarks/latency.py                  # full run -> benchmarks/results/latency.{json,md}
@@ -29,10 +31,13 @@ from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
+from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 
 PROMPT = "Push the T-shaped gray block to goal zone in green."
 OURS = (72, 144, 288)  # TCFMPConfig's default widths
 LEROBOT = (512, 1024, 2048)  # LeRobot's DiffusionConfig default widths
+SFP_HIDDEN = (512, 512, 512)  # benchmarks/pusht_comparison.py's SFP_HIDDEN_DIMS
 
 
 def features(image_hw: int):
@@ -61,6 +66,13 @@ def make_tcfmp(down_dims, image_hw: int, crop: int, **overrides) -> TCFMPPolicy:
         down_dims=tuple(down_dims), crop_shape=(crop, crop), **overrides,
     )
     return TCFMPPolicy(cfg)
+
+
+def make_sfp(hidden_dims, image_hw: int, crop: int) -> SFPPolicy:
+    inputs, outputs = features(image_hw)
+    cfg = SFPConfig(input_features=inputs, output_features=outputs, device="cpu", push_to_hub=False,
+                    hidden_dims=tuple(hidden_dims), crop_shape=(crop, crop))
+    return SFPPolicy(cfg)
 
 
 def count_passes(module: torch.nn.Module):
@@ -151,24 +163,26 @@ def run_default(args) -> dict:
 def run(args) -> dict:
     hw, crop = (32, 28) if args.quick else (96, 84)
     sizes = {"tiny": (16, 32)} if args.quick else {"ours": OURS, "lerobot": LEROBOT}
-    steps_list = [1, 2] if args.quick else [1, 2, 3, 5, 10]  # 3 = TCFMPConfig's default
+    steps_by_size = {"tiny": [1, 2], "ours": [1, 2, 3, 5, 10], "lerobot": [1, 2, 5, 10]}  # 3: TCFMPConfig's
     n, warmup = (2, 1) if args.quick else (args.chunks, args.warmup)
     obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
            "task": [PROMPT]}
     rows = []
 
-    def add(name, method, size, solver, steps, policy, net, n_chunks=None):
+    def add(name, method, size, solver, steps, policy, net, n_chunks=None, widths=None):
         if n_chunks is None:
             n_chunks = args.lerobot_chunks if size == "lerobot" and not args.quick else n
         torch.manual_seed(0)
         r = time_chunks(policy, net, obs, n_chunks, warmup)
-        r.update(name=name, method=method, size=size, down_dims=list(sizes[size]), solver=solver, steps=steps,
+        r.update(name=name, method=method, size=size, down_dims=list(widths or sizes[size]), solver=solver,
+                 steps=steps,
                  params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2))
         rows.append(r)
         logging.info("%-34s %-7s %6.1f ms median, %6.1f ms p90, %5.1f passes (batch %d)", name, size,
                      r["median_ms"], r["p90_ms"], r["passes_per_chunk"], r["batch_per_pass"])
 
     for size, dims in sizes.items():
+        steps_list = steps_by_size[size]
         for sched, steps in (("DDPM", 100), ("DDIM", 10)):
             dp = make_diffusion(dims, sched, steps, hw, crop)
             slow = args.slow_chunks if (steps == 100 and size == "lerobot") else None
@@ -185,6 +199,11 @@ def run(args) -> dict:
         for steps in steps_list[:2]:
             tc = make_tcfmp(dims, hw, crop, solver="euler", num_inference_steps=steps)
             add(f"TC-FMP Euler-{steps} CFG batched", "tcfmp", size, "euler", steps, tc, tc.model.velocity_net)
+        if size != "lerobot":
+            hidden = (16, 16) if args.quick else SFP_HIDDEN
+            sfp = make_sfp(hidden, hw, crop)
+            add(f"SFP Euler-{sfp.config.n_action_steps} (1 pass per streamed action)", "sfp", size, "euler",
+                sfp.config.n_action_steps, sfp, sfp.model.velocity_net, widths=hidden)
         ref = next(r for r in rows if r["size"] == size and r["name"] == "Diffusion Policy DDPM-100")
         for r in rows:
             if r["size"] == size:

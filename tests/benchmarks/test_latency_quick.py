@@ -26,6 +26,8 @@ def test_latency_quick(tmp_path):
     batched, two_pass = by_name["TC-FMP Heun-2 CFG batched"], by_name["TC-FMP Heun-2 CFG two-pass"]
     assert (batched["passes_per_chunk"], batched["batch_per_pass"]) == (4, 2)
     assert (two_pass["passes_per_chunk"], two_pass["batch_per_pass"]) == (8, 1)
+    sfp = by_name["SFP Euler-8 (1 pass per streamed action)"]
+    assert (sfp["passes_per_chunk"], sfp["batch_per_pass"]) == (8, 1)  # one MLP pass per action
     assert by_name["Diffusion Policy DDPM-100"]["ratio_to_ddpm100"] == 1.0
     assert all(r["median_ms"] > 0 and r["p90_ms"] >= r["median_ms"] for r in saved["rows"])
     assert {t["method"] for t in saved["training"]} == {"tcfmp", "diffusion"}
