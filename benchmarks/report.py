@@ -282,7 +282,10 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str) ->
               "happen for one set of checkpoints; its rollout times are quoted as printed."]
     lines += ["", "Reproduce:", "", "```bash"]
     if mode == "state":
-        lines.append("bash benchmarks/sweep.sh   # 6 methods x seeds 0 1 2, resumable")
+        budget = {key: sorted({v for c in cells.values() for v in c[field]})
+                  for key, field in (("STEPS", "steps"), ("CHECKPOINTS", "n_checkpoints"), ("EPISODES", "episodes"))}
+        prefix = "".join(f"{k}={v[0]} " for k, v in budget.items() if len(v) == 1)
+        lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
     for method in methods:
         if method in by_method:
             lines.append(f"{reproduce_command(by_method[method])}   # S = "
