@@ -56,8 +56,8 @@ PAPER_DP_RETURN = 91.8
 TOP_K = 5
 LATENCY_COLUMNS = ("name", "method", "size", "solver", "steps", "passes_per_chunk", "median_ms", "p90_ms",
                    "ratio_to_ddpm100")
-PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp")
-PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP"}
+PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp", "sfp")
+PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP", "sfp": "SFP"}
 # Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
 COMPARISONS = (
     ("tcfmp_p2", "tcfmp_p1"), ("tcfmp_p3", "tcfmp_p1"), ("tcfmp_p4", "tcfmp_p1"),
@@ -116,6 +116,7 @@ def spread(values: list[float]) -> dict:
         "min": min(values),
         "max": max(values),
         "n": len(values),
+        "values": list(values),
     }
 
 
@@ -417,8 +418,12 @@ def plot_returns(cells: dict[str, dict[str, dict]], path: Path) -> None:
         means = [mode_cells[m]["reward_top5"]["mean"] if m in mode_cells else 0.0 for m in PLOT_METHODS]
         stds = [(mode_cells[m]["reward_top5"]["std"] or 0.0) if m in mode_cells else 0.0
                 for m in PLOT_METHODS]
-        colors = ["tab:blue"] * 4 + ["tab:orange"]
+        colors = ["tab:blue"] * 4 + ["tab:orange", "tab:purple"]
         ax.bar(xs, means, yerr=stds, capsize=4, color=colors)
+        for x, m in zip(xs, PLOT_METHODS):  # one dot per training seed
+            if m in mode_cells:
+                values = mode_cells[m]["reward_top5"]["values"]
+                ax.scatter([x] * len(values), values, color="black", s=12, zorder=3)
         for x, m in zip(xs, PLOT_METHODS):
             if m not in mode_cells:
                 ax.text(x, 2, "not run", ha="center", va="bottom", rotation=90, fontsize=8)
@@ -466,7 +471,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in grouped.items()}
     plot_returns(cells, plot)
     lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
-              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; lines: Diffusion Policy.", ""]
+              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.", ""]
     latency = results_dir / "latency.json"
     if latency.is_file():
         lines += latency_table(latency)
