@@ -61,7 +61,7 @@ PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4":
 # Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
 COMPARISONS = (
     ("tcfmp_p2", "tcfmp_p1"), ("tcfmp_p3", "tcfmp_p1"), ("tcfmp_p4", "tcfmp_p1"),
-    ("tcfmp_p1", "fmp"), ("tcfmp_p4", "fmp"), ("fmp", "diffusion"), ("tcfmp_p4", "diffusion"),
+    ("tcfmp_p1", "fmp"), ("tcfmp_p4", "fmp"), ("tcfmp_p4", "sfp"), ("fmp", "diffusion"), ("tcfmp_p4", "diffusion"),
 )
 
 
@@ -303,8 +303,15 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
     """Training settings read from each run's checkpoint (optimiser presets differ between policies)."""
     rows = []
     for method in methods:
-        for settings in sorted({_settings(r) for r in by_method.get(method, [])}):
-            rows.append(f"| {METHOD_LABELS.get(method, method)} | " + " | ".join(settings) + " |")
+        groups: dict[tuple[str, ...], set[int]] = {}
+        for r in by_method.get(method, []):
+            recorded = groups.setdefault(_settings(r), set())
+            if r.get("params"):
+                recorded.add(int(r["params"]))
+        for settings, params in sorted(groups.items()):
+            count = "/".join(f"{n / 1e6:.2f} M" for n in sorted(params)) if params else "not recorded"
+            rows.append(f"| {METHOD_LABELS.get(method, method)} | {settings[0]} | {count} | "
+                        + " | ".join(settings[1:]) + " |")
     if not rows:
         return []
     return ["", "Training settings (from the checkpoints' config.json / train_config.json):", "",
@@ -313,7 +320,7 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
             "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows,
             "", "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
             "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
-            "not in it); 'not recorded' for result files written before the count was added."]
+            "not in it); 'not recorded' only where no result file of the row has the count (added after the first runs)."]
 
 
 def _settings(run: dict) -> tuple[str, ...]:
@@ -322,9 +329,8 @@ def _settings(run: dict) -> tuple[str, ...]:
     cfg = run.get("policy_config", {})
     scheduler = f"{sch.get('name') or sch.get('type', '?')}, {sch.get('num_warmup_steps', '?')} warm-up"
     widths = cfg.get("hidden_dims") if cfg.get("type") == "sfp" else cfg.get("down_dims")
-    params = f"{run['params'] / 1e6:.2f} M" if run.get("params") else "not recorded"
     return (
-        str(widths), params, str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
+        str(widths), str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
         str(opt.get("betas")), str(opt.get("weight_decay")), str(opt.get("grad_clip_norm")), scheduler,
         "yes" if cfg.get("use_ema") else "no", str(run.get("data", {}).get("episodes")),
     )

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The state-mode PushT comparison sweep: 6 methods x seeds 0 1 2, one benchmarks/pusht_comparison.py run
+# The state-mode PushT comparison sweep: 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion Policy) x seeds 0 1 2, one benchmarks/pusht_comparison.py run
 # each. A run whose result file exists (<OUT>/pusht/<MODE>/<method>/seed<S>_*.json, not *.partial.json)
 # is skipped, so the sweep resumes where it stopped. Then writes the report.
 #
@@ -7,7 +7,7 @@
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
 #
 # Environment: STEPS (default: the mode config's), CHECKPOINTS (10), EPISODES (eval episodes per
-# checkpoint, 50), SEEDS ("0 1 2"), METHODS (all six), MODE (state), OUT (benchmarks/results),
+# checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state), OUT (benchmarks/results),
 # BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100), DEVICE (cpu),
 # EXTRA_ARGS (more runner flags), REPORT (1: run benchmarks/report.py at the end; 0: skip).
 set -euo pipefail
@@ -17,7 +17,7 @@ export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
 MODE=${MODE:-state}
 OUT=${OUT:-benchmarks/results}
 SEEDS=${SEEDS:-"0 1 2"}
-METHODS=${METHODS:-"tcfmp_p1 tcfmp_p2 tcfmp_p3 tcfmp_p4 fmp diffusion"}
+METHODS=${METHODS:-"tcfmp_p1 tcfmp_p2 tcfmp_p3 tcfmp_p4 fmp sfp diffusion"}
 CHECKPOINTS=${CHECKPOINTS:-10}
 EPISODES=${EPISODES:-50}
 PYTHON=${PYTHON:-python}
