@@ -182,15 +182,18 @@ def comparison_table(cells: dict[str, dict]) -> list[str]:
             continue
         r = difference(cells[a]["reward_top5"], cells[b]["reward_top5"])
         sc = difference(cells[a]["success_top5"], cells[b]["success_top5"])
+        rb = difference(cells[a]["reward_best"], cells[b]["reward_best"])
         se = "" if r["se"] is None else f"{r['se']:.1f}"
         sse = "" if sc["se"] is None else f" ± {sc['se']:.1f}"
+        bse = "" if rb["se"] is None else f" ± {rb['se']:.1f}"
         rows.append(f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
-                    f"{verdict(r)} | {sc['diff']:+.1f}{sse} |")
+                    f"{verdict(r)} | {rb['diff']:+.1f}{bse} ({verdict(rb)}) | {sc['diff']:+.1f}{sse} |")
     if not rows:
         return []
     return ["", "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
             "error of the difference of the two seed means; 'within the spread' = less than 2 SE):", "",
-            "| comparison | avg max reward x100 | SE | verdict | success % ± SE |", "|---|---|---|---|---|",
+            "| comparison | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
+            "success % ± SE |", "|---|---|---|---|---|---|",
             *rows]
 
 
