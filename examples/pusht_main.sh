@@ -5,18 +5,21 @@
 #   bash examples/pusht_main.sh                        # state mode, configs/pusht_state_cpu.json
 #   MODE=image bash examples/pusht_main.sh             # the paper's image recipe (GPU-sized)
 #   STEPS=2000 EPISODES=10 bash examples/pusht_main.sh # a shorter run
+#   SEED=1 bash examples/pusht_main.sh                 # another training seed
 #
-# Environment: OUT (default outputs/pusht_main_<mode>), STEPS, EPISODES (eval episodes, default 50),
-# DEVICE (default cpu), PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr).
+# Environment: OUT (default outputs/pusht_main_<mode>[_seed<SEED>]), STEPS, SEED (training seed, default
+# the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
+# PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
 if [ -z "${VIRTUAL_ENV:-}" ] && [ -f .venv/bin/activate ]; then . .venv/bin/activate; fi
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
 
+START_S=$(date +%s)
 MODE=${MODE:-state}
-OUT=${OUT:-outputs/pusht_main_${MODE}}
-EPISODES=${EPISODES:-50}
+OUT=${OUT:-outputs/pusht_main_${MODE}${SEED:+_seed$SEED}}
+EPISODES=${EPISODES:-100}
 DEVICE=${DEVICE:-cpu}
 ZARR_ARG=()
 [ -n "${PUSHT_ZARR:-}" ] && ZARR_ARG=(--zarr "$PUSHT_ZARR")
@@ -29,11 +32,16 @@ case "$MODE" in
 esac
 STEPS_ARG=()
 [ -n "${STEPS:-}" ] && STEPS_ARG=(--steps="$STEPS" --save_freq="$STEPS")
+[ -n "${SEED:-}" ] && STEPS_ARG+=(--seed="$SEED")
 
 DATA="$OUT/data"
 if [ ! -f "$DATA/meta/info.json" ]; then
-  rm -rf "$DATA"
-  tcfmp-convert-pusht --root "$DATA" "${CONVERT[@]}" "${ZARR_ARG[@]}"
+  # Convert into a temporary sibling and rename it on success: an interrupted conversion never
+  # leaves a $DATA that a rerun would accept.
+  rm -rf "$DATA" "$DATA.partial"
+  mkdir -p "$(dirname "$DATA")"
+  tcfmp-convert-pusht --root "$DATA.partial" "${CONVERT[@]}" "${ZARR_ARG[@]}"
+  mv "$DATA.partial" "$DATA"
 fi
 
 if [ -e "$OUT/train" ]; then
@@ -47,9 +55,10 @@ lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.
   --env.obs_type="$OBS_TYPE" --env.observation_height=96 --env.observation_width=96 --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
   --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$OUT/eval"
 
-python - "$OUT/eval/eval_info.json" <<'PY'
+python - "$OUT/eval/eval_info.json" "$(( $(date +%s) - START_S ))" <<'PY'
 import json, sys
 o = json.load(open(sys.argv[1]))["overall"]
 print(f"TC-FMP on PushT ({o['n_episodes']} episodes): success rate {o['pc_success']:.1f}%, "
-      f"average max reward {o['avg_max_reward']:.3f}, {o['eval_ep_s']:.1f} s per episode")
+      f"average max reward {o['avg_max_reward']:.3f}, {o['eval_ep_s']:.1f} s per episode; "
+      f"main job wall time {int(sys.argv[2]) / 60:.1f} min")
 PY

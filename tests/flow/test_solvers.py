@@ -19,9 +19,9 @@ def _linear_ode_error(method: str, n: int) -> float:
     return abs(x1.item() - exact)
 
 
-@pytest.mark.parametrize("method,order", [("euler", 1), ("heun", 2)])
+@pytest.mark.parametrize("method,order", [("euler", 1), ("heun", 2), ("midpoint", 2)])
 def test_order_of_accuracy(method, order):
-    errors = [_linear_ode_error(method, n) for n in (16, 32, 64, 128)]
+    errors = [_linear_ode_error(method, n) for n in (32, 64, 128, 256)]
     rates = [math.log2(e1 / e2) for e1, e2 in zip(errors[:-1], errors[1:])]
     for r in rates:
         assert abs(r - order) < 0.15, (method, errors, rates)
@@ -44,7 +44,8 @@ def test_evaluation_counts_and_errors():
         return torch.zeros_like(x)
 
     solvers.integrate(v, torch.zeros(1), 3, "heun")
-    assert len(calls) == 3 * solvers.evaluations_per_step("heun") == 6
+    assert len(calls) == solvers.num_evaluations("heun", 3) == 6
+    assert calls[-1] == pytest.approx(1.0)  # the paper's Heun evaluates the field at t = 1
     calls.clear()
     solvers.integrate(v, torch.zeros(1), 3, "euler")
     assert calls == pytest.approx([0.0, 1 / 3, 2 / 3])
@@ -52,3 +53,46 @@ def test_evaluation_counts_and_errors():
         solvers.integrate(v, torch.zeros(1), 3, "rk4")
     with pytest.raises(ValueError, match="num_steps"):
         solvers.integrate(v, torch.zeros(1), 0, "euler")
+
+
+def test_heun_final_euler_never_evaluates_at_t1():
+    calls = []
+
+    def v(x, t):
+        calls.append(t.item())
+        return torch.zeros_like(x)
+
+    for method in ("heun_final_euler", "midpoint"):
+        for n in (1, 2, 3, 5):
+            calls.clear()
+            solvers.integrate(v, torch.zeros(1), n, method)
+            assert len(calls) == solvers.num_evaluations(method, n)
+            assert max(calls) < 1.0 - 1e-9, (method, n, calls)
+    calls.clear()
+    solvers.integrate(v, torch.zeros(1), 3, "heun_final_euler")
+    assert calls == pytest.approx([0, 1 / 3, 1 / 3, 2 / 3, 2 / 3])  # Heun, Heun, then Euler from 2/3
+
+
+def test_heun_final_euler_is_heun_then_euler():
+    """n steps = Heun over [0, 1 - 1/n] in n - 1 steps, then one Euler step. Still second order
+    overall: the single Euler step adds a local error O(h^2), the size of Heun's global error."""
+    def v(x, t):
+        return -2 * x + torch.cos(3 * t)
+
+    x0 = torch.ones(3, dtype=torch.float64)
+    n = 4
+    mid = solvers.integrate(v, x0, n - 1, "heun", t_end=(n - 1) / n)
+    expected = solvers.euler_step(v, mid, torch.tensor((n - 1) / n, dtype=torch.float64),
+                                  torch.tensor(1 / n, dtype=torch.float64))
+    assert torch.allclose(solvers.integrate(v, x0, n, "heun_final_euler"), expected)
+    errors = [_linear_ode_error("heun_final_euler", k) for k in (32, 64, 128, 256)]
+    rates = [math.log2(a / b) for a, b in zip(errors[:-1], errors[1:])]
+    assert all(abs(r - 2) < 0.15 for r in rates), (errors, rates)
+
+
+def test_steps_for_evaluations():
+    assert solvers.steps_for_evaluations("euler", 7) == 7
+    assert solvers.steps_for_evaluations("heun", 6) == 3
+    assert solvers.steps_for_evaluations("heun", 5) is None
+    assert solvers.steps_for_evaluations("heun_final_euler", 5) == 3
+    assert solvers.steps_for_evaluations("midpoint", 1) is None

@@ -1,10 +1,20 @@
 """Fixed-step ODE solvers for `dx/dt = v(x, t)` from t = 0 (noise) to t = 1 (data).
 
-Written here rather than taken from `torchdiffeq`: with 1-10 fixed steps the solvers are a few
+Written here rather than taken from `torchdiffeq`: with 1-20 fixed steps the solvers are a few
 lines each, and a library call would add per-step overhead and a dependency for no accuracy gain.
 
-- Euler: first order, one velocity evaluation per step.
-- Heun (explicit trapezoidal rule): second order, two evaluations per step.
+- "euler": first order, one velocity evaluation per step.
+- "heun": the TC-FMP paper's solver (explicit trapezoidal rule), second order, two evaluations per
+  step. Its corrector on the last step evaluates the learned velocity at t = 1, where flow matching
+  determines it worst (x_t is the data itself there; the regression target `x_1 - x_0` asks the
+  network to recover the noise from the data). Measured on PushT: Heun-3 4 % success against
+  Euler-5 60 % on the same checkpoint (BENCHMARKS.md, "Sampler").
+- "heun_final_euler": Heun on every step but the last, which is an Euler step (as EDM's Heun sampler,
+  Karras et al. 2022, skips the correction on the step that reaches the data). Still second order
+  globally (the one Euler step adds a local error O(h^2)); 2 n - 1 evaluations for n steps, none at
+  t = 1.
+- "midpoint": explicit midpoint rule (second order, two evaluations per step, at t and t + dt / 2):
+  a second-order method that never evaluates at t = 1 either.
 """
 
 from collections.abc import Callable
@@ -16,17 +26,32 @@ from torch import Tensor
 VelocityFn = Callable[[Tensor, Tensor], Tensor]
 """`v(x, t)`: x of any shape (B, ...), t a 0-d tensor; returns a tensor shaped like x."""
 
-SolverName = Literal["euler", "heun"]
-SOLVERS: tuple[str, ...] = ("euler", "heun")
+SolverName = Literal["euler", "heun", "heun_final_euler", "midpoint"]
+SOLVERS: tuple[str, ...] = ("euler", "heun", "heun_final_euler", "midpoint")
 
 
-def evaluations_per_step(method: str) -> int:
-    """Velocity evaluations one step of `method` costs."""
+def _check_method(method: str) -> None:
+    if method not in SOLVERS:
+        raise ValueError(f"Unknown ODE solver {method!r}; choose one of {SOLVERS}.")
+
+
+def num_evaluations(method: str, num_steps: int) -> int:
+    """Velocity evaluations (network passes without CFG) that `num_steps` steps of `method` cost."""
+    _check_method(method)
     if method == "euler":
-        return 1
-    if method == "heun":
-        return 2
-    raise ValueError(f"Unknown ODE solver {method!r}; choose one of {SOLVERS}.")
+        return num_steps
+    if method == "heun_final_euler":
+        return 2 * num_steps - 1
+    return 2 * num_steps
+
+
+def steps_for_evaluations(method: str, evaluations: int) -> int | None:
+    """The step count whose cost is exactly `evaluations`, or None if no step count costs that."""
+    _check_method(method)
+    for n in range(1, evaluations + 1):
+        if num_evaluations(method, n) == evaluations:
+            return n
+    return None
 
 
 def euler_step(velocity: VelocityFn, x: Tensor, t: Tensor, dt: Tensor) -> Tensor:
@@ -39,11 +64,19 @@ def heun_step(velocity: VelocityFn, x: Tensor, t: Tensor, dt: Tensor) -> Tensor:
     return x + 0.5 * dt * (k_1 + k_2)
 
 
+def midpoint_step(velocity: VelocityFn, x: Tensor, t: Tensor, dt: Tensor) -> Tensor:
+    k_1 = velocity(x, t)
+    return x + dt * velocity(x + 0.5 * dt * k_1, t + 0.5 * dt)
+
+
+_STEPS = {"euler": euler_step, "heun": heun_step, "midpoint": midpoint_step}
+
+
 def integrate(
     velocity: VelocityFn,
     x_0: Tensor,
     num_steps: int,
-    method: str = "heun",
+    method: str = "euler",
     t_start: float = 0.0,
     t_end: float = 1.0,
 ) -> Tensor:
@@ -53,17 +86,19 @@ def integrate(
         velocity: the velocity field, see `VelocityFn`.
         x_0: (B, ...) state at `t_start` (noise, for sampling).
         num_steps: number of uniform steps (>= 1).
-        method: "euler" or "heun".
+        method: one of `SOLVERS`.
     Returns:
         (B, ...) state at `t_end`.
     """
+    _check_method(method)
     if num_steps < 1:
         raise ValueError(f"num_steps must be >= 1, got {num_steps}.")
-    step = {"euler": euler_step, "heun": heun_step}.get(method)
-    if step is None:
-        raise ValueError(f"Unknown ODE solver {method!r}; choose one of {SOLVERS}.")
     times = torch.linspace(t_start, t_end, num_steps + 1, dtype=x_0.dtype, device=x_0.device)
     x = x_0
     for i in range(num_steps):
+        if method == "heun_final_euler":
+            step = euler_step if i == num_steps - 1 else heun_step
+        else:
+            step = _STEPS[method]
         x = step(velocity, x, times[i], times[i + 1] - times[i])
     return x
