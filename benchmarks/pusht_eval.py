@@ -68,13 +68,16 @@ def evaluate_checkpoint(
     device: str = "cpu",
     episode_length: int = PUSHT_EPISODE_LENGTH,
     progress: bool = False,
+    policy_overrides: dict | None = None,
 ) -> dict:
     """Roll out the policy saved in `pretrained_dir` for `n_episodes` PushT episodes.
 
     Returns a dict with `avg_max_reward`, `pc_success`, `avg_sum_reward` (as lerobot-eval reports
     them), `max_rewards`, `sum_rewards`, `successes`, `seeds` (one entry per episode), `eval_s`
     (wall time of `eval_policy_all`), `eval_ep_s` (eval_s / episodes) and `load_s` (env + policy
-    construction, not counted in eval_s).
+    construction, not counted in eval_s). `policy_overrides` replaces saved config fields for this
+    evaluation only (e.g. `{"solver": "euler", "num_inference_steps": 5}`), as `--policy.<field>=`
+    does for lerobot-eval.
     """
     import torch
     from lerobot.configs.policies import PreTrainedConfig
@@ -95,6 +98,12 @@ def evaluate_checkpoint(
     policy_cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
     policy_cfg.pretrained_path = pretrained_dir
     policy_cfg.device = device
+    for field, value in (policy_overrides or {}).items():
+        if not hasattr(policy_cfg, field):
+            raise ValueError(f"{type(policy_cfg).__name__} has no field {field!r} to override")
+        setattr(policy_cfg, field, value)
+    if policy_overrides:
+        policy_cfg.__post_init__()  # the config's own validation of the overridden values
 
     set_seed(start_seed)  # eval_main seeds torch/numpy with --seed, which is also the first env seed
     envs = make_env(env_cfg, n_envs=batch_size, use_async_envs=False)

@@ -61,6 +61,7 @@ class InMemoryWindows:
         starts = torch.nonzero(change).squeeze(1)
         ends = torch.cat([starts[1:], torch.tensor([n])])
         self.ep_start, self.ep_end = starts[run_id], ends[run_id]  # (N,), (N,)
+        self.episode_index = episode
         positions = torch.arange(n)
         self.valid_starts = positions[positions < self.ep_end - drop_n_last_frames]
 
@@ -102,5 +103,19 @@ class InMemoryWindows:
         out["task"] = [self.task_strings[i] for i in self.task_index[indices].tolist()]
         return out
 
-    def sample(self, batch_size: int) -> dict:
-        return self.batch(self._next_indices(batch_size))
+    def sample(self, batch_size: int, return_indices: bool = False) -> dict | tuple[dict, Tensor]:
+        """The next random batch; with `return_indices`, also the (B,) window start positions."""
+        indices = self._next_indices(batch_size)
+        return (self.batch(indices), indices) if return_indices else self.batch(indices)
+
+    def describe(self, indices: Tensor) -> list[str]:
+        """'episode E frame F' of each window start, for error messages."""
+        frames = (indices - self.ep_start[indices]).tolist()
+        return [f"episode {e} frame {f}" for e, f in zip(self.episode_index[indices].tolist(), frames, strict=True)]
+
+    def evenly_spaced_starts(self, count: int) -> Tensor:
+        """`count` window starts spread evenly over the data (all of them if count <= 0 or too large)."""
+        if count <= 0 or count >= len(self.valid_starts):
+            return self.valid_starts
+        picks = torch.linspace(0, len(self.valid_starts) - 1, count).round().long()
+        return self.valid_starts[picks]

@@ -7,9 +7,18 @@ lerobot-eval, `from_pretrained` and `--resume` read. Only the data path differs:
 tensors in memory (`InMemoryWindows`) instead of per-sample Arrow queries, which on a 2-core CPU is
 what makes state-based PushT training fit in minutes. Single process, single device; for GPUs,
 multi-GPU or video datasets use lerobot-train.
+
+Held-out loss as lerobot-train computes it: `--dataset.eval_split=0.1 --eval_steps=N` holds out the
+last 10 % of the episodes (LeRobot's `make_train_eval_datasets`) and every N steps logs the flow-matching
+loss on them and, with the same noise and times, on as many training windows (`--max_eval_samples`
+caps both); the curve is written to `<output_dir>/loss_curve.json`. Training stops with an error at
+the first non-finite loss or gradient, naming the step and the batch's source frames; no checkpoint is
+written after it.
 """
 
+import json
 import logging
+import os
 import time
 from pathlib import Path
 
@@ -23,7 +32,7 @@ from lerobot.common.train_utils import (
 )
 from lerobot.configs import parser
 from lerobot.configs.train import TrainPipelineConfig
-from lerobot.datasets.factory import make_dataset
+from lerobot.datasets.factory import make_train_eval_datasets
 from lerobot.optim.factory import make_optimizer_and_scheduler
 from lerobot.policies import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
@@ -41,7 +50,8 @@ def train(cfg: TrainPipelineConfig) -> Path:
         set_seed(cfg.seed)
     device = torch.device(cfg.policy.device or "cpu")
 
-    dataset = make_dataset(cfg)  # LeRobot's loader, with the policy's delta timestamps
+    # LeRobot's loader with the policy's delta timestamps; eval_dataset holds out episodes (eval_split)
+    dataset, eval_dataset = make_train_eval_datasets(cfg)
     policy = make_policy(cfg=cfg.policy, ds_meta=dataset.meta, rename_map=cfg.rename_map)
     preprocessor, postprocessor = make_pre_post_processors(
         policy_cfg=cfg.policy, pretrained_path=cfg.policy.pretrained_path, dataset_stats=dataset.meta.stats
@@ -50,6 +60,13 @@ def train(cfg: TrainPipelineConfig) -> Path:
     windows = InMemoryWindows(
         dataset, drop_n_last_frames=getattr(cfg.policy, "drop_n_last_frames", 0), seed=cfg.seed or 0
     )
+    loss_curve = None
+    if eval_dataset is not None and cfg.eval_steps > 0:
+        eval_windows = InMemoryWindows(eval_dataset, drop_n_last_frames=getattr(cfg.policy, "drop_n_last_frames", 0))
+        eval_starts = eval_windows.evenly_spaced_starts(cfg.max_eval_samples)
+        train_starts = windows.evenly_spaced_starts(len(eval_starts))
+        loss_curve = {"train_episodes": dataset.num_episodes, "eval_episodes": eval_dataset.num_episodes,
+                      "windows_each": len(eval_starts), "points": []}
     n_params = sum(p.numel() for p in policy.parameters() if p.requires_grad)
     logging.info(
         "tcfmp-train: %s, %d learnable parameters, %d frames, %d episodes, %d steps at batch %d -> %s",
@@ -62,12 +79,17 @@ def train(cfg: TrainPipelineConfig) -> Path:
     t_start = t_log = time.perf_counter()
     loss_sum, n_log = 0.0, 0
     for step in range(1, cfg.steps + 1):
-        batch = preprocessor(windows.sample(cfg.batch_size))
+        raw, indices = windows.sample(cfg.batch_size, return_indices=True)
+        batch = preprocessor(raw)
         loss, _ = policy.forward(batch)
+        if not torch.isfinite(loss):
+            raise FloatingPointError(_non_finite_message("loss", loss.item(), step, windows, indices, raw))
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(
             policy.parameters(), cfg.optimizer.grad_clip_norm if cfg.optimizer.grad_clip_norm > 0 else float("inf")
         )
+        if not torch.isfinite(grad_norm):
+            raise FloatingPointError(_non_finite_message("gradient norm", grad_norm.item(), step, windows, indices, raw))
         optimizer.step()
         optimizer.zero_grad()
         if scheduler is not None:
@@ -85,6 +107,14 @@ def train(cfg: TrainPipelineConfig) -> Path:
                 n_log * cfg.batch_size / (now - t_log), eta_min,
             )
             t_log, loss_sum, n_log = now, 0.0, 0
+        if loss_curve is not None and (step % cfg.eval_steps == 0 or step == cfg.steps):
+            point = {"step": step,
+                     "train_loss": heldout_flow_loss(policy, preprocessor, windows, train_starts, cfg.batch_size),
+                     "eval_loss": heldout_flow_loss(policy, preprocessor, eval_windows, eval_starts, cfg.batch_size)}
+            loss_curve["points"].append(point)
+            _write_json_atomic(Path(cfg.output_dir) / "loss_curve.json", loss_curve)
+            logging.info("step %d: train_loss=%.4f eval_loss=%.4f (%d held-out episodes)", step,
+                         point["train_loss"], point["eval_loss"], eval_dataset.num_episodes)
         if cfg.save_checkpoint and should_save_checkpoint(step, cfg.save_freq, cfg.steps):
             checkpoint_dir = get_step_checkpoint_dir(cfg.output_dir, cfg.steps, step)
             save_checkpoint(
@@ -103,6 +133,46 @@ def train(cfg: TrainPipelineConfig) -> Path:
             last_dir = checkpoint_dir / "pretrained_model"
             logging.info("Checkpoint after step %d: %s", step, checkpoint_dir)
     return last_dir
+
+
+def heldout_flow_loss(policy, preprocessor, windows: InMemoryWindows, starts: torch.Tensor, batch_size: int,
+                      seed: int = 0) -> float:
+    """Mean per-window training loss over `starts`, with fixed noise and times (`seed`), in eval mode.
+
+    The same seed for training and held-out windows makes the two numbers the same estimator. The
+    global RNG state is restored afterwards, so training continues exactly as without the evaluation.
+    """
+    was_training = policy.training
+    policy.eval()
+    total, count = 0.0, 0
+    with torch.no_grad(), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        for i in range(0, len(starts), batch_size):
+            batch = preprocessor(windows.batch(starts[i : i + batch_size]))
+            losses, _ = policy.forward(batch, reduction="none")
+            total, count = total + float(losses.sum()), count + len(losses)
+    policy.train(was_training)
+    return total / max(count, 1)
+
+
+def _non_finite_message(what: str, value: float, step: int, windows: InMemoryWindows, indices, raw: dict) -> str:
+    bad = []
+    for key, tensor in raw.items():
+        if isinstance(tensor, torch.Tensor) and tensor.is_floating_point():
+            rows = (~torch.isfinite(tensor)).reshape(len(tensor), -1).any(dim=1)
+            bad += [f"{key} at {src}" for src, r in zip(windows.describe(indices), rows.tolist(), strict=True) if r]
+    where = ("non-finite input values: " + "; ".join(bad[:5]) + (" ..." if len(bad) > 5 else "")) if bad else (
+        "the batch's inputs are all finite (windows: " + ", ".join(windows.describe(indices)[:3]) + " ...); "
+        "lower --policy.optimizer_lr or check the normalisation stats")
+    return (f"Non-finite {what} ({value}) at step {step}; stopped before the optimiser step, so no checkpoint "
+            f"holds non-finite weights. {where}.")
+
+
+def _write_json_atomic(path: Path, obj: dict) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 @parser.wrap()

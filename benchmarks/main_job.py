@@ -1,0 +1,122 @@
+"""Run the README's main job (`examples/pusht_main.sh`) for one training seed and record its result.
+
+Writes `<out>/main_job/seed<S>.json` atomically: the printed success rate and average max reward
+(lerobot-eval's eval_info.json), the wall time of the whole job, the policy config and the git
+commit; skips a seed whose file exists (resumable). With `--curve`, every intermediate checkpoint
+is also rolled out (same episodes and seeds, the saved sampler) for a learning curve, with the
+training time at which it was saved.
+
+    python benchmarks/main_job.py --seed 0 --out benchmarks/results/recipe
+    python benchmarks/main_job.py --seed 0 --adopt outputs/pusht_main_state_seed0 --log run.log  # record a finished run
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import re
+import subprocess
+import sys
+import time
+from datetime import UTC, datetime
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from pusht_comparison import REPO_ROOT, git_info, list_checkpoints, machine_info, write_json_atomic  # noqa: E402
+from pusht_eval import EVAL_START_SEED, evaluate_checkpoint  # noqa: E402
+
+logger = logging.getLogger("main_job")
+WALL_RE = re.compile(r"main job wall time ([0-9.]+) min")
+LOG_TIME_RE = re.compile(r"INFO (\d{4}-\d\d-\d\d \d\d:\d\d:\d\d) .*?(step 500/|Checkpoint after step (\d+))")
+
+
+def checkpoint_times(log_text: str) -> dict[int, float]:
+    """Training seconds at each checkpoint, `step x seconds per step`, the rate measured between
+    tcfmp-train's first log line (step 500) and its last checkpoint line (log stamps are whole seconds)."""
+    first, stamps = None, {}
+    for m in LOG_TIME_RE.finditer(log_text):
+        t = datetime.strptime(m.group(1), "%Y-%m-%d %H:%M:%S").timestamp()
+        if m.group(3) is None:
+            first = first if first is not None else t
+        else:
+            stamps[int(m.group(3))] = t
+    if first is None or not stamps:
+        return {}
+    last = max(stamps)
+    rate = (stamps[last] - first) / max(last - 500, 1)
+    return {step: round(step * rate, 1) for step in stamps}
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results/recipe")
+    p.add_argument("--run-dir", type=Path, default=None, help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
+    p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
+    p.add_argument("--log", type=Path, default=None, help="with --adopt: the job's stdout/stderr")
+    p.add_argument("--curve", action="store_true", help="also roll out every intermediate checkpoint")
+    p.add_argument("--episodes", type=int, default=100)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = p.parse_args(argv)
+
+    result_path = args.out / "main_job" / f"seed{args.seed}.json"
+    if result_path.is_file():
+        logger.info("%s exists: nothing to do", result_path)
+        return 0
+    run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_state_seed{args.seed}"
+    if args.adopt is None:
+        env = dict(os.environ, SEED=str(args.seed), OUT=str(run_dir), EPISODES=str(args.episodes))
+        t0 = time.perf_counter()
+        proc = subprocess.run(["bash", str(REPO_ROOT / "examples/pusht_main.sh")], env=env, cwd=REPO_ROOT,
+                              capture_output=True, text=True)
+        wall_s = time.perf_counter() - t0
+        log_text = proc.stdout + proc.stderr
+        (run_dir / "main_job.log").parent.mkdir(parents=True, exist_ok=True)
+        (run_dir / "main_job.log").write_text(log_text)
+        if proc.returncode != 0:
+            sys.stderr.write(log_text[-5000:])
+            raise SystemExit(f"main job failed with exit status {proc.returncode}; log: {run_dir / 'main_job.log'}")
+    else:
+        log_text = args.log.read_text() if args.log else ""
+        m = WALL_RE.search(log_text)
+        wall_s = float(m.group(1)) * 60 if m else None
+    printed = [line for line in log_text.splitlines() if line.startswith("TC-FMP on PushT")]
+    eval_info = json.loads((run_dir / "eval" / "eval_info.json").read_text())["overall"]
+    last = run_dir / "train" / "checkpoints" / "last" / "pretrained_model"
+    result = {
+        "benchmark": "main_job",
+        "seed": args.seed,
+        "command": f"SEED={args.seed} bash examples/pusht_main.sh",
+        "wall_s": wall_s,
+        "printed": printed[-1] if printed else None,
+        "n_episodes": int(eval_info["n_episodes"]),
+        "pc_success": float(eval_info["pc_success"]),
+        "avg_max_reward": float(eval_info["avg_max_reward"]),
+        "eval_ep_s": float(eval_info["eval_ep_s"]),
+        "eval_start_seed": EVAL_START_SEED,
+        "policy_config": json.loads((last / "config.json").read_text()),
+        "train_config": {k: v for k, v in json.loads((last / "train_config.json").read_text()).items()
+                         if k in ("steps", "batch_size", "seed", "save_freq", "optimizer", "scheduler")},
+        "machine": machine_info("cpu"),
+        "git": git_info(),
+        "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
+    }
+    if args.curve:
+        times = checkpoint_times(log_text)
+        curve = []
+        for step, model_dir in list_checkpoints(run_dir / "train"):
+            logger.info("Learning curve: checkpoint at step %d", step)
+            numbers = evaluate_checkpoint(model_dir, "state", n_episodes=args.episodes, batch_size=50)
+            curve.append({"step": step, "train_s": times.get(step), **{k: numbers[k] for k in (
+                "n_episodes", "pc_success", "avg_max_reward", "eval_ep_s", "successes", "max_rewards")}})
+        result["learning_curve"] = curve
+    write_json_atomic(result_path, result)
+    logger.info("Wrote %s: %s", result_path, result["printed"])
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,255 @@
+"""BENCHMARKS.md sections of the PushT recipe work (state mode, CPU), from committed result files.
+
+Reads `<results>/recipe/`:
+- `main_job/seed<S>.json` (benchmarks/main_job.py): the README's main job per training seed, and
+  the learning curve where it was recorded;
+- `sampler/*.json` (benchmarks/sampler_sweep.py): success against velocity evaluations per solver;
+- `heldout/*.json` (tcfmp-train's `loss_curve.json` with `--dataset.eval_split`): train vs held-out loss;
+- `<results>/pusht_data_check.json` (benchmarks/pusht_data_check.py).
+
+Called by report.py; `python benchmarks/report_recipe.py` prints the sections alone.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import statistics
+import sys
+from pathlib import Path
+
+logger = logging.getLogger(__name__)
+
+SOLVER_LABELS = {"euler": "Euler", "heun": "Heun (paper)", "heun_final_euler": "Heun, final step Euler",
+                 "midpoint": "midpoint"}
+
+
+def _load_dir(path: Path) -> list[dict]:
+    out = []
+    for f in sorted(path.glob("*.json")):
+        if f.name.startswith("."):
+            continue
+        try:
+            data = json.loads(f.read_text())
+        except (OSError, json.JSONDecodeError) as err:
+            logger.warning("Skipping unreadable %s: %s", f, err)
+            continue
+        data["_path"] = str(f)
+        out.append(data)
+    return out
+
+
+def _ms(values: list[float], digits: int = 1, scale: float = 1.0) -> str:
+    vals = [v * scale for v in values]
+    if not vals:
+        return "not measured"
+    if len(vals) == 1:
+        return f"{vals[0]:.{digits}f} (1 seed)"
+    return f"{statistics.mean(vals):.{digits}f} ± {statistics.stdev(vals):.{digits}f}"
+
+
+def main_job_section(runs: list[dict]) -> list[str]:
+    lines = ["## PushT main job (state, CPU): the README's `bash examples/pusht_main.sh`", ""]
+    if not runs:
+        return lines + ["Not run yet.", ""]
+    cfg = runs[0]["policy_config"]
+    tc = runs[0]["train_config"]
+    lines += [
+        f"Recipe: `configs/pusht_state_cpu.json`, U-Net widths {cfg['down_dims']}, {tc['steps']} steps at batch "
+        f"{tc['batch_size']}, AdamW lr {cfg['optimizer_lr']:g} with {cfg['scheduler_warmup_steps']} warm-up steps "
+        f"then cosine decay to 0, EMA {'on' if cfg.get('use_ema') else 'off'}, "
+        f"instruction \"{cfg.get('instruction')}\"; sampling {cfg['solver']}-{cfg['num_inference_steps']}, "
+        f"w = {cfg['guidance_scale']:g}. Evaluated by lerobot-eval on episodes seeded "
+        f"{runs[0]['eval_start_seed']}... ({runs[0]['n_episodes']} episodes). One row per training seed "
+        "(`SEED=S bash examples/pusht_main.sh`, recorded by `python benchmarks/main_job.py --seed S`).", "",
+        "| training seed | success % | avg max reward | main job wall time (min) | eval s/episode | commit |",
+        "|---|---|---|---|---|---|",
+    ]
+    for r in sorted(runs, key=lambda r: r["seed"]):
+        wall = f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not measured"
+        commit = (r.get("git") or {}).get("commit") or "?"
+        lines.append(f"| {r['seed']} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
+                     f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
+    walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
+    lines.append(f"| mean ± std ({len(runs)} seeds) | {_ms([r['pc_success'] for r in runs])} | "
+                 f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+    lines.append("")
+    return lines
+
+
+def sampler_cells(sweeps: list[dict]) -> dict[tuple[str, int, float], list[dict]]:
+    cells: dict[tuple[str, int, float], list[dict]] = {}
+    for sweep in sweeps:
+        for e in sweep["entries"].values():
+            cells.setdefault((e["solver"], e["velocity_evaluations"], e["guidance_scale"]), []).append(
+                {**e, "train_seed": sweep["train_seed"]})
+    return cells
+
+
+def sampler_section(sweeps: list[dict], plot: Path | None, md_dir: Path) -> list[str]:
+    lines = ["## Sampler: success against velocity evaluations per chunk", ""]
+    if not sweeps:
+        return lines + ["Not run yet.", ""]
+    cells = sampler_cells(sweeps)
+    seeds = sorted({s["train_seed"] for s in sweeps})
+    episodes = sorted({s["episodes"] for s in sweeps})
+    lines += [
+        f"Evaluation only: the main job's last checkpoints (training seeds {seeds}), each rolled out on "
+        f"{'/'.join(map(str, episodes))} episodes (seeds 100000...) per sampler, the saved config with only "
+        "`solver`, `num_inference_steps` and `guidance_scale` replaced (`benchmarks/sampler_sweep.py`). "
+        "Cost = velocity evaluations per 8-action chunk (= network passes; with CFG w != 1 each pass has "
+        "batch 2B). Cells: success % / avg max reward, mean ± std over the training seeds.", "",
+    ]
+    for w in sorted({k[2] for k in cells}):
+        solvers = [s for s in SOLVER_LABELS if any(k[0] == s and k[2] == w for k in cells)]
+        costs = sorted({k[1] for k in cells if k[2] == w})
+        lines += [f"w = {w:g}:", "", "| evaluations | " + " | ".join(SOLVER_LABELS[s] for s in solvers) + " |",
+                  "|---|" + "---|" * len(solvers)]
+        for c in costs:
+            row = []
+            for s in solvers:
+                es = cells.get((s, c, w))
+                if not es:
+                    row.append("")
+                    continue
+                steps = es[0]["steps"]
+                row.append(f"{_ms([e['pc_success'] for e in es], 0)} / {_ms([e['avg_max_reward'] for e in es], 3)}"
+                           f" ({steps} st{', ' + str(len(es)) + ' seeds' if len(es) != len(seeds) else ''})")
+            lines.append(f"| {c} | " + " | ".join(row) + " |")
+        lines.append("")
+    if plot is not None:
+        _plot_sampler(cells, plot)
+        lines += [f"![success vs evaluations]({os.path.relpath(plot, md_dir)})", ""]
+    return lines
+
+
+def _plot_sampler(cells, plot: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for w in sorted({k[2] for k in cells}):
+        for s in SOLVER_LABELS:
+            pts = sorted((c, es) for (sv, c, ww), es in cells.items() if sv == s and ww == w)
+            if not pts:
+                continue
+            xs = [c for c, _ in pts]
+            for ax, key, scale in ((axes[0], "pc_success", 1), (axes[1], "avg_max_reward", 1)):
+                means = [statistics.mean(e[key] * scale for e in es) for _, es in pts]
+                errs = [statistics.stdev([e[key] * scale for e in es]) if len(es) > 1 else 0 for _, es in pts]
+                ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3,
+                            label=f"{SOLVER_LABELS[s]}" + (f", w={w:g}" if len({k[2] for k in cells}) > 1 else ""))
+    for ax, title in ((axes[0], "success %"), (axes[1], "avg max reward")):
+        ax.set_xscale("log")
+        ax.set_xlabel("velocity evaluations per chunk")
+        ax.set_title(title)
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.tight_layout()
+    plot.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(plot, dpi=100)
+    plt.close(fig)
+
+
+def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) -> list[str]:
+    curves = [r for r in runs if r.get("learning_curve")]
+    lines = ["## Learning curve (main job)", ""]
+    if not curves:
+        return lines + ["Not run yet.", ""]
+    lines += ["Every saved checkpoint of the main job rolled out with the saved sampler (one cosine schedule, so an "
+              "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
+              "per step.", "", "| training seed | step | training min | success % | avg max reward |",
+              "|---|---|---|---|---|"]
+    for r in curves:
+        for pt in r["learning_curve"]:
+            t = f"{pt['train_s'] / 60:.1f}" if pt.get("train_s") else "not measured"
+            lines.append(f"| {r['seed']} | {pt['step']} | {t} | {pt['pc_success']:.0f} | {pt['avg_max_reward']:.3f} |")
+    lines.append("")
+    if plot is not None:
+        import matplotlib
+
+        matplotlib.use("Agg")
+        import matplotlib.pyplot as plt
+
+        fig, ax = plt.subplots(1, 2, figsize=(10, 4))
+        for r in curves:
+            pts = [p for p in r["learning_curve"] if p.get("train_s")]
+            xs = [p["train_s"] / 60 for p in pts]
+            ax[0].plot(xs, [p["pc_success"] for p in pts], marker="o", label=f"seed {r['seed']}")
+            ax[1].plot(xs, [p["avg_max_reward"] for p in pts], marker="o", label=f"seed {r['seed']}")
+        for a, title in ((ax[0], "success %"), (ax[1], "avg max reward")):
+            a.set_xlabel("training time (min, 2 CPU cores)")
+            a.set_title(title)
+            a.grid(alpha=0.3)
+        ax[0].legend(fontsize=8)
+        fig.tight_layout()
+        plot.parent.mkdir(parents=True, exist_ok=True)
+        fig.savefig(plot, dpi=100)
+        plt.close(fig)
+        lines += [f"![learning curve]({os.path.relpath(plot, md_dir)})", ""]
+    return lines
+
+
+def heldout_section(curves: list[dict]) -> list[str]:
+    lines = ["## Training vs held-out loss", ""]
+    if not curves:
+        return lines + ["Not run yet.", ""]
+    for c in curves:
+        lines += [f"`{Path(c['_path']).name}`: {c.get('label', '')} {c['train_episodes']} training episodes, "
+                  f"{c['eval_episodes']} held out (LeRobot's `--dataset.eval_split`: the last episodes), "
+                  f"{c['windows_each']} windows each, same noise and times for both.", "",
+                  "| step | train loss | held-out loss | ratio |", "|---|---|---|---|"]
+        for p in c["points"]:
+            lines.append(f"| {p['step']} | {p['train_loss']:.4f} | {p['eval_loss']:.4f} | "
+                         f"{p['eval_loss'] / p['train_loss']:.2f} |")
+        lines.append("")
+    return lines
+
+
+def data_check_section(path: Path) -> list[str]:
+    lines = ["## Do evaluation observations match the training data?", ""]
+    if not path.is_file():
+        return lines + ["Not run yet.", ""]
+    d = json.loads(path.read_text())
+    cv, ap, sc = d["converter_vs_env"], d["action_pairing"], d["start_coverage"]
+    lines += [
+        "`python benchmarks/pusht_data_check.py` (`benchmarks/results/pusht_data_check.json`):", "",
+        f"- Converted dataset vs gym-pusht's own observation in the stored state, {cv['frames']} frames: largest "
+        f"difference {cv['max_abs_diff_agent_pos_px']:.2g} px (agent position), {cv['max_abs_diff_keypoints_px']:.2g} px "
+        f"(16 keypoints), actions {cv['max_abs_diff_action_px']:.2g} px against the zarr.",
+        f"- Action pairing, {ap['transitions']} transitions of {ap['episodes']} episodes: gym-pusht stepped from "
+        "stored state t with action t + k, agent-position error against stored state t + 1 (median px): "
+        + ", ".join(f"k = {k}: {v['median_agent_error_px']:.2f}" for k, v in ap["by_shift"].items() if k != "hold_position")
+        + f"; holding position {ap['by_shift']['hold_position']['median_agent_error_px']:.2f}. Best k = "
+        f"{ap['best_shift']}: action t is the command given at observation t, as in `lerobot/pusht`.",
+        f"- Start states of evaluation seeds {sc['eval_seeds'][0]}-{sc['eval_seeds'][1]} after MIN_MAX normalisation "
+        f"with the dataset's stats: {100 * sc['eval_share_outside_unit_box']:.2f} % of values outside [-1, 1] "
+        f"(largest |x| {sc['eval_max_abs_normalised']:.3f}); distance to the nearest of the {sc['demo_starts']} "
+        f"demonstration starts median {sc['nn_dist_eval_start_to_demo_start']['median']:.2f} (p90 "
+        f"{sc['nn_dist_eval_start_to_demo_start']['p90']:.2f}) against "
+        f"{sc['nn_dist_demo_start_to_other_demo_start']['median']:.2f} (p90 "
+        f"{sc['nn_dist_demo_start_to_other_demo_start']['p90']:.2f}) between the demonstrations' own starts: the "
+        "evaluation starts are as well covered as the demonstrations cover each other.", "",
+    ]
+    return lines
+
+
+def recipe_sections(results_dir: Path, md_path: Path) -> list[str]:
+    recipe = results_dir / "recipe"
+    runs = _load_dir(recipe / "main_job")
+    md_dir = md_path.parent
+    lines = ["# PushT recipe (state mode, 2 CPU cores)", ""]
+    lines += main_job_section(runs)
+    lines += sampler_section(_load_dir(recipe / "sampler"), recipe / "sampler.png", md_dir)
+    lines += learning_curve_section(runs, recipe / "learning_curve.png", md_dir)
+    lines += heldout_section(_load_dir(recipe / "heldout"))
+    lines += data_check_section(results_dir / "pusht_data_check.json")
+    return lines
+
+
+if __name__ == "__main__":
+    res = Path(sys.argv[1]) if len(sys.argv) > 1 else Path("benchmarks/results")
+    print("\n".join(recipe_sections(res, Path("BENCHMARKS.md"))))

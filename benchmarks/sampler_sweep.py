@@ -1,0 +1,127 @@
+"""Sampler sweep: one TC-FMP checkpoint rolled out in PushT with each ODE solver at each cost.
+
+Evaluation only: the same weights, the saved config with `solver`, `num_inference_steps` and
+`guidance_scale` replaced. The cost axis is velocity evaluations per chunk (network passes without
+CFG; with batched CFG each evaluation is one pass of batch 2B, with two-pass CFG two passes). A
+solver is run at a cost only where some step count costs exactly that (Heun: even costs only).
+
+One result file per checkpoint, rewritten atomically after every sampler, and resumable: an entry
+already in the file is skipped.
+
+    python benchmarks/sampler_sweep.py --checkpoint outputs/pusht_main_state_seed0/train/checkpoints/last/pretrained_model \
+        --train-seed 0 --out benchmarks/results/recipe/sampler/seed0.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+import time
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+os.environ.setdefault("TQDM_DISABLE", "1")
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from pusht_comparison import git_info, machine_info, write_json_atomic  # noqa: E402
+from pusht_eval import EVAL_START_SEED, evaluate_checkpoint  # noqa: E402
+
+from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations, steps_for_evaluations  # noqa: E402
+
+logger = logging.getLogger("sampler_sweep")
+
+DEFAULT_COSTS = (1, 2, 3, 5, 10, 20, 40)
+SCHEMA_VERSION = 1
+
+
+def entry_key(solver: str, steps: int, guidance_scale: float) -> str:
+    return f"{solver}-{steps}-w{guidance_scale:g}"
+
+
+def plan(solvers: list[str], costs: list[int], guidance_scales: list[float]) -> list[tuple[str, int, float]]:
+    """(solver, steps, w) for every solver and cost that some step count meets exactly."""
+    out = []
+    for w in guidance_scales:
+        for solver in solvers:
+            for cost in costs:
+                steps = steps_for_evaluations(solver, cost)
+                if steps is not None and (solver, steps, w) not in out:
+                    out.append((solver, steps, w))
+    return out
+
+
+def run(args: argparse.Namespace) -> dict:
+    checkpoint = args.checkpoint.resolve()
+    saved = json.loads((checkpoint / "config.json").read_text())
+    if args.out.is_file():
+        result = json.loads(args.out.read_text())
+        if result.get("checkpoint") != str(checkpoint):
+            raise SystemExit(f"{args.out} holds a sweep of {result.get('checkpoint')}, not {checkpoint}: "
+                             "pass another --out.")
+    else:
+        result = {
+            "schema_version": SCHEMA_VERSION,
+            "benchmark": "sampler_sweep",
+            "checkpoint": str(checkpoint),
+            "train_seed": args.train_seed,
+            "label": args.label,
+            "policy_config": saved,
+            "episodes": args.episodes,
+            "start_seed": EVAL_START_SEED,
+            "eval_batch_size": args.eval_batch_size,
+            "machine": machine_info("cpu"),
+            "git": git_info(),
+            "command": ["python", "benchmarks/sampler_sweep.py", *args.argv],
+            "entries": {},
+        }
+    todo = plan(args.solvers, args.costs, args.guidance)
+    for i, (solver, steps, w) in enumerate(todo):
+        key = entry_key(solver, steps, w)
+        if key in result["entries"]:
+            logger.info("[%d/%d] %s: done already", i + 1, len(todo), key)
+            continue
+        t0 = time.perf_counter()
+        numbers = evaluate_checkpoint(
+            checkpoint, "state", n_episodes=args.episodes, batch_size=args.eval_batch_size,
+            policy_overrides={"solver": solver, "num_inference_steps": steps, "guidance_scale": w},
+        )
+        evaluations = num_evaluations(solver, steps)
+        guided = saved.get("use_text", False) and w != 1.0
+        numbers.update(
+            solver=solver, steps=steps, guidance_scale=w, velocity_evaluations=evaluations,
+            network_calls=evaluations * (2 if guided and not saved.get("batched_cfg", True) else 1),
+            cfg_batch_factor=2 if guided else 1,
+        )
+        result["entries"][key] = numbers
+        write_json_atomic(args.out, result)
+        logger.info("[%d/%d] %s: success %.0f%%, avg max reward %.3f (%.0f s)", i + 1, len(todo), key,
+                    numbers["pc_success"], numbers["avg_max_reward"], time.perf_counter() - t0)
+    return result
+
+
+def main(argv: list[str] | None = None) -> int:
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder")
+    p.add_argument("--train-seed", type=int, required=True, help="recorded with the result")
+    p.add_argument("--label", default="", help="free text recorded with the result (the recipe)")
+    p.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=SOLVERS)
+    p.add_argument("--costs", nargs="+", type=int, default=list(DEFAULT_COSTS),
+                   help="velocity evaluations per chunk (default %(default)s)")
+    p.add_argument("--guidance", nargs="+", type=float, default=[1.0], help="guidance scales w")
+    p.add_argument("--episodes", type=int, default=100)
+    p.add_argument("--eval-batch-size", type=int, default=50)
+    p.add_argument("--out", type=Path, required=True)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = p.parse_args(argv)
+    args.argv = argv
+    run(args)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
