@@ -11,7 +11,9 @@ One call = one (method, mode, seed) run:
 
 Methods (same data, steps, batch size, seed and eval seeds for all):
 - tcfmp_p1 .. tcfmp_p4: TC-FMP with the paper's prompt P1..P4 (text, CFG w = 3, Heun, config's steps);
-- fmp: the same network without text (`use_text=false`, `cfg_drop_prob=0`), Euler, same step count;
+- fmp: the same network without text (`use_text=false`, `cfg_drop_prob=0`), the same sampler (solver and
+  steps of the mode's config; the 4000-step results of session 2 ran FMP with Euler-3 against TC-FMP's
+  Heun-3, a confound this removes);
 - sfp: Streaming Flow Policy (policy type `sfp` of this package): same observations, horizons, image
   encoder and optimiser preset; its velocity network is a FiLM MLP over one action (`SFP_HIDDEN_DIMS`),
   so "the same widths" does not apply: the result file records its parameter count;
@@ -110,7 +112,7 @@ def method_flags(
     if method in PROMPTS or method == "fmp":
         flags = [f"--config_path={MODE_CONFIGS[mode]}", f"--policy.down_dims={dims_flag(down_dims)}"]
         if method == "fmp":
-            flags += ["--policy.use_text=false", "--policy.cfg_drop_prob=0", "--policy.solver=euler",
+            flags += ["--policy.use_text=false", "--policy.cfg_drop_prob=0",
                       "--policy.instruction=null"]
         else:
             flags += [f"--policy.instruction={PROMPTS[method]}"]

@@ -2,8 +2,8 @@
 
 Evaluation only: the same weights, the saved config with `solver`, `num_inference_steps` and
 `guidance_scale` replaced. The cost axis is velocity evaluations per chunk (network passes without
-CFG; with batched CFG each evaluation is one pass of batch 2B, with two-pass CFG two passes). A
-solver is run at a cost only where some step count costs exactly that (Heun: even costs only).
+CFG; with batched CFG each evaluation is one pass of batch 2B, with two-pass CFG two passes). Step
+counts per solver: `DEFAULT_STEPS` (costs 1 to 40), or `--steps` for every solver.
 
 One result file per checkpoint, rewritten atomically after every sampler, and resumable: an entry
 already in the file is skipped.
@@ -30,11 +30,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from pusht_comparison import git_info, machine_info, write_json_atomic  # noqa: E402
 from pusht_eval import EVAL_START_SEED, evaluate_checkpoint  # noqa: E402
 
-from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations, steps_for_evaluations  # noqa: E402
+from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations  # noqa: E402
 
 logger = logging.getLogger("sampler_sweep")
 
-DEFAULT_COSTS = (1, 2, 3, 5, 10, 20, 40)
+# heun_final_euler with 1 step is Euler-1, so it starts at 2 steps.
+DEFAULT_STEPS = {"euler": (1, 2, 3, 5, 10, 20, 40), "heun": (1, 2, 3, 5, 10, 20),
+                 "heun_final_euler": (2, 3, 5, 10, 20), "midpoint": (1, 2, 3, 5, 10, 20)}
 SCHEMA_VERSION = 1
 
 
@@ -42,16 +44,10 @@ def entry_key(solver: str, steps: int, guidance_scale: float) -> str:
     return f"{solver}-{steps}-w{guidance_scale:g}"
 
 
-def plan(solvers: list[str], costs: list[int], guidance_scales: list[float]) -> list[tuple[str, int, float]]:
-    """(solver, steps, w) for every solver and cost that some step count meets exactly."""
-    out = []
-    for w in guidance_scales:
-        for solver in solvers:
-            for cost in costs:
-                steps = steps_for_evaluations(solver, cost)
-                if steps is not None and (solver, steps, w) not in out:
-                    out.append((solver, steps, w))
-    return out
+def plan(solvers: list[str], steps: list[int] | None, guidance_scales: list[float]) -> list[tuple[str, int, float]]:
+    """(solver, steps, w) to evaluate: `steps` for every solver, or each solver's DEFAULT_STEPS."""
+    return [(solver, n, w) for w in guidance_scales for solver in solvers
+            for n in (steps or DEFAULT_STEPS[solver])]
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -78,7 +74,7 @@ def run(args: argparse.Namespace) -> dict:
             "command": ["python", "benchmarks/sampler_sweep.py", *args.argv],
             "entries": {},
         }
-    todo = plan(args.solvers, args.costs, args.guidance)
+    todo = plan(args.solvers, args.steps, args.guidance)
     for i, (solver, steps, w) in enumerate(todo):
         key = entry_key(solver, steps, w)
         if key in result["entries"]:
@@ -110,8 +106,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-seed", type=int, required=True, help="recorded with the result")
     p.add_argument("--label", default="", help="free text recorded with the result (the recipe)")
     p.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=SOLVERS)
-    p.add_argument("--costs", nargs="+", type=int, default=list(DEFAULT_COSTS),
-                   help="velocity evaluations per chunk (default %(default)s)")
+    p.add_argument("--steps", nargs="+", type=int, default=None,
+                   help="step counts for every solver (default: DEFAULT_STEPS per solver)")
     p.add_argument("--guidance", nargs="+", type=float, default=[1.0], help="guidance scales w")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--eval-batch-size", type=int, default=50)

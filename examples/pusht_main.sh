@@ -9,7 +9,8 @@
 #
 # Environment: OUT (default outputs/pusht_main_<mode>[_seed<SEED>]), STEPS, SEED (training seed, default
 # the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
-# PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr).
+# PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr), DEMOS (convert only the first N
+# demonstration episodes; for smoke tests).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
@@ -23,6 +24,7 @@ EPISODES=${EPISODES:-100}
 DEVICE=${DEVICE:-cpu}
 ZARR_ARG=()
 [ -n "${PUSHT_ZARR:-}" ] && ZARR_ARG=(--zarr "$PUSHT_ZARR")
+[ -n "${DEMOS:-}" ] && ZARR_ARG+=(--episodes "$DEMOS")
 
 case "$MODE" in
   state) CONFIG=configs/pusht_state_cpu.json; CONVERT=(--no-images --environment-state)

@@ -58,7 +58,9 @@ class TCFMPConfig(PreTrainedConfig):
         cfg_drop_prob: p, probability of replacing the text by the learned null embedding in training.
         guidance_scale: w in u = (1 - w) u(null) + w u(y). w = 1 disables guidance (one pass per step).
         batched_cfg: compute the guided and unguided velocities in one network pass of batch 2B.
-        solver: "heun" (second order, 2 passes per step) or "euler" (first order, 1 pass per step).
+        solver: ODE solver (`lerobot_tcfmp.flow.solvers`): "euler" (1 pass per step), "heun" (the
+            paper's; 2 passes per step, the last evaluated at t = 1), "heun_final_euler" (Heun with an
+            Euler last step, 2 n - 1 passes) or "midpoint" (2 passes per step).
         num_inference_steps: integration steps from noise (t = 0) to actions (t = 1).
         do_mask_loss_for_padding: exclude copy-padded actions past the episode end from the loss.
         use_ema: keep an exponential moving average of the weights, used for inference and saved.

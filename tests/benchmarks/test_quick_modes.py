@@ -99,7 +99,9 @@ def test_quick_tcfmp_p1(bench_dir, quick_results):
     r = _check_schema(_quick_run("tcfmp_p1", bench_dir, quick_results), "tcfmp_p1")
     cfg = r["policy_config"]
     assert cfg["type"] == "tcfmp" and cfg["use_text"] is True and cfg["instruction"] == P1
-    assert cfg["solver"] == "heun" and cfg["guidance_scale"] == 3.0 and cfg["cfg_drop_prob"] > 0
+    state_cfg = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    assert cfg["solver"] == state_cfg["solver"] and cfg["guidance_scale"] == state_cfg["guidance_scale"]
+    assert cfg["cfg_drop_prob"] > 0
     assert r["instruction"] == P1
 
 
@@ -107,10 +109,9 @@ def test_quick_fmp(bench_dir, quick_results):
     r = _check_schema(_quick_run("fmp", bench_dir, quick_results), "fmp")
     cfg = r["policy_config"]
     assert cfg["type"] == "tcfmp" and cfg["use_text"] is False and cfg["cfg_drop_prob"] == 0
-    assert cfg["solver"] == "euler"
-    # FMP keeps TC-FMP's default step count (configs/pusht_state_cpu.json).
+    # FMP samples exactly as TC-FMP does (solver and steps of configs/pusht_state_cpu.json).
     tcfmp_cfg = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
-    assert cfg["num_inference_steps"] == tcfmp_cfg["num_inference_steps"]
+    assert (cfg["solver"], cfg["num_inference_steps"]) == (tcfmp_cfg["solver"], tcfmp_cfg["num_inference_steps"])
 
 
 def test_quick_sfp(bench_dir, quick_results):

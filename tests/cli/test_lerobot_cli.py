@@ -122,3 +122,50 @@ def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
     assert (out / "checkpoints" / "last").resolve().name == "000006"
     cfg = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
     assert cfg["type"] == "tcfmp" and cfg["down_dims"] == [32, 64]
+
+
+def _tiny_train(tmp_path: Path, name: str, *extra: str) -> Path:
+    data = tmp_path / "data"
+    if not data.exists():
+        _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "3", "--no-progress",
+              "--no-images", "--environment-state"], tmp_path)
+    out = tmp_path / name
+    _run([_bin("tcfmp-train"), "--config_path=configs/pusht_state_cpu.json", f"--dataset.root={data}",
+          f"--output_dir={out}", "--steps=6", "--save_freq=6", "--log_freq=3", "--batch_size=8", "--seed=3",
+          *TINY, *extra], Path(__file__).resolve().parents[2])
+    return out
+
+
+def test_tcfmp_train_held_out_loss_leaves_training_unchanged(tmp_path):
+    """--dataset.eval_split/--eval_steps (LeRobot's flags) log a train/held-out loss curve; the
+    evaluation uses its own fixed noise, so the trained weights equal those of a run without it."""
+    from safetensors.torch import load_file
+
+    with_eval = _tiny_train(tmp_path, "with_eval", "--dataset.eval_split=0.3", "--eval_steps=3")
+    without = _tiny_train(tmp_path, "without", "--dataset.eval_split=0.3")
+    curve = json.loads((with_eval / "loss_curve.json").read_text())
+    assert (curve["train_episodes"], curve["eval_episodes"]) == (2, 1)
+    assert [p["step"] for p in curve["points"]] == [3, 6]
+    assert all(p["train_loss"] > 0 and p["eval_loss"] > 0 for p in curve["points"])
+    assert not (without / "loss_curve.json").exists()
+    a = load_file(with_eval / "checkpoints/last/pretrained_model/model.safetensors")
+    b = load_file(without / "checkpoints/last/pretrained_model/model.safetensors")
+    assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
+
+
+def test_main_job_tiny_budget(tmp_path):
+    """The README's main job with its default config, at a smoke-test budget: it prints its result line."""
+    repo = Path(__file__).resolve().parents[2]
+    env = dict(_env(), OUT=str(tmp_path / "main"), STEPS="4", EPISODES="2", DEMOS="3",
+               VIRTUAL_ENV=os.environ.get("VIRTUAL_ENV", str(Path(sys.executable).parents[1])),
+               PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
+    proc = subprocess.run(["bash", "examples/pusht_main.sh"], cwd=repo, env=env, capture_output=True, text=True,
+                          timeout=900)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    line = [x for x in proc.stdout.splitlines() if x.startswith("TC-FMP on PushT")]
+    assert line and "(2 episodes)" in line[0] and "main job wall time" in line[0], proc.stdout[-2000:]
+    cfg = json.loads((tmp_path / "main/train/checkpoints/last/pretrained_model/config.json").read_text())
+    default = json.loads((repo / "configs/pusht_state_cpu.json").read_text())["policy"]
+    assert (cfg["solver"], cfg["num_inference_steps"], cfg["optimizer_lr"]) == (
+        default["solver"], default["num_inference_steps"], default["optimizer_lr"])
+    assert (tmp_path / "main/data/meta/info.json").is_file() and not (tmp_path / "main/data.partial").exists()

@@ -89,10 +89,3 @@ def test_heun_final_euler_is_heun_then_euler():
     rates = [math.log2(a / b) for a, b in zip(errors[:-1], errors[1:])]
     assert all(abs(r - 2) < 0.15 for r in rates), (errors, rates)
 
-
-def test_steps_for_evaluations():
-    assert solvers.steps_for_evaluations("euler", 7) == 7
-    assert solvers.steps_for_evaluations("heun", 6) == 3
-    assert solvers.steps_for_evaluations("heun", 5) is None
-    assert solvers.steps_for_evaluations("heun_final_euler", 5) == 3
-    assert solvers.steps_for_evaluations("midpoint", 1) is None

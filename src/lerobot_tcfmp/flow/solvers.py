@@ -45,15 +45,6 @@ def num_evaluations(method: str, num_steps: int) -> int:
     return 2 * num_steps
 
 
-def steps_for_evaluations(method: str, evaluations: int) -> int | None:
-    """The step count whose cost is exactly `evaluations`, or None if no step count costs that."""
-    _check_method(method)
-    for n in range(1, evaluations + 1):
-        if num_evaluations(method, n) == evaluations:
-            return n
-    return None
-
-
 def euler_step(velocity: VelocityFn, x: Tensor, t: Tensor, dt: Tensor) -> Tensor:
     return x + dt * velocity(x, t)
 
