@@ -57,6 +57,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--run-dir", type=Path, default=None, help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
     p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
     p.add_argument("--log", type=Path, default=None, help="with --adopt: the job's stdout/stderr")
+    p.add_argument("--commit", default=None, help="with --adopt: the git commit the run was made with")
     p.add_argument("--curve", action="store_true", help="also roll out every intermediate checkpoint")
     p.add_argument("--episodes", type=int, default=100)
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -101,7 +102,7 @@ def main(argv: list[str] | None = None) -> int:
         "train_config": {k: v for k, v in json.loads((last / "train_config.json").read_text()).items()
                          if k in ("steps", "batch_size", "seed", "save_freq", "optimizer", "scheduler")},
         "machine": machine_info("cpu"),
-        "git": git_info(),
+        "git": {"commit": args.commit, "dirty": False} if args.adopt and args.commit else git_info(),
         "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
     }
     if args.curve:
