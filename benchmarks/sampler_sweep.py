@@ -40,8 +40,8 @@ DEFAULT_STEPS = {"euler": (1, 2, 3, 5, 10, 20, 40), "heun": (1, 2, 3, 5, 10, 20)
 SCHEMA_VERSION = 1
 
 
-def entry_key(solver: str, steps: int, guidance_scale: float) -> str:
-    return f"{solver}-{steps}-w{guidance_scale:g}"
+def entry_key(solver: str, steps: int, guidance_scale: float, n_action_steps: int | None = None) -> str:
+    return f"{solver}-{steps}-w{guidance_scale:g}" + (f"-ha{n_action_steps}" if n_action_steps else "")
 
 
 def plan(solvers: list[str], steps: list[int] | None, guidance_scales: list[float]) -> list[tuple[str, int, float]]:
@@ -76,14 +76,15 @@ def run(args: argparse.Namespace) -> dict:
         }
     todo = plan(args.solvers, args.steps, args.guidance)
     for i, (solver, steps, w) in enumerate(todo):
-        key = entry_key(solver, steps, w)
+        key = entry_key(solver, steps, w, args.n_action_steps)
         if key in result["entries"]:
             logger.info("[%d/%d] %s: done already", i + 1, len(todo), key)
             continue
         t0 = time.perf_counter()
         numbers = evaluate_checkpoint(
             checkpoint, "state", n_episodes=args.episodes, batch_size=args.eval_batch_size,
-            policy_overrides={"solver": solver, "num_inference_steps": steps, "guidance_scale": w},
+            policy_overrides={"solver": solver, "num_inference_steps": steps, "guidance_scale": w,
+                              **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {})},
         )
         evaluations = num_evaluations(solver, steps)
         guided = saved.get("use_text", False) and w != 1.0
@@ -91,6 +92,7 @@ def run(args: argparse.Namespace) -> dict:
             solver=solver, steps=steps, guidance_scale=w, velocity_evaluations=evaluations,
             network_calls=evaluations * (2 if guided and not saved.get("batched_cfg", True) else 1),
             cfg_batch_factor=2 if guided else 1,
+            n_action_steps=args.n_action_steps or saved["n_action_steps"],
         )
         result["entries"][key] = numbers
         write_json_atomic(args.out, result)
@@ -109,6 +111,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", nargs="+", type=int, default=None,
                    help="step counts for every solver (default: DEFAULT_STEPS per solver)")
     p.add_argument("--guidance", nargs="+", type=float, default=[1.0], help="guidance scales w")
+    p.add_argument("--n-action-steps", type=int, default=None,
+                   help="H_a executed per chunk (default: the saved config's); an evaluation-only change")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--eval-batch-size", type=int, default=50)
     p.add_argument("--out", type=Path, required=True)
