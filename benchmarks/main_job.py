@@ -1,12 +1,14 @@
 """Run the README's main job (`examples/pusht_main.sh`) for one training seed and record its result.
 
-Writes `<out>/main_job/seed<S>.json` atomically: the printed success rate and average max reward
+Writes `<out>/main_job/<recipe>/seed<S>.json` atomically (`--recipe` names the run's recipe; `--train-flags`
+passes extra tcfmp-train flags through the job's TRAIN_FLAGS, for ablations of the default): the printed success rate and average max reward
 (lerobot-eval's eval_info.json), the wall time of the whole job, the policy config and the git
 commit; skips a seed whose file exists (resumable). With `--curve`, every intermediate checkpoint
 is also rolled out (same episodes and seeds, the saved sampler) for a learning curve, with the
 training time at which it was saved.
 
-    python benchmarks/main_job.py --seed 0 --out benchmarks/results/recipe
+    python benchmarks/main_job.py --seed 0 --recipe w32_20k --out benchmarks/results/recipe
+    python benchmarks/main_job.py --seed 0 --recipe w64_12k --train-flags "--policy.down_dims=[64,128,256] --steps=12000 --save_freq=3000"
     python benchmarks/main_job.py --seed 0 --adopt outputs/pusht_main_state_seed0 --log run.log  # record a finished run
 """
 
@@ -53,6 +55,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--seed", type=int, required=True)
+    p.add_argument("--recipe", required=True, help="name of the recipe (the result folder)")
+    p.add_argument("--train-flags", default="", help="extra tcfmp-train flags (the job's TRAIN_FLAGS)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results/recipe")
     p.add_argument("--run-dir", type=Path, default=None, help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
     p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
@@ -63,13 +67,14 @@ def main(argv: list[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
 
-    result_path = args.out / "main_job" / f"seed{args.seed}.json"
+    result_path = args.out / "main_job" / args.recipe / f"seed{args.seed}.json"
     if result_path.is_file():
         logger.info("%s exists: nothing to do", result_path)
         return 0
-    run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_state_seed{args.seed}"
+    run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_state_{args.recipe}_seed{args.seed}"
     if args.adopt is None:
-        env = dict(os.environ, SEED=str(args.seed), OUT=str(run_dir), EPISODES=str(args.episodes))
+        env = dict(os.environ, SEED=str(args.seed), OUT=str(run_dir), EPISODES=str(args.episodes),
+                   TRAIN_FLAGS=args.train_flags)
         t0 = time.perf_counter()
         proc = subprocess.run(["bash", str(REPO_ROOT / "examples/pusht_main.sh")], env=env, cwd=REPO_ROOT,
                               capture_output=True, text=True)
@@ -90,7 +95,9 @@ def main(argv: list[str] | None = None) -> int:
     result = {
         "benchmark": "main_job",
         "seed": args.seed,
-        "command": f"SEED={args.seed} bash examples/pusht_main.sh",
+        "recipe": args.recipe,
+        "command": f"SEED={args.seed}" + (f" TRAIN_FLAGS='{args.train_flags}'" if args.train_flags else "")
+        + " bash examples/pusht_main.sh",
         "wall_s": wall_s,
         "printed": printed[-1] if printed else None,
         "n_episodes": int(eval_info["n_episodes"]),

@@ -78,11 +78,18 @@ def main_job_section(runs: list[dict]) -> list[str]:
     return lines
 
 
-def sampler_cells(sweeps: list[dict]) -> dict[tuple[str, int, float], list[dict]]:
-    cells: dict[tuple[str, int, float], list[dict]] = {}
+def sampler_cells(sweeps: list[dict], other_action_steps: bool = False) -> dict[tuple, list[dict]]:
+    """(solver, evaluations, w) -> entries over seeds, for the saved H_a (or, with `other_action_steps`,
+    (solver, evaluations, w, H_a) for the entries evaluated with another H_a)."""
+    cells: dict[tuple, list[dict]] = {}
     for sweep in sweeps:
+        saved_ha = sweep["policy_config"]["n_action_steps"]
         for e in sweep["entries"].values():
-            cells.setdefault((e["solver"], e["velocity_evaluations"], e["guidance_scale"]), []).append(
+            ha = e.get("n_action_steps", saved_ha)
+            if (ha != saved_ha) != other_action_steps:
+                continue
+            key = (e["solver"], e["velocity_evaluations"], e["guidance_scale"])
+            cells.setdefault((*key, ha) if other_action_steps else key, []).append(
                 {**e, "train_seed": sweep["train_seed"]})
     return cells
 
@@ -117,6 +124,15 @@ def sampler_section(sweeps: list[dict], plot: Path | None, md_dir: Path) -> list
                 row.append(f"{_ms([e['pc_success'] for e in es], 0)} / {_ms([e['avg_max_reward'] for e in es], 3)}"
                            f" ({steps} st{', ' + str(len(es)) + ' seeds' if len(es) != len(seeds) else ''})")
             lines.append(f"| {c} | " + " | ".join(row) + " |")
+        lines.append("")
+    other = sampler_cells(sweeps, other_action_steps=True)
+    if other:
+        lines += ["Executed actions per chunk H_a (evaluation only; the chunk is the same, fewer of its actions "
+                  "run before re-planning):", "", "| solver | evaluations | w | H_a | success % | avg max reward | "
+                  "seeds |", "|---|---|---|---|---|---|---|"]
+        for (s, c, w, ha), es in sorted(other.items()):
+            lines.append(f"| {SOLVER_LABELS[s]} | {c} | {w:g} | {ha} | {_ms([e['pc_success'] for e in es], 0)} | "
+                         f"{_ms([e['avg_max_reward'] for e in es], 3)} | {len(es)} |")
         lines.append("")
     if plot is not None:
         _plot_sampler(cells, plot)

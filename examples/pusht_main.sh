@@ -10,7 +10,8 @@
 # Environment: OUT (default outputs/pusht_main_<mode>[_seed<SEED>]), STEPS, SEED (training seed, default
 # the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
 # PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr), DEMOS (convert only the first N
-# demonstration episodes; for smoke tests).
+# demonstration episodes; for smoke tests), TRAIN_FLAGS (extra tcfmp-train flags, last so they win, e.g.
+# TRAIN_FLAGS="--policy.down_dims=[64,128,256] --steps=12000").
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
@@ -51,7 +52,7 @@ if [ -e "$OUT/train" ]; then
 fi
 # tcfmp-train = lerobot-train (same flags, config and checkpoints) with the dataset held in memory.
 tcfmp-train --config_path="$CONFIG" --dataset.root="$(realpath "$DATA")" --output_dir="$OUT/train" \
-  --policy.device="$DEVICE" --dataset.video_backend=pyav "${STEPS_ARG[@]}"
+  --policy.device="$DEVICE" --dataset.video_backend=pyav "${STEPS_ARG[@]}" ${TRAIN_FLAGS:-}
 
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht \
   --env.obs_type="$OBS_TYPE" --env.observation_height=96 --env.observation_width=96 --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
