@@ -1,9 +1,10 @@
 """BENCHMARKS.md sections of the PushT recipe work (state mode, CPU), from committed result files.
 
 Reads `<results>/recipe/`:
-- `main_job/seed<S>.json` (benchmarks/main_job.py): the README's main job per training seed, and
-  the learning curve where it was recorded;
-- `sampler/*.json` (benchmarks/sampler_sweep.py): success against velocity evaluations per solver;
+- `main_job/<recipe>/seed<S>.json` (benchmarks/main_job.py): the README's main job per recipe and
+  training seed, and the learning curve where it was recorded;
+- `sampler/<recipe>/seed<S>.json` (benchmarks/sampler_sweep.py): success against velocity evaluations
+  per solver, on that recipe's checkpoints;
 - `heldout/*.json` (tcfmp-train's `loss_curve.json` with `--dataset.eval_split`): train vs held-out loss;
 - `<results>/pusht_data_check.json` (benchmarks/pusht_data_check.py).
 
@@ -49,31 +50,41 @@ def _ms(values: list[float], digits: int = 1, scale: float = 1.0) -> str:
     return f"{statistics.mean(vals):.{digits}f} ± {statistics.stdev(vals):.{digits}f}"
 
 
-def main_job_section(runs: list[dict]) -> list[str]:
+def _recipe_line(run: dict) -> str:
+    cfg, tc = run["policy_config"], run["train_config"]
+    return (f"U-Net widths {cfg['down_dims']}, {tc['steps']} steps at batch {tc['batch_size']}, AdamW lr "
+            f"{cfg['optimizer_lr']:g} ({cfg['scheduler_warmup_steps']} warm-up steps, then cosine decay to 0), EMA "
+            f"{'on' if cfg.get('use_ema') else 'off'}, sampling {cfg['solver']}-{cfg['num_inference_steps']}, "
+            f"w = {cfg['guidance_scale']:g}, H_a = {cfg['n_action_steps']}")
+
+
+def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | None) -> list[str]:
     lines = ["## PushT main job (state, CPU): the README's `bash examples/pusht_main.sh`", ""]
-    if not runs:
+    if not by_recipe:
         return lines + ["Not run yet.", ""]
-    cfg = runs[0]["policy_config"]
-    tc = runs[0]["train_config"]
+    any_run = next(iter(by_recipe.values()))[0]
     lines += [
-        f"Recipe: `configs/pusht_state_cpu.json`, U-Net widths {cfg['down_dims']}, {tc['steps']} steps at batch "
-        f"{tc['batch_size']}, AdamW lr {cfg['optimizer_lr']:g} with {cfg['scheduler_warmup_steps']} warm-up steps "
-        f"then cosine decay to 0, EMA {'on' if cfg.get('use_ema') else 'off'}, "
-        f"instruction \"{cfg.get('instruction')}\"; sampling {cfg['solver']}-{cfg['num_inference_steps']}, "
-        f"w = {cfg['guidance_scale']:g}. Evaluated by lerobot-eval on episodes seeded "
-        f"{runs[0]['eval_start_seed']}... ({runs[0]['n_episodes']} episodes). One row per training seed "
-        "(`SEED=S bash examples/pusht_main.sh`, recorded by `python benchmarks/main_job.py --seed S`).", "",
-        "| training seed | success % | avg max reward | main job wall time (min) | eval s/episode | commit |",
-        "|---|---|---|---|---|---|",
+        f"Each row: one run of the main job (`configs/pusht_state_cpu.json`, instruction "
+        f"\"{any_run['policy_config'].get('instruction')}\", the recipe's flags through TRAIN_FLAGS), evaluated "
+        f"by lerobot-eval on {any_run['n_episodes']} episodes seeded {any_run['eval_start_seed']}...; recorded by "
+        "`python benchmarks/main_job.py --recipe R --seed S [--train-flags ...]`. Wall time: the whole job "
+        "(conversion, training, evaluation) on the 2 cores.", "",
+        "| recipe | training seed | success % | avg max reward | wall time (min) | eval s/episode | commit |",
+        "|---|---|---|---|---|---|---|",
     ]
-    for r in sorted(runs, key=lambda r: r["seed"]):
-        wall = f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not measured"
-        commit = (r.get("git") or {}).get("commit") or "?"
-        lines.append(f"| {r['seed']} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
-                     f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
-    walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
-    lines.append(f"| mean ± std ({len(runs)} seeds) | {_ms([r['pc_success'] for r in runs])} | "
-                 f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+    for recipe, runs in sorted(by_recipe.items()):
+        for r in sorted(runs, key=lambda r: r["seed"]):
+            wall = f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not measured"
+            commit = (r.get("git") or {}).get("commit") or "?"
+            lines.append(f"| {recipe} | {r['seed']} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
+                         f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
+        walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
+        lines.append(f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
+                     f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+    lines += ["", "Recipes:"]
+    for recipe, runs in sorted(by_recipe.items()):
+        mark = " (**the default** of `configs/pusht_state_cpu.json`)" if recipe == default_recipe else ""
+        lines.append(f"- `{recipe}`{mark}: {_recipe_line(runs[0])}; `{runs[0]['command']}`.")
     lines.append("")
     return lines
 
@@ -94,15 +105,15 @@ def sampler_cells(sweeps: list[dict], other_action_steps: bool = False) -> dict[
     return cells
 
 
-def sampler_section(sweeps: list[dict], plot: Path | None, md_dir: Path) -> list[str]:
-    lines = ["## Sampler: success against velocity evaluations per chunk", ""]
+def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: Path) -> list[str]:
+    lines = [f"## Sampler: success against velocity evaluations per chunk (recipe `{recipe}`)", ""]
     if not sweeps:
         return lines + ["Not run yet.", ""]
     cells = sampler_cells(sweeps)
     seeds = sorted({s["train_seed"] for s in sweeps})
     episodes = sorted({s["episodes"] for s in sweeps})
     lines += [
-        f"Evaluation only: the main job's last checkpoints (training seeds {seeds}), each rolled out on "
+        f"Evaluation only: the last checkpoints of the `{recipe}` main jobs (training seeds {seeds}), each rolled out on "
         f"{'/'.join(map(str, episodes))} episodes (seeds 100000...) per sampler, the saved config with only "
         "`solver`, `num_inference_steps` and `guidance_scale` replaced (`benchmarks/sampler_sweep.py`). "
         "Cost = velocity evaluations per 8-action chunk (= network passes; with CFG w != 1 each pass has "
@@ -177,12 +188,15 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
         return lines + ["Not run yet.", ""]
     lines += ["Every saved checkpoint of the main job rolled out with the saved sampler (one cosine schedule, so an "
               "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
-              "per step.", "", "| training seed | step | training min | success % | avg max reward |",
-              "|---|---|---|---|---|"]
+              "per step. Rolled out in-process (`benchmarks/pusht_eval.py`, 50 envs at a time), so the last "
+              "checkpoint's numbers differ from the main job's lerobot-eval run (10 envs at a time) by the "
+              "sampling noise alone.", "", "| recipe | training seed | step | training min | success % | avg max reward |",
+              "|---|---|---|---|---|---|"]
     for r in curves:
         for pt in r["learning_curve"]:
             t = f"{pt['train_s'] / 60:.1f}" if pt.get("train_s") else "not measured"
-            lines.append(f"| {r['seed']} | {pt['step']} | {t} | {pt['pc_success']:.0f} | {pt['avg_max_reward']:.3f} |")
+            lines.append(f"| {r.get('recipe', '')} | {r['seed']} | {pt['step']} | {t} | {pt['pc_success']:.0f} | "
+                         f"{pt['avg_max_reward']:.3f} |")
     lines.append("")
     if plot is not None:
         import matplotlib
@@ -194,8 +208,9 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
         for r in curves:
             pts = [p for p in r["learning_curve"] if p.get("train_s")]
             xs = [p["train_s"] / 60 for p in pts]
-            ax[0].plot(xs, [p["pc_success"] for p in pts], marker="o", label=f"seed {r['seed']}")
-            ax[1].plot(xs, [p["avg_max_reward"] for p in pts], marker="o", label=f"seed {r['seed']}")
+            label = f"{r.get('recipe', '')} seed {r['seed']}"
+            ax[0].plot(xs, [p["pc_success"] for p in pts], marker="o", label=label)
+            ax[1].plot(xs, [p["avg_max_reward"] for p in pts], marker="o", label=label)
         for a, title in ((ax[0], "success %"), (ax[1], "avg max reward")):
             a.set_xlabel("training time (min, 2 CPU cores)")
             a.set_title(title)
@@ -253,15 +268,35 @@ def data_check_section(path: Path) -> list[str]:
     return lines
 
 
-def recipe_sections(results_dir: Path, md_path: Path) -> list[str]:
-    recipe = results_dir / "recipe"
-    runs = _load_dir(recipe / "main_job")
+def _load_recipes(path: Path) -> dict[str, list[dict]]:
+    return {d.name: runs for d in sorted(path.glob("*")) if d.is_dir() and (runs := _load_dir(d))}
+
+
+def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str | None:
+    """The recipe whose policy/training settings equal the committed state config's, if any."""
+    if not config_path.is_file():
+        return None
+    cfg = json.loads(config_path.read_text())
+    keys = ("down_dims", "optimizer_lr", "solver", "num_inference_steps", "guidance_scale", "n_action_steps", "use_ema")
+    for recipe, runs in by_recipe.items():
+        r = runs[0]
+        if all(r["policy_config"].get(k) == cfg["policy"].get(k) for k in keys) and r["train_config"]["steps"] == cfg["steps"]:
+            return recipe
+    return None
+
+
+def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None = None) -> list[str]:
+    recipe_dir = results_dir / "recipe"
+    by_recipe = _load_recipes(recipe_dir / "main_job")
+    config_path = config_path or Path(__file__).resolve().parents[1] / "configs" / "pusht_state_cpu.json"
     md_dir = md_path.parent
     lines = ["# PushT recipe (state mode, 2 CPU cores)", ""]
-    lines += main_job_section(runs)
-    lines += sampler_section(_load_dir(recipe / "sampler"), recipe / "sampler.png", md_dir)
-    lines += learning_curve_section(runs, recipe / "learning_curve.png", md_dir)
-    lines += heldout_section(_load_dir(recipe / "heldout"))
+    lines += main_job_section(by_recipe, default_recipe(by_recipe, config_path))
+    for recipe, sweeps in _load_recipes(recipe_dir / "sampler").items():
+        lines += sampler_section(recipe, sweeps, recipe_dir / f"sampler_{recipe}.png", md_dir)
+    curves = [r for runs in by_recipe.values() for r in runs]
+    lines += learning_curve_section(curves, recipe_dir / "learning_curve.png", md_dir)
+    lines += heldout_section(_load_dir(recipe_dir / "heldout"))
     lines += data_check_section(results_dir / "pusht_data_check.json")
     return lines
 
