@@ -51,6 +51,18 @@ def checkpoint_times(log_text: str) -> dict[int, float]:
     return {step: round(step * rate, 1) for step in stamps}
 
 
+SAMPLER_FIELDS = ("solver", "num_inference_steps", "guidance_scale", "n_action_steps")
+
+
+def _evaluated_config(saved: dict, reevaluated: bool) -> dict:
+    """The policy config the evaluation ran with: the saved one, with an EVAL_ONLY rerun's sampler
+    (the state config's current SAMPLER_FIELDS, as examples/pusht_main.sh passes them)."""
+    if not reevaluated:
+        return saved
+    current = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    return {**saved, **{k: current[k] for k in SAMPLER_FIELDS}}
+
+
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -62,13 +74,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
     p.add_argument("--log", type=Path, default=None, help="with --adopt: the job's stdout/stderr")
     p.add_argument("--commit", default=None, help="with --adopt: the git commit the run was made with")
+    p.add_argument("--reeval-log", type=Path, default=None,
+                   help="with --adopt: log of an `EVAL_ONLY=1` rerun of the job's evaluation with the current "
+                        "sampler; its eval_<time> folder replaces eval/, the first evaluation is kept as first_eval")
     p.add_argument("--curve", action="store_true", help="also roll out every intermediate checkpoint")
     p.add_argument("--episodes", type=int, default=100)
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
 
     result_path = args.out / "main_job" / args.recipe / f"seed{args.seed}.json"
-    if result_path.is_file():
+    if result_path.is_file() and args.reeval_log is None:
         logger.info("%s exists: nothing to do", result_path)
         return 0
     run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_state_{args.recipe}_seed{args.seed}"
@@ -90,7 +105,20 @@ def main(argv: list[str] | None = None) -> int:
         m = WALL_RE.search(log_text)
         wall_s = float(m.group(1)) * 60 if m else None
     printed = [line for line in log_text.splitlines() if line.startswith("TC-FMP on PushT")]
-    eval_info = json.loads((run_dir / "eval" / "eval_info.json").read_text())["overall"]
+    eval_dir = run_dir / "eval"
+    first_eval = None
+    if args.reeval_log is not None:
+        first_info = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
+        first_eval = {"printed": printed[-1] if printed else None, "pc_success": float(first_info["pc_success"]),
+                      "avg_max_reward": float(first_info["avg_max_reward"]),
+                      "policy_config": json.loads((run_dir / "train/checkpoints/last/pretrained_model/config.json").read_text())}
+        reeval_text = args.reeval_log.read_text()
+        candidates = sorted(run_dir.glob("eval_*T*Z"))
+        if not candidates:
+            raise SystemExit(f"no eval_<time> folder in {run_dir}: run EVAL_ONLY=1 first")
+        eval_dir = candidates[-1]
+        printed = [line for line in reeval_text.splitlines() if line.startswith("TC-FMP on PushT")]
+    eval_info = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
     last = run_dir / "train" / "checkpoints" / "last" / "pretrained_model"
     result = {
         "benchmark": "main_job",
@@ -105,7 +133,9 @@ def main(argv: list[str] | None = None) -> int:
         "avg_max_reward": float(eval_info["avg_max_reward"]),
         "eval_ep_s": float(eval_info["eval_ep_s"]),
         "eval_start_seed": EVAL_START_SEED,
-        "policy_config": json.loads((last / "config.json").read_text()),
+        "policy_config": _evaluated_config(json.loads((last / "config.json").read_text()), args.reeval_log is not None),
+        "eval_dir": eval_dir.name,
+        "first_eval": first_eval,
         "train_config": {k: v for k, v in json.loads((last / "train_config.json").read_text()).items()
                          if k in ("steps", "batch_size", "seed", "save_freq", "optimizer", "scheduler")},
         "machine": machine_info("cpu"),

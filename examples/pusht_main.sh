@@ -11,7 +11,8 @@
 # the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
 # PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr), DEMOS (convert only the first N
 # demonstration episodes; for smoke tests), TRAIN_FLAGS (extra tcfmp-train flags, last so they win, e.g.
-# TRAIN_FLAGS="--policy.down_dims=[64,128,256] --steps=12000").
+# TRAIN_FLAGS="--policy.down_dims=[64,128,256] --steps=12000"), EVAL_ONLY=1 (skip conversion and training:
+# evaluate the existing run in OUT again, with the config's current sampler, into OUT/eval_<time>).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
@@ -38,6 +39,13 @@ STEPS_ARG=()
 [ -n "${SEED:-}" ] && STEPS_ARG+=(--seed="$SEED")
 
 DATA="$OUT/data"
+EVAL_DIR="$OUT/eval"
+if [ -n "${EVAL_ONLY:-}" ]; then
+  if [ ! -f "$OUT/train/checkpoints/last/pretrained_model/config.json" ]; then
+    echo "EVAL_ONLY=1 needs a finished run in $OUT (no $OUT/train/checkpoints/last)." >&2; exit 2
+  fi
+  EVAL_DIR="$OUT/eval_$(date -u +%Y%m%dT%H%M%SZ)"
+else
 if [ ! -f "$DATA/meta/info.json" ]; then
   # Convert into a temporary sibling and rename it on success: an interrupted conversion never
   # leaves a $DATA that a rerun would accept.
@@ -53,15 +61,21 @@ fi
 # tcfmp-train = lerobot-train (same flags, config and checkpoints) with the dataset held in memory.
 tcfmp-train --config_path="$CONFIG" --dataset.root="$(realpath "$DATA")" --output_dir="$OUT/train" \
   --policy.device="$DEVICE" --dataset.video_backend=pyav "${STEPS_ARG[@]}" ${TRAIN_FLAGS:-}
+fi
 
+# EVAL_ONLY: the config's current sampler (evaluation-only settings) replaces the one saved with the run.
+SAMPLER=""
+[ -n "${EVAL_ONLY:-}" ] && SAMPLER=$(python -c 'import json, sys; p = json.load(open(sys.argv[1]))["policy"]
+print(" ".join(f"--policy.{k}={p[k]}" for k in ("solver", "num_inference_steps", "guidance_scale", "n_action_steps")))' "$CONFIG")
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht \
   --env.obs_type="$OBS_TYPE" --env.observation_height=96 --env.observation_width=96 --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
-  --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$OUT/eval"
+  --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
 
-python - "$OUT/eval/eval_info.json" "$(( $(date +%s) - START_S ))" <<'PY'
+python - "$EVAL_DIR/eval_info.json" "$(( $(date +%s) - START_S ))" "${EVAL_ONLY:+evaluation only}" <<'PY'
 import json, sys
 o = json.load(open(sys.argv[1]))["overall"]
+what = "evaluation-only wall time" if sys.argv[3] else "main job wall time"
 print(f"TC-FMP on PushT ({o['n_episodes']} episodes): success rate {o['pc_success']:.1f}%, "
       f"average max reward {o['avg_max_reward']:.3f}, {o['eval_ep_s']:.1f} s per episode; "
-      f"main job wall time {int(sys.argv[2]) / 60:.1f} min")
+      f"{what} {int(sys.argv[2]) / 60:.1f} min")
 PY
