@@ -151,6 +151,10 @@ def main(argv: list[str] | None = None) -> int:
             curve.append({"step": step, "train_s": times.get(step), **{k: numbers[k] for k in (
                 "n_episodes", "pc_success", "avg_max_reward", "eval_ep_s", "successes", "max_rewards")}})
         result["learning_curve"] = curve
+    if "learning_curve" not in result and result_path.is_file():  # a re-evaluation keeps the recorded curve
+        previous = json.loads(result_path.read_text())
+        if "learning_curve" in previous:
+            result["learning_curve"] = previous["learning_curve"]
     write_json_atomic(result_path, result)
     logger.info("Wrote %s: %s", result_path, result["printed"])
     return 0
