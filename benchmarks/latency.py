@@ -143,7 +143,7 @@ def machine() -> dict:
 
 
 def run_default(args) -> dict:
-    """Only TC-FMP at its shipped defaults (PushT image config, Heun, default steps, w = 3, batched CFG)."""
+    """Only TC-FMP at its shipped defaults (PushT image config: TCFMPConfig's solver and steps, w = 3, batched CFG)."""
     hw, crop = 96, 84
     policy = make_tcfmp(OURS, hw, crop)
     cfg = policy.config
@@ -163,7 +163,8 @@ def run_default(args) -> dict:
 def run(args) -> dict:
     hw, crop = (32, 28) if args.quick else (96, 84)
     sizes = {"tiny": (16, 32)} if args.quick else {"ours": OURS, "lerobot": LEROBOT}
-    steps_by_size = {"tiny": [1, 2], "ours": [1, 2, 3, 5, 10], "lerobot": [1, 2, 5, 10]}  # 3: TCFMPConfig's
+    # 3: the paper's Heun-3; 10: TCFMPConfig's default Euler-10
+    steps_by_size = {"tiny": [1, 2], "ours": [1, 2, 3, 5, 10], "lerobot": [1, 2, 5, 10]}
     n, warmup = (2, 1) if args.quick else (args.chunks, args.warmup)
     obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
            "task": [PROMPT]}
@@ -196,7 +197,7 @@ def run(args) -> dict:
                 tc = make_tcfmp(dims, hw, crop, solver="heun", num_inference_steps=steps, batched_cfg=batched)
                 add(f"TC-FMP Heun-{steps} CFG {'batched' if batched else 'two-pass'}", "tcfmp", size, "heun",
                     steps, tc, tc.model.velocity_net)
-        for steps in steps_list[:2]:
+        for steps in steps_list:  # the default sampler family (Euler with batched CFG) at every step count
             tc = make_tcfmp(dims, hw, crop, solver="euler", num_inference_steps=steps)
             add(f"TC-FMP Euler-{steps} CFG batched", "tcfmp", size, "euler", steps, tc, tc.model.velocity_net)
         if size != "lerobot":

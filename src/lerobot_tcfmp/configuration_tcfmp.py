@@ -109,9 +109,10 @@ class TCFMPConfig(PreTrainedConfig):
     guidance_scale: float = 3.0
     batched_cfg: bool = True
 
-    # Sampling.
-    solver: str = "heun"
-    num_inference_steps: int = 3
+    # Sampling. Euler-10, not the paper's Heun-3: on PushT the same checkpoint reached 1 % success with
+    # Heun-3 and 60-70 % with Euler-5/10 (BENCHMARKS.md, "Sampler"); "heun" stays available by name.
+    solver: str = "euler"
+    num_inference_steps: int = 10
 
     # Training.
     do_mask_loss_for_padding: bool = True
