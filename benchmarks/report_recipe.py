@@ -41,12 +41,12 @@ def _load_dir(path: Path) -> list[dict]:
     return out
 
 
-def _ms(values: list[float], digits: int = 1, scale: float = 1.0) -> str:
+def _ms(values: list[float], digits: int = 1, scale: float = 1.0, mark_single: bool = True) -> str:
     vals = [v * scale for v in values]
     if not vals:
         return "not measured"
     if len(vals) == 1:
-        return f"{vals[0]:.{digits}f} (1 seed)"
+        return f"{vals[0]:.{digits}f}" + (" (1 seed)" if mark_single else "")
     return f"{statistics.mean(vals):.{digits}f} ± {statistics.stdev(vals):.{digits}f}"
 
 
@@ -76,11 +76,21 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
         for r in sorted(runs, key=lambda r: r["seed"]):
             wall = f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not measured"
             commit = (r.get("git") or {}).get("commit") or "?"
-            lines.append(f"| {recipe} | {r['seed']} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
+            seed = f"{r['seed']} (re-evaluated*)" if r.get("first_eval") else str(r["seed"])
+            lines.append(f"| {recipe} | {seed} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
                          f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
         walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
         lines.append(f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
                      f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+    reevaluated = [r for runs in by_recipe.values() for r in runs if r.get("first_eval")]
+    for r in reevaluated:
+        fe = r["first_eval"]
+        pc = fe["policy_config"]
+        lines += ["", f"\\* Seed {r['seed']} of `{r['recipe']}`: trained and first evaluated in one run of the main job "
+                  f"({r['wall_s'] / 60:.1f} min) with the sampler then in the config ({pc['solver']}-"
+                  f"{pc['num_inference_steps']}, w = {pc['guidance_scale']:g}: {fe['pc_success']:.1f} % success, "
+                  f"{fe['avg_max_reward']:.3f}); its checkpoint was then evaluated again, unchanged, with the current "
+                  f"sampler by `EVAL_ONLY=1 bash examples/pusht_main.sh` (the sampler does not enter training)."]
     lines += ["", "Recipes:"]
     for recipe, runs in sorted(by_recipe.items()):
         mark = " (**the default** of `configs/pusht_state_cpu.json`)" if recipe == default_recipe else ""
@@ -119,22 +129,36 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
         "Cost = velocity evaluations per 8-action chunk (= network passes; with CFG w != 1 each pass has "
         "batch 2B). Cells: success % / avg max reward, mean ± std over the training seeds.", "",
     ]
+    def cell(es: list[dict]) -> str:
+        extra = f", {len(es)} seeds" if len(es) != len(seeds) else ""
+        return (f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} / "
+                f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)}{extra}")
+
     for w in sorted({k[2] for k in cells}):
         solvers = [s for s in SOLVER_LABELS if any(k[0] == s and k[2] == w for k in cells)]
+        if len(solvers) < 2:
+            continue  # a single solver at this w is shown in the guidance table below
         costs = sorted({k[1] for k in cells if k[2] == w})
-        lines += [f"w = {w:g}:", "", "| evaluations | " + " | ".join(SOLVER_LABELS[s] for s in solvers) + " |",
+        lines += [f"Solvers at w = {w:g} (cell: success % / avg max reward; steps = evaluations for Euler, "
+                  "evaluations / 2 for Heun and midpoint, (evaluations + 1) / 2 for Heun with a final Euler step):",
+                  "", "| evaluations | " + " | ".join(SOLVER_LABELS[s] for s in solvers) + " |",
                   "|---|" + "---|" * len(solvers)]
         for c in costs:
-            row = []
-            for s in solvers:
-                es = cells.get((s, c, w))
-                if not es:
-                    row.append("")
-                    continue
-                steps = es[0]["steps"]
-                row.append(f"{_ms([e['pc_success'] for e in es], 0)} / {_ms([e['avg_max_reward'] for e in es], 3)}"
-                           f" ({steps} st{', ' + str(len(es)) + ' seeds' if len(es) != len(seeds) else ''})")
-            lines.append(f"| {c} | " + " | ".join(row) + " |")
+            lines.append(f"| {c} | " + " | ".join(cell(cells[(s, c, w)]) if (s, c, w) in cells else ""
+                                                   for s in solvers) + " |")
+        lines.append("")
+    by_sampler: dict[tuple[str, int], dict[float, list[dict]]] = {}
+    for (s, c, w), es in cells.items():
+        by_sampler.setdefault((s, c), {})[w] = es
+    guided = {k: v for k, v in by_sampler.items() if len(v) >= 2}
+    if guided:
+        ws = sorted({w for v in guided.values() for w in v})
+        lines += ["Guidance scale w (the same checkpoints; w = 1 is no guidance, one pass of batch B per "
+                  "evaluation; w != 1 one batched pass of 2B):", "",
+                  "| sampler | " + " | ".join(f"w = {w:g}" for w in ws) + " |", "|---|" + "---|" * len(ws)]
+        for (s, c), per_w in sorted(guided.items()):
+            label = f"{SOLVER_LABELS[s]}, {c} evaluations"
+            lines.append(f"| {label} | " + " | ".join(cell(per_w[w]) if w in per_w else "" for w in ws) + " |")
         lines.append("")
     other = sampler_cells(sweeps, other_action_steps=True)
     if other:
@@ -142,8 +166,9 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
                   "run before re-planning):", "", "| solver | evaluations | w | H_a | success % | avg max reward | "
                   "seeds |", "|---|---|---|---|---|---|---|"]
         for (s, c, w, ha), es in sorted(other.items()):
-            lines.append(f"| {SOLVER_LABELS[s]} | {c} | {w:g} | {ha} | {_ms([e['pc_success'] for e in es], 0)} | "
-                         f"{_ms([e['avg_max_reward'] for e in es], 3)} | {len(es)} |")
+            lines.append(f"| {SOLVER_LABELS[s]} | {c} | {w:g} | {ha} | "
+                         f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} | "
+                         f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |")
         lines.append("")
     if plot is not None:
         _plot_sampler(cells, plot)
