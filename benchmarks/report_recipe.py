@@ -181,13 +181,14 @@ def _plot_sampler(cells, plot: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker  # noqa: F401  (matplotlib.ticker.ScalarFormatter below)
 
     fig, axes = plt.subplots(1, 2, figsize=(10, 4))
     for w in sorted({k[2] for k in cells}):
         for s in SOLVER_LABELS:
-            pts = sorted((c, es) for (sv, c, ww), es in cells.items() if sv == s and ww == w)
-            if not pts:
-                continue
+            pts = sorted(((c, es) for (sv, c, ww), es in cells.items() if sv == s and ww == w), key=lambda p: p[0])
+            if len(pts) < 2:
+                continue  # single points (guidance variants) are in the tables
             xs = [c for c, _ in pts]
             for ax, key, scale in ((axes[0], "pc_success", 1), (axes[1], "avg_max_reward", 1)):
                 means = [statistics.mean(e[key] * scale for e in es) for _, es in pts]
@@ -196,6 +197,8 @@ def _plot_sampler(cells, plot: Path) -> None:
                             label=f"{SOLVER_LABELS[s]}" + (f", w={w:g}" if len({k[2] for k in cells}) > 1 else ""))
     for ax, title in ((axes[0], "success %"), (axes[1], "avg max reward")):
         ax.set_xscale("log")
+        ax.set_xticks([1, 2, 3, 5, 10, 20, 40])
+        ax.get_xaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
         ax.set_xlabel("velocity evaluations per chunk")
         ax.set_title(title)
         ax.grid(alpha=0.3)
