@@ -1,0 +1,40 @@
+#!/usr/bin/env bash
+# PushT recipe ablations (state, CPU): one change at a time from the default main job
+# (configs/pusht_state_cpu.json), each recipe x training seeds, one `benchmarks/main_job.py` run each
+# (about 28 min for the default on 2 cores). Resumable: main_job.py skips a recipe/seed whose result
+# file exists. Then writes the report. Run it from a queue: never beside another torch job.
+#
+#   bash benchmarks/ablations.sh                                # every recipe below, seeds 0 1 2
+#   RECIPES="ema w64_12k" SEEDS="0" bash benchmarks/ablations.sh
+#
+# Environment: RECIPES (names below), SEEDS ("0 1 2"), OUT (benchmarks/results/recipe), PYTHON.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+declare -A FLAGS=(
+  [w32_20k]=""                                                          # the default
+  [ema]="--policy.use_ema=true --policy.ema_decay=0.999"
+  [lr3e-4]="--policy.optimizer_lr=3e-4"
+  [b128]="--batch_size=128 --steps=10000 --policy.optimizer_lr=1.4e-3"  # same samples, lr x sqrt(2)
+  [w64_12k]="--policy.down_dims=[64,128,256] --steps=12000"             # matched wall time (525 vs 900 samples/s)
+  [steps10k]="--steps=10000"
+  [steps30k]="--steps=30000"
+  [h32_a16]="--policy.horizon=32 --policy.n_action_steps=16 --policy.drop_n_last_frames=15"
+  [demos90]="--dataset.episodes=[$(seq -s, 0 89)]"                       # the Diffusion Policy paper's 90
+)
+RECIPES=${RECIPES:-"w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90"}
+SEEDS=${SEEDS:-"0 1 2"}
+OUT=${OUT:-benchmarks/results/recipe}
+PYTHON=${PYTHON:-python}
+
+for seed in $SEEDS; do
+  for recipe in $RECIPES; do
+    if [ -z "${FLAGS[$recipe]+set}" ]; then
+      echo "unknown recipe '$recipe'; known: ${!FLAGS[*]}" >&2; exit 2
+    fi
+    echo "[ablations] $(date -u +%FT%TZ) $recipe seed $seed: ${FLAGS[$recipe]:-(default)}" >&2
+    "$PYTHON" benchmarks/main_job.py --recipe "$recipe" --seed "$seed" --train-flags "${FLAGS[$recipe]}" \
+      --out "$OUT" --curve
+  done
+done
+"$PYTHON" benchmarks/report.py
