@@ -232,8 +232,17 @@ def _quote(token: str) -> str:
     return f"'{token}'" if any(c in token for c in " []\"") else token
 
 
-def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str) -> list[str]:
-    lines = [f"## {MODE_TITLES[mode]}", ""]
+def by_budget(by_method: dict[str, list[dict]]) -> dict[int, dict[str, list[dict]]]:
+    """Split a mode's runs by training steps: one comparison table per budget, the largest first."""
+    out: dict[int, dict[str, list[dict]]] = {}
+    for method, runs in by_method.items():
+        for run in runs:
+            out.setdefault(int(run["steps"]), {}).setdefault(method, []).append(run)
+    return dict(sorted(out.items(), reverse=True))
+
+
+def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "") -> list[str]:
+    lines = [f"## {MODE_TITLES[mode]}{title_suffix}", ""]
     cells = {m: aggregate(runs) for m, runs in by_method.items()}
     if any(c["quick"] for c in cells.values()):
         lines += ["**Includes `--quick` smoke-test results (a few training steps): not a benchmark.**", ""]
@@ -480,9 +489,17 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
               "checkpoint is evaluated in gym-pusht through LeRobot's eval code "
               "(`benchmarks/pusht_comparison.py`). Prompts: "
               + "; ".join(f"{METHOD_LABELS[m].split(', ')[1]} \"{p}\"" for m, p in PROMPTS.items()) + ".", ""]
+    plotted: dict[str, dict[str, list[dict]]] = {}
     for mode in MODES:
-        lines += mode_table(mode, grouped.get(mode, {}), results_arg)
-    cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in grouped.items()}
+        budgets = by_budget(grouped.get(mode, {}))
+        if not budgets:
+            lines += mode_table(mode, {}, results_arg)
+        for i, (steps, methods) in enumerate(budgets.items()):
+            early = " (early training)" if i > 0 else ""
+            lines += mode_table(mode, methods, results_arg, f", {steps} training steps{early}")
+        if budgets:
+            plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
+    cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
     plot_returns(cells, plot)
     lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
               "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.", ""]

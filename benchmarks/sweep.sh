@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # The state-mode PushT comparison sweep: 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion Policy) x seeds 0 1 2, one benchmarks/pusht_comparison.py run
 # each. A run whose result file exists (<OUT>/pusht/<MODE>/<method>/seed<S>_*.json, not *.partial.json)
-# is skipped, so the sweep resumes where it stopped. Then writes the report.
+# at the same budget (steps, checkpoints) is skipped, so the sweep resumes where it stopped; runs at other
+# budgets stay and are reported in their own tables. Then writes the report.
 #
 #   bash benchmarks/sweep.sh
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
@@ -29,12 +30,16 @@ ARGS+=(--device "${DEVICE:-cpu}")
 # shellcheck disable=SC2206
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
 
-done_run() {  # $1 method, $2 seed: does a finished result file exist?
+# The budget a finished run must have to count as done (runs at other budgets are kept and reported apart).
+case "$MODE" in state) MODE_CONFIG=configs/pusht_state_cpu.json ;; *) MODE_CONFIG=configs/pusht_image.json ;; esac
+BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
+
+done_run() {  # $1 method, $2 seed: does a finished result file at this budget exist?
   local f
   for f in "$OUT/pusht/$MODE/$1/seed$2_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
-    return 0
+    grep -q "\"steps\": $BUDGET_STEPS," "$f" && grep -q "\"n_checkpoints\": $CHECKPOINTS," "$f" && return 0
   done
   return 1
 }

@@ -215,8 +215,11 @@ def test_sweep_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
     done = out / "pusht" / "state" / "fmp"
     done.mkdir(parents=True)
-    (done / "seed0_host_20260101T000000Z.json").write_text("{}")
-    (done / "seed1_host_20260101T000000Z.partial.json").write_text("{}")
+    budget = {"steps": 20, "n_checkpoints": 2}
+    (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps(budget, indent=2))
+    (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
+    # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either
+    (done / "seed1_host_20250101T000000Z.json").write_text(json.dumps({"steps": 4000, "n_checkpoints": 2}, indent=2))
     env = dict(_env(), OUT=str(out), SEEDS="0 1", METHODS="fmp diffusion", PYTHON="echo", REPORT="0",
                STEPS="20", CHECKPOINTS="2", EPISODES="3")
     proc = subprocess.run(
@@ -224,7 +227,7 @@ def test_sweep_skips_finished_runs(tmp_path):
     )
     assert proc.returncode == 0, proc.stderr
     launched = [line for line in proc.stdout.splitlines() if "pusht_comparison.py" in line]
-    assert len(launched) == 3, launched  # fmp seed 0 is done; a partial file does not count
+    assert len(launched) == 3, launched  # fmp seed 0 is done; a partial or other-budget file does not count
     assert not any("--method fmp --seed 0 " in line for line in launched)
     assert any("--method fmp --seed 1 " in line for line in launched)
     for line in launched:
