@@ -11,6 +11,8 @@ from lerobot.configs import NormalizationMode, PreTrainedConfig
 from lerobot.optim import AdamWConfig
 from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 
+from lerobot_tcfmp.config_checks import check_number, check_training_fields, report_config_errors
+
 
 @PreTrainedConfig.register_subclass("sfp")
 @dataclass
@@ -76,6 +78,13 @@ class SFPConfig(PreTrainedConfig):
 
     def __post_init__(self):
         super().__post_init__()
+        report_config_errors(self._validate, "SFPConfig")
+
+    def _validate(self) -> None:
+        """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""
+        check_training_fields(self)
+        check_number("sigma0", self.sigma0, low=0)
+        check_number("stabilization_gain", self.stabilization_gain, low=0)
         if self.n_obs_steps < 1:
             raise ValueError(f"`n_obs_steps` must be >= 1, got {self.n_obs_steps}.")
         if self.n_action_steps < 1 or self.n_obs_steps + self.n_action_steps > self.horizon:
@@ -87,10 +96,6 @@ class SFPConfig(PreTrainedConfig):
             raise ValueError(f"`hidden_dims` needs at least one positive width, got {self.hidden_dims}.")
         if self.time_embed_dim % 2 != 0 or self.time_embed_dim < 4:
             raise ValueError(f"`time_embed_dim` must be even and >= 4, got {self.time_embed_dim}.")
-        if self.sigma0 < 0 or self.stabilization_gain < 0:
-            raise ValueError(
-                f"`sigma0` and `stabilization_gain` must be >= 0, got {self.sigma0}, {self.stabilization_gain}."
-            )
         if self.integration_steps_per_action < 1:
             raise ValueError(
                 f"`integration_steps_per_action` must be >= 1, got {self.integration_steps_per_action}."

@@ -1,0 +1,74 @@
+"""Range checks shared by the policy configs, and a way for their messages to survive LeRobot's CLI.
+
+draccus turns any `ValueError` raised in a config's `__post_init__` into "Couldn't instantiate class
+TCFMPConfig using the given arguments", and LeRobot's parser then prints only that (`lerobot-train`,
+`tcfmp-train`, `lerobot-eval`). `report_config_errors` logs the real reason before re-raising.
+"""
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+
+logger = logging.getLogger("lerobot_tcfmp.config")
+
+
+def report_config_errors(validate: Callable[[], None], config_name: str) -> None:
+    """Run `validate()`; log a `ValueError`'s message (so the CLIs show it), then re-raise it."""
+    try:
+        validate()
+    except ValueError as e:
+        logger.error("Invalid %s: %s", config_name, e)
+        raise
+
+
+def check_number(
+    name: str,
+    value,
+    *,
+    low: float | None = None,
+    high: float | None = None,
+    low_open: bool = False,
+    high_open: bool = False,
+    integer: bool = False,
+) -> None:
+    """Raise a ValueError naming `--policy.<name>` unless `value` is a finite number in the range.
+
+    `low`/`high` are inclusive unless `low_open`/`high_open`; `integer` also requires an int.
+    """
+    low_b, high_b = ("(" if low_open or low is None else "["), (")" if high_open or high is None else "]")
+    allowed = f"{low_b}{'-inf' if low is None else low}, {'inf' if high is None else high}{high_b}"
+    kind = "an integer" if integer else "a finite number"
+    is_number = isinstance(value, int | float) and not isinstance(value, bool)
+    ok = is_number and (not integer or isinstance(value, int) or float(value).is_integer())
+    ok = ok and math.isfinite(value)
+    if ok and low is not None:
+        ok = value > low if low_open else value >= low
+    if ok and high is not None:
+        ok = value < high if high_open else value <= high
+    if not ok:
+        flag = name.split("[")[0]
+        raise ValueError(f"`{name}` must be {kind} in {allowed}, got {value!r}: pass `--policy.{flag}=<value>`.")
+
+
+def check_positive_ints(name: str, values: Sequence) -> None:
+    """Every element of `values` (e.g. `down_dims`) a positive integer, and at least one."""
+    if len(values) < 1 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in values):
+        raise ValueError(f"`{name}` must be one or more positive integers, got {values!r}.")
+
+
+def check_training_fields(config) -> None:
+    """The horizon, image-encoder and optimiser fields TC-FMP and SFP share (same names in both)."""
+    check_number("horizon", config.horizon, low=1, integer=True)
+    check_number("drop_n_last_frames", config.drop_n_last_frames, low=0, integer=True)
+    check_number("spatial_softmax_num_keypoints", config.spatial_softmax_num_keypoints, low=1, integer=True)
+    check_number("optimizer_lr", config.optimizer_lr, low=0, low_open=True)
+    for i, beta in enumerate(config.optimizer_betas):
+        check_number(f"optimizer_betas[{i}]", beta, low=0, high=1, high_open=True)
+    check_number("optimizer_eps", config.optimizer_eps, low=0, low_open=True)
+    check_number("optimizer_weight_decay", config.optimizer_weight_decay, low=0)
+    check_number("optimizer_grad_clip_norm", config.optimizer_grad_clip_norm, low=0)
+    check_number("scheduler_warmup_steps", config.scheduler_warmup_steps, low=0, integer=True)
+    if config.crop_shape is not None and (
+        len(config.crop_shape) != 2 or not all(isinstance(v, int) and v > 0 for v in config.crop_shape)
+    ):
+        raise ValueError(f"`crop_shape` must be two positive integers or null, got {config.crop_shape}.")
