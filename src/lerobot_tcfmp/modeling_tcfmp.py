@@ -20,25 +20,27 @@ from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import populate_queues
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_tcfmp.checkpoint import load_safetensors_strict
+from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.flow import guidance, paths, solvers
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
 from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D, VelocityNetwork
-from lerobot_tcfmp.queues import check_batch_size, make_queues, queued_observations
+from lerobot_tcfmp.queues import copy_queues, make_queues, queued_observations
+from lerobot_tcfmp.step_inputs import check_actions_finite, prepare_step_inputs
 
 TASK = "task"
 
 
-class TCFMPPolicy(PreTrainedPolicy):
+class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     """LeRobot shell of TC-FMP: observation/action queues, instruction handling, EMA, the LeRobot API."""
 
     config_class = TCFMPConfig
     name = "tcfmp"
+    checkpoint_label = "TC-FMP"
 
     def __init__(self, config: TCFMPConfig, **kwargs):
         """`kwargs` (dataset_stats, dataset_meta from `make_policy`) are accepted and unused:
@@ -60,11 +62,6 @@ class TCFMPPolicy(PreTrainedPolicy):
         self._warned_no_text = False
         self._queues: dict[str, deque] = {}
         self.reset()
-
-    @classmethod
-    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        """LeRobot's loader, with a corrupt file and missing/unexpected weights turned into clear errors."""
-        return load_safetensors_strict(super()._load_as_safetensor, model, model_file, map_location, "TC-FMP")
 
     # ---- LeRobot contract -------------------------------------------------------------------------
     def get_optim_params(self) -> dict:
@@ -125,17 +122,25 @@ class TCFMPPolicy(PreTrainedPolicy):
     def select_action(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
         """(B, A) action for the current step: re-plans a chunk every H_a steps (receding horizon).
 
-        Observations are (B, ...) for one step; `batch["task"]` (list of B strings) is optional.
+        Observations are (B, ...) for one step; `batch["task"]` (list of B strings) is optional. Inputs
+        are checked (shape, batch size, dtype, NaN/inf; `lerobot_tcfmp.step_inputs`) before anything is
+        queued, and a call that fails leaves the queues as they were.
         """
-        batch = self._stack_images(batch, add_time_dim=False)
-        self._check_step_shapes(batch)  # validate everything before the queues change
+        batch = prepare_step_inputs(batch, self.config, self._queues, self._dtype())
         texts = self._instructions(batch, batch[OBS_STATE].shape[0])
-        # The env pipeline carries an `action: None` entry: never queue it as an action.
-        self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
-        if len(self._queues[ACTION]) == 0:
-            obs = self._queued_observations()
-            actions = self._generate(obs, texts, noise)  # (B, H_a, A)
-            self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
+        batch = self._stack_images(batch, add_time_dim=False)
+        saved = copy_queues(self._queues)
+        try:
+            # The env pipeline carries an `action: None` entry: never queue it as an action.
+            self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
+            if len(self._queues[ACTION]) == 0:
+                obs = self._queued_observations()
+                actions = self._generate(obs, texts, noise)  # (B, H_a, A)
+                check_actions_finite(actions, "TC-FMP")
+                self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
+        except BaseException:
+            self._queues = saved
+            raise
         return self._queues[ACTION].popleft()
 
     # ---- helpers ----------------------------------------------------------------------------------
@@ -187,34 +192,8 @@ class TCFMPPolicy(PreTrainedPolicy):
         """Add observation.images = the cameras stacked on a camera axis: (B, [S,] N, C, H, W)."""
         return stack_cameras(batch, self.config.image_features, add_time_dim)
 
-    def _check_step_shapes(self, batch: dict) -> None:
-        expected = self.config.robot_state_feature.shape[0]
-        state = batch.get(OBS_STATE)
-        if state is None or state.ndim != 2 or state.shape[-1] != expected:
-            got = None if state is None else tuple(state.shape)
-            raise ValueError(
-                f"select_action expects `{OBS_STATE}` of shape (B, {expected}) for one step, got {got}. "
-                "Check the env's features_map and the policy's input_features."
-            )
-        if self.config.env_state_feature is not None:
-            expected_env = self.config.env_state_feature.shape[0]
-            env = batch.get(OBS_ENV_STATE)
-            if env is None or env.shape[-1] != expected_env:
-                got = None if env is None else tuple(env.shape)
-                raise ValueError(
-                    f"select_action expects `{OBS_ENV_STATE}` of shape (B, {expected_env}), got {got}: "
-                    "for gym-pusht use `--env.obs_type=environment_state_agent_pos`."
-                )
-        for key, ft in self.config.image_features.items():
-            img = batch.get(key)
-            if img is None or tuple(img.shape[-3:]) != tuple(ft.shape):
-                got = None if img is None else tuple(img.shape)
-                raise ValueError(
-                    f"select_action expects `{key}` of shape (B, {', '.join(map(str, ft.shape))}), got {got}. "
-                    f"Render the env at the training size, e.g. for gym-pusht `--env.observation_height="
-                    f"{ft.shape[1]} --env.observation_width={ft.shape[2]}`."
-                )
-        check_batch_size(self._queues, state.shape[0])
+    def _dtype(self) -> torch.dtype:
+        return next(self.model.parameters()).dtype
 
 
 class TCFMPModel(nn.Module):

@@ -30,3 +30,8 @@ def check_batch_size(queues: dict[str, deque], batch_size: int) -> None:
             f"The batch size changed from {queued[-1].shape[0]} to {batch_size} within an episode: "
             "call `policy.reset()` when the environments are reset."
         )
+
+
+def copy_queues(queues: dict[str, deque]) -> dict[str, deque]:
+    """A copy of every queue (same maxlen, same tensors): restore it if a step fails half-way."""
+    return {k: q.copy() for k, q in queues.items()}

@@ -13,7 +13,8 @@ last 10 % of the episodes (LeRobot's `make_train_eval_datasets`) and every N ste
 loss on them and, with the same noise and times, on as many training windows (`--max_eval_samples`
 caps both); the curve is written to `<output_dir>/loss_curve.json`. Training stops with an error at
 the first non-finite loss or gradient, naming the step and the batch's source frames; no checkpoint is
-written after it.
+written after it. With `--policy.path` (fine-tuning) the checkpoint's processor files are checked first
+(`lerobot_tcfmp.processor_safety`): a step class outside LeRobot's registry is refused, not run.
 """
 
 import json
@@ -39,6 +40,7 @@ from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 
 from lerobot_tcfmp.data.in_memory_windows import InMemoryWindows
+from lerobot_tcfmp.processor_safety import check_processor_files
 
 
 def train(cfg: TrainPipelineConfig) -> Path:
@@ -52,6 +54,8 @@ def train(cfg: TrainPipelineConfig) -> Path:
 
     # LeRobot's loader with the policy's delta timestamps; eval_dataset holds out episodes (eval_split)
     dataset, eval_dataset = make_train_eval_datasets(cfg)
+    if cfg.policy.pretrained_path:  # fine-tuning: never build processors that run code from a checkpoint
+        check_processor_files(cfg.policy.pretrained_path)
     policy = make_policy(cfg=cfg.policy, ds_meta=dataset.meta, rename_map=cfg.rename_map)
     preprocessor, postprocessor = make_pre_post_processors(
         policy_cfg=cfg.policy, pretrained_path=cfg.policy.pretrained_path, dataset_stats=dataset.meta.stats

@@ -17,22 +17,24 @@ from torch import Tensor, nn
 
 from lerobot.policies.pretrained import PreTrainedPolicy
 from lerobot.policies.utils import populate_queues
-from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_tcfmp.checkpoint import load_safetensors_strict
+from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
 from lerobot_tcfmp.flow import streaming
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.film_mlp import FiLMMLP
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
-from lerobot_tcfmp.queues import check_batch_size, make_queues, queued_observations
+from lerobot_tcfmp.queues import copy_queues, make_queues, queued_observations
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
+from lerobot_tcfmp.step_inputs import check_actions_finite, prepare_step_inputs
 
 
-class SFPPolicy(PreTrainedPolicy):
+class SFPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     """LeRobot shell of SFP: observation queues, the streamed action queue, the chunk-to-chunk carry."""
 
     config_class = SFPConfig
     name = "sfp"
+    checkpoint_label = "SFP"
 
     def __init__(self, config: SFPConfig, dataset_stats: dict | None = None, **kwargs):
         """`dataset_stats` (from `make_policy` in training) fixes the state -> action map of the first
@@ -46,10 +48,6 @@ class SFPPolicy(PreTrainedPolicy):
         self._queues: dict = {}
         self._carry: Tensor | None = None
         self.reset()
-
-    @classmethod
-    def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
-        return load_safetensors_strict(super()._load_as_safetensor, model, model_file, map_location, "SFP")
 
     def get_optim_params(self) -> list:
         return [p for p in self.model.parameters() if p.requires_grad]
@@ -79,32 +77,29 @@ class SFPPolicy(PreTrainedPolicy):
 
     @torch.no_grad()
     def select_action(self, batch: dict, **kwargs) -> Tensor:
-        """(B, A) action for this step; a new chunk of H_a actions is streamed every H_a steps."""
+        """(B, A) action for this step; a new chunk of H_a actions is streamed every H_a steps.
+
+        Inputs are checked before anything is queued (`lerobot_tcfmp.step_inputs`); a call that fails
+        leaves the queues and the carried action as they were.
+        """
+        batch = prepare_step_inputs(batch, self.config, self._queues, next(self.model.parameters()).dtype)
         batch = self._stack_images(batch, add_time_dim=False)
-        self._check_step_shapes(batch)
-        self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
-        if len(self._queues[ACTION]) == 0:
-            obs = queued_observations(self._queues)
-            actions, self._carry = self.model.stream(obs, self._carry)
-            self._queues[ACTION].extend(actions.transpose(0, 1))
+        saved = copy_queues(self._queues)
+        try:
+            self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
+            if len(self._queues[ACTION]) == 0:
+                obs = queued_observations(self._queues)
+                actions, carry = self.model.stream(obs, self._carry)
+                check_actions_finite(actions, "SFP")
+                self._queues[ACTION].extend(actions.transpose(0, 1))
+                self._carry = carry
+        except BaseException:
+            self._queues = saved
+            raise
         return self._queues[ACTION].popleft()
 
     def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
         return stack_cameras(batch, self.config.image_features, add_time_dim)
-
-    def _check_step_shapes(self, batch: dict) -> None:
-        expected = {OBS_STATE: self.config.robot_state_feature.shape}
-        if self.config.env_state_feature is not None:
-            expected[OBS_ENV_STATE] = self.config.env_state_feature.shape
-        expected.update({k: ft.shape for k, ft in self.config.image_features.items()})
-        for key, shape in expected.items():
-            x = batch.get(key)
-            if x is None or x.ndim != len(shape) + 1 or tuple(x.shape[1:]) != tuple(shape):
-                raise ValueError(
-                    f"select_action expects `{key}` of shape (B, {', '.join(map(str, shape))}) for one step, got "
-                    f"{None if x is None else tuple(x.shape)}. Check the env's features_map / observation size."
-                )
-        check_batch_size(self._queues, batch[OBS_STATE].shape[0])
 
 
 class SFPModel(nn.Module):
