@@ -35,13 +35,15 @@ STEPS_ARG=()
 [ -n "${SEED:-}" ] && STEPS_ARG+=(--seed="$SEED")
 
 DATA="$OUT/data"
-if [ ! -f "$DATA/meta/info.json" ]; then
-  # Convert into a temporary sibling and rename it on success: an interrupted conversion never
-  # leaves a $DATA that a rerun would accept.
-  rm -rf "$DATA" "$DATA.partial"
-  mkdir -p "$(dirname "$DATA")"
-  tcfmp-convert-pusht --root "$DATA.partial" "${CONVERT[@]}" "${ZARR_ARG[@]}"
-  mv "$DATA.partial" "$DATA"
+# The converter writes into $DATA.partial and renames it on success, so an interrupted conversion never
+# leaves a $DATA. An existing $DATA (an older run, other flags) is used only if it is complete: every
+# source episode with its frame count, the features of this mode, readable files; else it is rebuilt.
+if [ -e "$DATA" ] && ! tcfmp-convert-pusht --verify --root "$DATA" "${CONVERT[@]}" "${ZARR_ARG[@]}"; then
+  echo "$DATA is not a complete conversion for MODE=$MODE: rebuilding it." >&2
+  rm -rf "$DATA"
+fi
+if [ ! -e "$DATA" ]; then
+  tcfmp-convert-pusht --root "$DATA" "${CONVERT[@]}" "${ZARR_ARG[@]}"
 fi
 
 if [ -e "$OUT/train" ]; then

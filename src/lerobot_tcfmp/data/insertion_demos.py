@@ -4,7 +4,10 @@ Each episode starts from a seeded random start pose (seed = --seed + attempt). T
 the chosen level of action and observation noise; the dataset stores the noisy observation
 and the expert's intended (clean) action, so demonstrations contain recoveries from the
 perturbations. Only successful episodes are kept; the command reports how many were
-discarded. Example:
+discarded. The dataset is written into `<root>.partial` and renamed to `<root>` when complete
+(with `--overwrite` the old root is deleted only then), so an interrupted run (Ctrl-C, SIGTERM,
+an error) leaves no `<root>`; an episode with a NaN/inf state or action is refused with its
+attempt, seed and frame named. Example:
 
     tcfmp-generate-insertion --root data/insertion_low --repo-id local/insertion_low --noise low
 """
@@ -13,10 +16,12 @@ from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import time
 from pathlib import Path
 
+import numpy as np
+
+from lerobot_tcfmp.data.atomic import atomic_dataset_root, check_finite_frames, sigterm_raises
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS, resolve_instruction
 from lerobot_tcfmp.envs.configs import CAMERAS, NOISE_CHOICES
 
@@ -90,6 +95,8 @@ def generate(
     Raises:
         FileExistsError: if `root` exists and `overwrite` is False.
         RuntimeError: if `max_attempts` (default 2 x episodes) run out first.
+        ValueError: if a kept episode has a NaN/inf state or action.
+    On any error `root` is left as it was (`data/atomic.py`).
     """
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     import datasets
@@ -102,10 +109,8 @@ def generate(
     from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
 
     root = Path(root)
-    if root.exists():
-        if not overwrite:
-            raise FileExistsError(f"--root {root} already exists (pass --overwrite to replace it)")
-        shutil.rmtree(root)
+    if root.exists() and not overwrite:
+        raise FileExistsError(f"--root {root} already exists (pass --overwrite to replace it)")
     task = resolve_instruction(instruction)
     cams = tuple(cameras) if images else ()
     env = BimanualInsertionEnv(
@@ -117,46 +122,42 @@ def generate(
         instruction=task,
     )
     expert = InsertionExpert()
-    dataset = LeRobotDataset.create(
-        repo_id=repo_id,
-        fps=FPS,
-        features=dataset_features(cams, image_size, image_size, use_videos),
-        root=root,
-        robot_type="floating_grippers",
-        use_videos=use_videos,
-        image_writer_threads=4 if images else 0,
-    )
     max_attempts = 2 * episodes if max_attempts is None else max_attempts
     kept, discarded, attempts, failures = 0, 0, 0, {}
     t0 = time.perf_counter()
     bar = tqdm(total=episodes, desc=f"insertion demos ({noise})", unit="ep", disable=not progress)
-    try:
-        while kept < episodes:
-            if attempts >= max_attempts:
-                raise RuntimeError(
-                    f"only {kept} of {episodes} episodes succeeded in {attempts} attempts; "
-                    "raise --max-attempts"
-                )
-            frames, success, reason = rollout(env, expert, seed + attempts, max_steps)
-            attempts += 1
-            if not success:
-                discarded += 1
-                key = reason.split(" during")[0] if reason else "not seated in time"
-                failures[key] = failures.get(key, 0) + 1
-                bar.set_postfix(discarded=discarded)
-                continue
-            for fr in frames:
-                frame = {"observation.state": fr["state"], "action": fr["action"], "task": task}
-                for cam in cams:
-                    frame[f"observation.images.{cam}"] = fr["images"][cam]
-                dataset.add_frame(frame)
-            dataset.save_episode()
-            kept += 1
-            bar.update(1)
-    finally:
-        bar.close()
-        dataset.finalize()
-        env.close()
+    with atomic_dataset_root(root, replace=overwrite) as tmp_root:
+        dataset = LeRobotDataset.create(
+            repo_id=repo_id,
+            fps=FPS,
+            features=dataset_features(cams, image_size, image_size, use_videos),
+            root=tmp_root,
+            robot_type="floating_grippers",
+            use_videos=use_videos,
+            image_writer_threads=4 if images else 0,
+        )
+        try:
+            while kept < episodes:
+                if attempts >= max_attempts:
+                    raise RuntimeError(
+                        f"only {kept} of {episodes} episodes succeeded in {attempts} attempts; "
+                        "raise --max-attempts"
+                    )
+                frames, success, reason = rollout(env, expert, seed + attempts, max_steps)
+                attempts += 1
+                if not success:
+                    discarded += 1
+                    key = reason.split(" during")[0] if reason else "not seated in time"
+                    failures[key] = failures.get(key, 0) + 1
+                    bar.set_postfix(discarded=discarded)
+                    continue
+                _write_episode(dataset, frames, task, cams, kept, seed + attempts - 1)
+                kept += 1
+                bar.update(1)
+        finally:
+            bar.close()
+            dataset.finalize()
+            env.close()
     elapsed = time.perf_counter() - t0
     summary = {
         "kept": kept,
@@ -168,6 +169,19 @@ def generate(
         "root": str(root),
     }
     return summary
+
+
+def _write_episode(dataset, frames: list[dict], task: str, cams: tuple[str, ...], episode: int, seed: int) -> None:
+    """Add one recorded episode, after refusing NaN/inf states and actions."""
+    arrays = {"observation.state": np.stack([fr["state"] for fr in frames]),
+              "action": np.stack([fr["action"] for fr in frames])}
+    check_finite_frames(arrays, episode, f"insertion rollout (seed {seed})")
+    for fr in frames:
+        frame = {"observation.state": fr["state"], "action": fr["action"], "task": task}
+        for cam in cams:
+            frame[f"observation.images.{cam}"] = fr["images"][cam]
+        dataset.add_frame(frame)
+    dataset.save_episode()
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -216,7 +230,17 @@ def main(argv: list[str] | None = None) -> None:
     bad = [c for c in cameras if c not in CAMERAS]
     if bad:
         raise SystemExit(f"--cameras must be among {CAMERAS}, got unknown {bad}")
-    summary = generate(
+    with sigterm_raises():  # SIGTERM cleans up like Ctrl-C: no partial root is left
+        summary = _generate_from_args(args, cameras)
+    print(
+        f"kept {summary['kept']} episodes ({summary['frames']} frames), discarded {summary['discarded']} of "
+        f"{summary['attempts']} attempts {summary['failures'] or ''}, in {summary['seconds']:.1f} s "
+        f"-> {summary['root']}"
+    )
+
+
+def _generate_from_args(args: argparse.Namespace, cameras: tuple[str, ...]) -> dict:
+    return generate(
         root=args.root,
         repo_id=args.repo_id,
         episodes=args.episodes,
@@ -231,11 +255,6 @@ def main(argv: list[str] | None = None) -> None:
         max_attempts=args.max_attempts,
         overwrite=args.overwrite,
         progress=not args.no_progress,
-    )
-    print(
-        f"kept {summary['kept']} episodes ({summary['frames']} frames), discarded {summary['discarded']} of "
-        f"{summary['attempts']} attempts {summary['failures'] or ''}, in {summary['seconds']:.1f} s "
-        f"-> {summary['root']}"
     )
 
 

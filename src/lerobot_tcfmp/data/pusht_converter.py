@@ -13,13 +13,21 @@ Features written (fps 10, images stored as PNG `image` features, no video codec)
 instruction (default: the `lerobot/pusht` task string). The result
 trains through `lerobot-train --dataset.repo_id=<repo id> --dataset.root=<root>` unchanged.
 
+The dataset is written into `<root>.partial` and renamed to `<root>` when complete, so an interrupted
+conversion (Ctrl-C, SIGTERM, an error) leaves no `<root>` (`data/atomic.py`). Source frames with
+NaN/inf are refused before anything is written, naming the episode and frame. `--verify` checks an
+existing root against the source (episode count, frames per episode, features, readable files) and
+exits 1 if it is incomplete or from other settings.
+
 Example:
     tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state
+    tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state --verify
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import time
 from collections.abc import Sequence
@@ -27,6 +35,7 @@ from pathlib import Path
 
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
+from lerobot_tcfmp.data.atomic import atomic_dataset_root, check_finite_frames, sigterm_raises
 from lerobot_tcfmp.data.pusht_keypoints import ENV_STATE_DIM, NUM_KEYPOINTS, keypoints_from_state
 from lerobot_tcfmp.data.pusht_source import PUSHT_DIR_ENV_VAR, STANDARD_ZARR_NAME, PushTZarr, pusht_data_dir
 
@@ -100,6 +109,7 @@ def convert_pusht(
         FileExistsError: `root` exists.
         FileNotFoundError: The zarr store is missing.
         ConversionArgumentError: `num_episodes` or `instruction` is out of range.
+        ValueError: A source frame holds NaN/inf (nothing is written).
     """
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
@@ -123,6 +133,10 @@ def convert_pusht(
             f"got {num_episodes}"
         )
 
+    for index in range(num_episodes):  # refuse NaN/inf before anything is written
+        start, end = source.episode_bounds(index)
+        arrays = {"data/state": source.state[start:end], "data/action": source.action[start:end]}
+        check_finite_frames(arrays, index, str(source.path))
     features = pusht_features(
         images=images, environment_state=environment_state, image_shape=source.image_shape
     )
@@ -137,33 +151,21 @@ def convert_pusht(
         instruction,
     )
     start_time = time.perf_counter()
-    dataset = LeRobotDataset.create(
-        repo_id=repo_id,
-        fps=PUSHT_FPS,
-        features=features,
-        root=root,
-        robot_type="pusht",
-        use_videos=False,
-        image_writer_threads=image_writer_threads if images else 0,
-    )
-    try:
-        for index in tqdm(range(num_episodes), desc="episodes", unit="ep", disable=not progress):
-            episode = source.episode(index, images=images)
-            env_state = keypoints_from_state(episode.state) if environment_state else None  # (T, 16)
-            for t in range(len(episode)):
-                frame = {
-                    OBS_STATE: episode.state[t, :2],
-                    ACTION: episode.action[t],
-                    "task": instruction,
-                }
-                if images:
-                    frame[OBS_IMAGE] = episode.image[t]
-                if env_state is not None:
-                    frame[OBS_ENV_STATE] = env_state[t]
-                dataset.add_frame(frame)
-            dataset.save_episode()
-    finally:
-        dataset.finalize()
+    with atomic_dataset_root(root) as tmp_root:
+        dataset = LeRobotDataset.create(
+            repo_id=repo_id,
+            fps=PUSHT_FPS,
+            features=features,
+            root=tmp_root,
+            robot_type="pusht",
+            use_videos=False,
+            image_writer_threads=image_writer_threads if images else 0,
+        )
+        try:
+            for index in tqdm(range(num_episodes), desc="episodes", unit="ep", disable=not progress):
+                _write_episode(dataset, source.episode(index, images=images), instruction, environment_state)
+        finally:
+            dataset.finalize()  # closes the writers; on an error the partial root is deleted after it
     logger.info(
         "Wrote %d episodes, %d frames to %s in %.1f s",
         dataset.meta.total_episodes,
@@ -172,6 +174,58 @@ def convert_pusht(
         time.perf_counter() - start_time,
     )
     return root
+
+
+def _write_episode(dataset, episode, instruction: str, environment_state: bool) -> None:
+    env_state = keypoints_from_state(episode.state) if environment_state else None  # (T, 16)
+    for t in range(len(episode)):
+        frame = {OBS_STATE: episode.state[t, :2], ACTION: episode.action[t], "task": instruction}
+        if episode.image is not None:
+            frame[OBS_IMAGE] = episode.image[t]
+        if env_state is not None:
+            frame[OBS_ENV_STATE] = env_state[t]
+        dataset.add_frame(frame)
+    dataset.save_episode()
+
+
+def check_converted(
+    root: str | Path,
+    *,
+    zarr_path: str | Path | None = None,
+    num_episodes: int | None = None,
+    images: bool = True,
+    environment_state: bool = False,
+) -> list[str]:
+    """What is wrong with the dataset at `root` as a conversion of `num_episodes` (default all) source
+    episodes with these features; an empty list if it is complete. Reads metadata and parquet footers only."""
+    import pyarrow.parquet as pq
+
+    root = Path(root).expanduser().resolve()
+    info_path = root / "meta" / "info.json"
+    if not info_path.is_file():
+        return [f"{info_path} does not exist"]
+    source = PushTZarr(zarr_path)
+    n = source.num_episodes if num_episodes is None else num_episodes
+    lengths = source.episode_lengths[:n].tolist()
+    try:
+        info = json.loads(info_path.read_text())
+        written = {k for k in info["features"] if k == ACTION or k.startswith("observation.")}
+        data_rows = sum(pq.read_metadata(p).num_rows for p in sorted((root / "data").rglob("*.parquet")))
+        episode_files = sorted((root / "meta" / "episodes").rglob("*.parquet"))
+        saved_lengths = [int(x) for p in episode_files for x in pq.read_table(p, columns=["length"])["length"]]
+    except Exception as e:  # a truncated JSON or parquet file (no footer) is an incomplete dataset
+        return [f"{root} is unreadable: {type(e).__name__}: {e}"]
+    problems = []
+    if info.get("total_episodes") != n or saved_lengths != lengths:
+        problems.append(f"{info.get('total_episodes')} episodes with {len(saved_lengths)} episode records, "
+                        f"expected the first {n} of {source.path}")
+    elif info.get("total_frames") != sum(lengths) or data_rows != sum(lengths):
+        problems.append(f"{info.get('total_frames')} frames in meta/info.json and {data_rows} in data/, "
+                        f"expected {sum(lengths)}")
+    expected = set(pusht_features(images=images, environment_state=environment_state))
+    if written != expected:
+        problems.append(f"features {sorted(written)}, expected {sorted(expected)} for these flags")
+    return problems
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -210,6 +264,11 @@ def build_parser() -> argparse.ArgumentParser:
         "--image-writer-threads", type=int, default=4, help="PNG writer threads (default: %(default)s)"
     )
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
+    parser.add_argument(
+        "--verify",
+        action="store_true",
+        help="write nothing; check that --root holds this conversion complete (exit 0) or not (exit 1)",
+    )
     return parser
 
 
@@ -224,8 +283,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     import datasets
 
     datasets.disable_progress_bars()  # one bar per episode from `datasets.Dataset.map` otherwise
+    if args.verify:
+        return _verify(parser, args)
     try:
-        convert_pusht(
+        with sigterm_raises():  # SIGTERM cleans up like Ctrl-C: no partial root is left
+            convert_pusht(
             args.root,
             zarr_path=args.zarr,
             repo_id=args.repo_id,
@@ -233,12 +295,27 @@ def main(argv: Sequence[str] | None = None) -> int:
             num_episodes=args.episodes,
             images=not args.no_images,
             environment_state=args.environment_state,
-            image_writer_threads=args.image_writer_threads,
-            progress=not args.no_progress,
-        )
+                image_writer_threads=args.image_writer_threads,
+                progress=not args.no_progress,
+            )
     except (FileExistsError, FileNotFoundError, ConversionArgumentError) as err:
         parser.error(str(err))
     return 0
+
+
+def _verify(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
+    if args.root is None:
+        parser.error("--verify needs --root")
+    try:
+        problems = check_converted(args.root, zarr_path=args.zarr, num_episodes=args.episodes,
+                                   images=not args.no_images, environment_state=args.environment_state)
+    except FileNotFoundError as err:
+        parser.error(str(err))
+    for problem in problems:
+        logger.error("%s is not a complete conversion: %s", args.root, problem)
+    if not problems:
+        logger.info("%s is a complete conversion of its source", args.root)
+    return 1 if problems else 0
 
 
 if __name__ == "__main__":
