@@ -54,7 +54,9 @@ class BimanualInsertionEnv(gym.Env):
     (first two columns of dR, row-major 3x2, decoded by Gram-Schmidt) and a delta position
     dp (m, world frame). The end-effector target is `p + dp`, `dR @ R` for the measured pose
     (p, R); per step the robot limits |dp| to 3 cm and the rotation to 0.2 rad. The grippers
-    stay closed.
+    stay closed. A 6D part that defines no frame (a first column of norm < 1e-6, or parallel
+    columns, as in the all-zeros action) means "no rotation" (dR = I), so every finite action
+    in the space is valid and all zeros holds the grippers still.
 
     ## Observation Space
     `agent_pos`: float32 (36,), per arm (left, right) 18 numbers: 6D of R_hover R_ee^T,
@@ -65,7 +67,8 @@ class BimanualInsertionEnv(gym.Env):
     ## Rewards
     Sum over arms of [mean of exp(-10 e^2) over the 3 position and 3 quaternion-vector errors
     of the end effector against the closed-form reference at the same step, minus 1], so each
-    step is in [-2, 0]; plus 100 on the step the adapter becomes seated.
+    step is in [-2, 0]; plus 100 on the step the adapter becomes seated. That step ends the
+    episode, so the bonus is paid once.
 
     ## Success Criteria
     `info["is_success"]`: both far pegs within 2 mm of their holes in x and y and 0.5 mm in z
@@ -77,8 +80,9 @@ class BimanualInsertionEnv(gym.Env):
 
     ## Episode Termination
     Terminated on success, or on a physics failure (non-finite state or a MuJoCo warning),
-    which counts as failure with `info["failure_reason"]`. Truncation comes from
-    `max_episode_steps` (gym.make).
+    which counts as failure with `info["failure_reason"]`. Stepping a terminated episode
+    raises RuntimeError until `reset()` (LeRobot's vector envs reset a finished sub-env in the
+    same step). Truncation comes from `max_episode_steps` (gym.make).
 
     ## Arguments
     obs_type: "pixels_agent_pos" (default), "state" or "pixels".
@@ -88,6 +92,7 @@ class BimanualInsertionEnv(gym.Env):
     noise: "none", "low" or "high" (see `noise.NOISE_LEVELS`), or a custom `NoiseSpec`.
     instruction: "P1".."P4" or any instruction string (the `task_description`).
     robot: a `BimanualRobot` (default `FloatingGrippers()`).
+    max_delta_pos / max_delta_rot: per-step limits of |dp| (m) and of the rotation (rad), > 0.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
@@ -111,6 +116,9 @@ class BimanualInsertionEnv(gym.Env):
             raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
+        sizes = {"observation_width": observation_width, "observation_height": observation_height,
+                 "visualization_width": visualization_width, "visualization_height": visualization_height}
+        _check_env_numbers({"max_delta_pos": max_delta_pos, "max_delta_rot": max_delta_rot}, sizes)
         self.obs_type = obs_type
         self.render_mode = render_mode
         self.noise_level = noise
@@ -164,6 +172,7 @@ class BimanualInsertionEnv(gym.Env):
         self.step_index = 0
         self._ft_ewma = np.zeros((n_arms, 6))
         self._last_obs: dict | None = None
+        self._ended: str | None = None  # why the episode terminated; stepping then raises
 
     # ------------------------------------------------------------------ state access
     def adapter_pose(self) -> tuple[np.ndarray, np.ndarray]:
@@ -215,6 +224,7 @@ class BimanualInsertionEnv(gym.Env):
             f, t = self.robot.wrench(arm)
             self._ft_ewma[k, :3], self._ft_ewma[k, 3:] = f, t
         self.step_index = 0
+        self._ended = None
         obs = self._observation()
         self._last_obs = obs
         return obs, {"is_success": False}
@@ -234,14 +244,19 @@ class BimanualInsertionEnv(gym.Env):
             a = act[k * ACTION_DIM_PER_ARM : (k + 1) * ACTION_DIM_PER_ARM]
             try:
                 d_rot = sixd_to_matrix(a[:6])
-            except ValueError as e:
-                raise ValueError(f"action of arm {self.arms[k]!r}: {e}") from e
+            except ValueError:  # no frame defined (e.g. all zeros): no rotation, see Action Space
+                d_rot = np.eye(3)
             out.append((d_rot, a[6:9].copy()))
         return out
 
     def step(self, action):
         if self.reference is None:
             raise RuntimeError("call reset() before step()")
+        if self._ended is not None:
+            raise RuntimeError(
+                f"The episode terminated at step {self.step_index} ({self._ended}); call reset() before "
+                "step(). Stepping on would pay the success bonus again or run on a failed simulation."
+            )
         deltas = self._decode_action(action)  # raises before the simulation is touched
         m, d = self.model, self.data
         rng, ns = self.np_random, self._noise
@@ -271,6 +286,7 @@ class BimanualInsertionEnv(gym.Env):
         elif not (np.all(np.isfinite(d.qpos)) and np.all(np.isfinite(d.qvel))):
             failure = f"non-finite simulation state at step {self.step_index}"
         if failure is not None:
+            self._ended = f"physics failure: {failure}"
             info = {"is_success": False, "failure_reason": failure}
             return self._last_obs, -float(len(self.arms)), True, False, info
 
@@ -290,6 +306,8 @@ class BimanualInsertionEnv(gym.Env):
         reward = T.tracking_reward(pos_err, quat_err) + (T.SUCCESS_BONUS if success else 0.0)
         obs = self._observation(peg_err, poses)
         self._last_obs = obs
+        if success:
+            self._ended = "success"
         return obs, reward, success, False, {"is_success": success}
 
     # ------------------------------------------------------------------ observations
@@ -345,3 +363,13 @@ class BimanualInsertionEnv(gym.Env):
             if r is not None:
                 r.close()
         self._obs_renderer = self._viz_renderer = None
+
+
+def _check_env_numbers(limits: dict, sizes: dict) -> None:
+    """Per-step motion limits: finite and > 0; image sizes: positive integers (ValueError naming the argument)."""
+    for name, value in limits.items():
+        if isinstance(value, bool) or not isinstance(value, int | float) or not np.isfinite(value) or value <= 0:
+            raise ValueError(f"{name} must be a finite number > 0, got {value!r}")
+    for name, value in sizes.items():
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < 1:
+            raise ValueError(f"{name} must be a positive integer, got {value!r}")
