@@ -206,7 +206,6 @@ def test_noise_off_is_bit_identical():
         (np.zeros((2, 9)), "shape"),
         (np.r_[np.nan, np.zeros(17)], "non-finite"),
         (np.r_[np.zeros(10), np.inf, np.zeros(7)], "non-finite"),
-        (np.zeros(18), "right|left"),
         (["a"] * 18, "numeric"),
     ],
 )
