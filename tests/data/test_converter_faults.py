@@ -22,31 +22,35 @@ STATE_FLAGS = ["--no-images", "--environment-state", "--no-progress"]
 KILLED_EPISODES = 40  # enough that the conversion is still writing when the signal arrives
 
 
-def _start_conversion(root: Path) -> subprocess.Popen:
+def _start_conversion(root: Path, log: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(SRC), HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1")
     cmd = [sys.executable, "-m", "lerobot_tcfmp.data.pusht_converter", "--root", str(root),
            "--episodes", str(KILLED_EPISODES), *STATE_FLAGS]
-    return subprocess.Popen(cmd, env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
+    # A shell that starts jobs in the background (nohup, a queue runner) ignores SIGINT, and an ignored
+    # signal stays ignored across exec; restore the default so the child gets Ctrl-C as a terminal gives it.
+    return subprocess.Popen(cmd, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
 
 
-def _wait_for_first_episode(proc: subprocess.Popen, root: Path, timeout: float = 120.0) -> None:
+def _wait_for_first_episode(proc: subprocess.Popen, root: Path, log: Path, timeout: float = 120.0) -> None:
     """Until the partial root holds a data parquet file (the first episode is being written)."""
     deadline = time.monotonic() + timeout
     while not list((partial_root(root) / "data").rglob("*.parquet")):
         if proc.poll() is not None or time.monotonic() > deadline:
-            out = proc.communicate()[0] if proc.poll() is not None else ""
-            raise AssertionError(f"the conversion never started writing (rc {proc.poll()}):\n{out[-3000:]}")
+            proc.kill()
+            raise AssertionError(f"the conversion never started writing (rc {proc.poll()}):\n"
+                                 f"{log.read_text()[-3000:]}")
         time.sleep(0.02)
 
 
 @pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
 def test_conversion_killed_mid_write_leaves_no_root_and_rerun_is_complete(tmp_path, sig):
-    root = tmp_path / "data"
-    proc = _start_conversion(root)
-    _wait_for_first_episode(proc, root)
+    root, log = tmp_path / "data", tmp_path / "convert.log"
+    proc = _start_conversion(root, log)
+    _wait_for_first_episode(proc, root, log)
     proc.send_signal(sig)
-    out = proc.communicate(timeout=120)[0]
-    assert proc.returncode != 0, f"the conversion finished before the signal arrived:\n{out[-2000:]}"
+    proc.wait(timeout=120)
+    assert proc.returncode != 0, f"the conversion finished before the signal arrived:\n{log.read_text()[-2000:]}"
     # Nothing a rerun or the main job would accept: no root, no half-written sibling left behind.
     assert not root.exists(), sorted(p.name for p in tmp_path.iterdir())
     assert not partial_root(root).exists()
