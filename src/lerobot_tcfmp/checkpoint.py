@@ -99,6 +99,7 @@ def _differing_fields(config, saved_config_file: Path) -> str:
 
 def read_policy_config(pretrained_name_or_path, hub_kwargs: dict):
     """LeRobot's `PreTrainedConfig.from_pretrained`, with unreadable or invalid config.json named."""
+    from draccus.utils import ParsingError
     from lerobot.configs.policies import PreTrainedConfig
 
     where = (
@@ -114,10 +115,11 @@ def read_policy_config(pretrained_name_or_path, hub_kwargs: dict):
         ) from e
     except FileNotFoundError:
         raise
-    except Exception as e:
+    except (ValueError, TypeError, ParsingError) as e:
         if type(e).__module__.startswith("huggingface_hub"):
-            raise  # network / cache errors keep their own type and message
-        raise ValueError(f"{where} is not a valid policy config: {e}") from e
+            raise  # hub / cache errors keep their own type and message
+        cause = f" ({e.__cause__})" if e.__cause__ is not None else ""  # draccus hides the config's message
+        raise ValueError(f"{where} is not a valid policy config: {e}{cause}") from e
 
 
 class CheckedLoadingMixin:
