@@ -195,11 +195,19 @@ def _plot_sampler(cells, plot: Path) -> None:
                 errs = [statistics.stdev([e[key] * scale for e in es]) if len(es) > 1 else 0 for _, es in pts]
                 ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3,
                             label=f"{SOLVER_LABELS[s]}" + (f", w={w:g}" if len({k[2] for k in cells}) > 1 else ""))
-    for ax, title in ((axes[0], "success %"), (axes[1], "avg max reward")):
+    for ax in axes:
         ax.set_xscale("log")
         ax.set_xticks([1, 2, 3, 5, 10, 20, 40])
         ax.get_xaxis().set_major_formatter(matplotlib.ticker.ScalarFormatter())
-        ax.set_xlabel("velocity evaluations per chunk")
+    _save_success_reward_panels(fig, axes, "velocity evaluations per chunk", plot)
+
+
+def _save_success_reward_panels(fig, axes, xlabel: str, plot: Path) -> None:
+    """Titles, grid and legend of a (success %, avg max reward) pair of panels; write the PNG."""
+    import matplotlib.pyplot as plt
+
+    for ax, title in zip(axes, ("success %", "avg max reward"), strict=True):
+        ax.set_xlabel(xlabel)
         ax.set_title(title)
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
@@ -239,15 +247,7 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
             label = f"{r.get('recipe', '')} seed {r['seed']}"
             ax[0].plot(xs, [p["pc_success"] for p in pts], marker="o", label=label)
             ax[1].plot(xs, [p["avg_max_reward"] for p in pts], marker="o", label=label)
-        for a, title in ((ax[0], "success %"), (ax[1], "avg max reward")):
-            a.set_xlabel("training time (min, 2 CPU cores)")
-            a.set_title(title)
-            a.grid(alpha=0.3)
-        ax[0].legend(fontsize=8)
-        fig.tight_layout()
-        plot.parent.mkdir(parents=True, exist_ok=True)
-        fig.savefig(plot, dpi=100)
-        plt.close(fig)
+        _save_success_reward_panels(fig, ax, "training time (min, 2 CPU cores)", plot)
         lines += [f"![learning curve]({os.path.relpath(plot, md_dir)})", ""]
     return lines
 
