@@ -130,7 +130,7 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
         "batch 2B). Cells: success % / avg max reward, mean ± std over the training seeds.", "",
     ]
     def cell(es: list[dict]) -> str:
-        extra = f", {len(es)} seeds" if len(es) != len(seeds) else ""
+        extra = f", {len(es)} seed{'s' if len(es) > 1 else ''}" if len(es) != len(seeds) else ""
         return (f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} / "
                 f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)}{extra}")
 
