@@ -39,7 +39,7 @@ done_run() {  # $1 method, $2 seed: does a finished result file at this budget e
   for f in "$OUT/pusht/$MODE/$1/seed$2_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
-    grep -q "\"steps\": $BUDGET_STEPS," "$f" && grep -q "\"n_checkpoints\": $CHECKPOINTS," "$f" && return 0
+    grep -Eq "\"steps\": $BUDGET_STEPS(,|$)" "$f" && grep -Eq "\"n_checkpoints\": $CHECKPOINTS(,|$)" "$f" && return 0
   done
   return 1
 }
