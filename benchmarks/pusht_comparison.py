@@ -47,6 +47,7 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")  # per-step rollout bars would drown the log; progress is logged
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 from pusht_eval import (  # noqa: E402
     EVAL_BATCH_SIZE,
     EVAL_START_SEED,
@@ -197,13 +198,6 @@ def git_info() -> dict:
     commit = _git("rev-parse", "HEAD")
     status = _git("status", "--porcelain", "--untracked-files=no")
     return {"commit": commit, "dirty": None if status is None else bool(status)}
-
-
-def write_json_atomic(path: Path, obj: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
-    os.replace(tmp, path)
 
 
 def count_parameters(model_dir: Path) -> int:

@@ -1,4 +1,5 @@
-"""All-or-nothing dataset writing for the converters, and their refusal of non-finite source data.
+"""All-or-nothing writing (datasets of the converters, JSON result files), and the converters' refusal
+of non-finite source data.
 
 A LeRobotDataset written in place and interrupted (Ctrl-C, SIGTERM, an error) leaves a root that
 looks complete (`finalize()` rewrote `meta/info.json` with fewer episodes) or is corrupt (a parquet
@@ -9,7 +10,9 @@ per root at a time.
 """
 
 import contextlib
+import json
 import logging
+import os
 import shutil
 import signal
 from collections.abc import Iterator
@@ -18,6 +21,14 @@ from pathlib import Path
 import numpy as np
 
 logger = logging.getLogger(__name__)
+
+
+def write_json_atomic(path: Path, obj: dict) -> None:
+    """Write `obj` as JSON to `path` through a temporary sibling and a rename: never a half-written file."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
+    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    os.replace(tmp, path)
 
 
 def partial_root(root: Path) -> Path:

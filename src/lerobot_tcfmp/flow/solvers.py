@@ -84,12 +84,12 @@ def integrate(
     _check_method(method)
     if num_steps < 1:
         raise ValueError(f"num_steps must be >= 1, got {num_steps}.")
+    if method == "heun_final_euler":
+        steps = [heun_step] * (num_steps - 1) + [euler_step]
+    else:
+        steps = [_STEPS[method]] * num_steps
     times = torch.linspace(t_start, t_end, num_steps + 1, dtype=x_0.dtype, device=x_0.device)
     x = x_0
-    for i in range(num_steps):
-        if method == "heun_final_euler":
-            step = euler_step if i == num_steps - 1 else heun_step
-        else:
-            step = _STEPS[method]
+    for i, step in enumerate(steps):
         x = step(velocity, x, times[i], times[i + 1] - times[i])
     return x

@@ -17,9 +17,7 @@ written after it. With `--policy.path` (fine-tuning) the checkpoint's processor 
 (`lerobot_tcfmp.processor_safety`): a step class outside LeRobot's registry is refused, not run.
 """
 
-import json
 import logging
-import os
 import time
 from pathlib import Path
 
@@ -39,6 +37,7 @@ from lerobot.policies import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 
+from lerobot_tcfmp.data.atomic import write_json_atomic
 from lerobot_tcfmp.data.in_memory_windows import InMemoryWindows
 from lerobot_tcfmp.processor_safety import check_processor_files
 
@@ -116,7 +115,7 @@ def train(cfg: TrainPipelineConfig) -> Path:
                      "train_loss": heldout_flow_loss(policy, preprocessor, windows, train_starts, cfg.batch_size),
                      "eval_loss": heldout_flow_loss(policy, preprocessor, eval_windows, eval_starts, cfg.batch_size)}
             loss_curve["points"].append(point)
-            _write_json_atomic(Path(cfg.output_dir) / "loss_curve.json", loss_curve)
+            write_json_atomic(Path(cfg.output_dir) / "loss_curve.json", loss_curve)
             logging.info("step %d: train_loss=%.4f eval_loss=%.4f (%d held-out episodes)", step,
                          point["train_loss"], point["eval_loss"], eval_dataset.num_episodes)
         if cfg.save_checkpoint and should_save_checkpoint(step, cfg.save_freq, cfg.steps):
@@ -170,13 +169,6 @@ def _non_finite_message(what: str, value: float, step: int, windows: InMemoryWin
         "lower --policy.optimizer_lr or check the normalisation stats")
     return (f"Non-finite {what} ({value}) at step {step}; stopped before the optimiser step, so no checkpoint "
             f"holds non-finite weights. {where}.")
-
-
-def _write_json_atomic(path: Path, obj: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
-    os.replace(tmp, path)
 
 
 @parser.wrap()
