@@ -8,10 +8,10 @@ encoded observation history and the flow time; the paper's own network and gains
 from dataclasses import dataclass, field
 
 from lerobot.configs import NormalizationMode, PreTrainedConfig
-from lerobot.optim import AdamWConfig
 from lerobot.optim.schedulers import CosineAnnealingWithWarmupSchedulerConfig
 
 from lerobot_tcfmp.config_checks import check_number, check_training_fields, report_config_errors
+from lerobot_tcfmp.optim import FusedAdamWConfig
 
 
 @PreTrainedConfig.register_subclass("sfp")
@@ -106,8 +106,8 @@ class SFPConfig(PreTrainedConfig):
                 "`pretrained_backbone_weights` set, pass `--policy.use_group_norm=false`."
             )
 
-    def get_optimizer_preset(self) -> AdamWConfig:
-        return AdamWConfig(
+    def get_optimizer_preset(self) -> FusedAdamWConfig:
+        return FusedAdamWConfig(
             lr=self.optimizer_lr,
             betas=self.optimizer_betas,
             eps=self.optimizer_eps,
