@@ -89,7 +89,7 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
         Returns the mean loss (or (B,) losses with reduction="none") and a log dict.
         """
         batch = self._stack_images(batch, add_time_dim=self.config.n_obs_steps == 1)
-        text_emb = None
+        text_emb = has_text = None
         if self.config.use_text:
             texts = self._instructions(batch, batch[OBS_STATE].shape[0])
             if texts is None:
@@ -98,8 +98,8 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
                     "Use a dataset whose frames carry a task string, set `--policy.instruction=\"...\"`, "
                     "or train FMP without text with `--policy.use_text=false`."
                 )
-            text_emb = self._embed(texts, device=batch[OBS_STATE].device)
-        losses = self.model.compute_loss(batch, text_emb)  # (B,)
+            text_emb, has_text = self._encode_text(texts, device=batch[OBS_STATE].device)
+        losses = self.model.compute_loss(batch, text_emb, has_text)  # (B,)
         info = {"fm_loss": losses.mean().item()}
         if reduction == "none":
             return losses, info
@@ -111,7 +111,7 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
         """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
         observations (B, S, ...))."""
-        texts = self._instructions(batch, batch[OBS_STATE].shape[0])
+        texts = self._instructions(batch, batch[OBS_STATE].shape[0]) if self.config.use_text else None
         if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
             obs = self._queued_observations()
         else:
@@ -127,13 +127,13 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
         queued, and a call that fails leaves the queues as they were.
         """
         batch = prepare_step_inputs(batch, self.config, self._queues, self._dtype())
-        texts = self._instructions(batch, batch[OBS_STATE].shape[0])
-        batch = self._stack_images(batch, add_time_dim=False)
+        step_batch = self._stack_images(batch, add_time_dim=False)
         saved = copy_queues(self._queues)
         try:
             # The env pipeline carries an `action: None` entry: never queue it as an action.
-            self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
-            if len(self._queues[ACTION]) == 0:
+            self._queues = populate_queues(self._queues, step_batch, exclude_keys=[ACTION])
+            if len(self._queues[ACTION]) == 0:  # re-plan: the only step that reads the instruction
+                texts = self._instructions(batch, batch[OBS_STATE].shape[0]) if self.config.use_text else None
                 obs = self._queued_observations()
                 actions = self._generate(obs, texts, noise)  # (B, H_a, A)
                 check_actions_finite(actions, "TC-FMP")
@@ -148,9 +148,9 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
         return queued_observations(self._queues)
 
     def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
-        text_emb = None
+        text_emb = has_text = None
         if self.config.use_text:
-            text_emb = self._embed(texts, device=obs[OBS_STATE].device)
+            text_emb, has_text = self._encode_text(texts, device=obs[OBS_STATE].device)
             if text_emb is None and not self._warned_no_text:
                 logging.warning(
                     "TC-FMP got no instruction (batch['task'] missing or empty and no `instruction` in the "
@@ -158,17 +158,14 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
                     "`--policy.instruction=\"...\"` to condition on text."
                 )
                 self._warned_no_text = True
-        return self.inference_model.generate_actions(obs, text_emb, noise=noise)
+        return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text)
 
-    def _embed(self, texts: list[str] | None, device: torch.device) -> Tensor | None:
-        """(B, D) text embeddings, the learned null embedding for empty strings; None if there is no text."""
+    def _encode_text(self, texts: list[str] | None, device: torch.device) -> tuple[Tensor | None, Tensor | None]:
+        """Frozen sentence embeddings (B, D) of the instructions and which of them are non-empty (B,) bool;
+        (None, None) when there is no text at all. The model swaps in its null embedding (`text_condition`)."""
         if texts is None or not any(texts):
-            return None
-        emb = self.text_encoder(texts, device=device)
-        empty = torch.tensor([not t for t in texts], device=device).unsqueeze(-1)  # (B, 1)
-        if empty.any():
-            emb = torch.where(empty, self.model.null_text_embedding.expand_as(emb), emb)
-        return emb
+            return None, None
+        return self.text_encoder(texts, device=device), torch.tensor([bool(t) for t in texts], device=device)
 
     def _instructions(self, batch: dict, batch_size: int) -> list[str] | None:
         """The instruction strings of a batch: `config.instruction` if set, else batch['task'], else None."""
@@ -225,16 +222,31 @@ class TCFMPModel(nn.Module):
         [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim)."""
         return self.obs_encoder(batch)
 
-    def conditioning(self, obs_cond: Tensor, text_emb: Tensor | None) -> Tensor:
-        """Conditioning vector c = [observation features, text embedding]; None text -> null embedding."""
+    def text_condition(self, text_emb: Tensor | None, keep: Tensor | None, batch_size: int) -> Tensor:
+        """The text part of the conditioning, (B, D): `text_emb` (B, D) where `keep` (B,) is true (all of it
+        when `keep` is None), this model's learned null embedding elsewhere and everywhere without text.
+        The one place the null embedding enters, so the EMA copy samples with its own."""
+        null = self.null_text_embedding.expand(batch_size, -1)
+        if text_emb is None:
+            return null
+        if keep is None:
+            return text_emb
+        return torch.where(keep.unsqueeze(-1), text_emb, null)
+
+    def conditioning(self, obs_cond: Tensor, text_emb: Tensor | None, has_text: Tensor | None = None) -> Tensor:
+        """Conditioning vector c = [observation features, text part (`text_condition`)]."""
         if not self.config.use_text:
             return obs_cond
-        if text_emb is None:
-            text_emb = self.null_text_embedding.expand(obs_cond.shape[0], -1)
-        return torch.cat([obs_cond, text_emb], dim=-1)
+        return torch.cat([obs_cond, self.text_condition(text_emb, has_text, obs_cond.shape[0])], dim=-1)
 
-    def compute_loss(self, batch: dict[str, Tensor], text_emb: Tensor | None) -> Tensor:
-        """Per-sample flow-matching loss (B,), padding-masked; text dropped with probability p."""
+    def compute_loss(
+        self, batch: dict[str, Tensor], text_emb: Tensor | None, has_text: Tensor | None = None
+    ) -> Tensor:
+        """Per-sample flow-matching loss (B,), padding-masked; text dropped with probability p.
+
+        `text_emb` (B, D) sentence embeddings, `has_text` (B,) which samples have an instruction (None: all);
+        samples without one, and a random `cfg_drop_prob` fraction of the others, get the null embedding.
+        """
         x_1 = batch[ACTION]  # (B, T, A)
         if x_1.shape[1] != self.config.horizon:
             raise ValueError(
@@ -242,9 +254,9 @@ class TCFMPModel(nn.Module):
             )
         obs_cond = self.encode_observations(batch)
         if text_emb is not None:
-            drop = torch.rand(x_1.shape[0], 1, device=x_1.device) < self.config.cfg_drop_prob  # (B, 1)
-            text_emb = torch.where(drop, self.null_text_embedding.expand_as(text_emb), text_emb)
-        cond = self.conditioning(obs_cond, text_emb)
+            keep = torch.rand(x_1.shape[0], device=x_1.device) >= self.config.cfg_drop_prob  # (B,)
+            has_text = keep if has_text is None else has_text & keep
+        cond = self.conditioning(obs_cond, text_emb, has_text)
 
         x_0 = torch.randn_like(x_1)
         t = torch.rand(x_1.shape[0], device=x_1.device, dtype=x_1.dtype)
@@ -257,9 +269,12 @@ class TCFMPModel(nn.Module):
             return (loss * valid).sum(dim=(1, 2)) / (valid.sum(dim=(1, 2)) * loss.shape[-1]).clamp_min(1)
         return loss.mean(dim=(1, 2))
 
-    def velocity_fn(self, obs_cond: Tensor, text_emb: Tensor | None) -> solvers.VelocityFn:
-        """The (guided) velocity field for one chunk; the observation is already encoded."""
-        cond = self.conditioning(obs_cond, text_emb)
+    def velocity_fn(
+        self, obs_cond: Tensor, text_emb: Tensor | None, has_text: Tensor | None = None
+    ) -> solvers.VelocityFn:
+        """The (guided) velocity field for one chunk; the observation is already encoded. Samples without
+        text get the null condition in both branches, which CFG leaves unchanged."""
+        cond = self.conditioning(obs_cond, text_emb, has_text)
         guided = self.config.use_text and text_emb is not None and self.config.guidance_scale != 1.0
         null_cond = self.conditioning(obs_cond, None) if guided else None
         return guidance.guided_velocity(
@@ -267,7 +282,7 @@ class TCFMPModel(nn.Module):
         )
 
     def sample_chunk(
-        self, obs_cond: Tensor, text_emb: Tensor | None, noise: Tensor | None = None
+        self, obs_cond: Tensor, text_emb: Tensor | None, noise: Tensor | None = None, has_text: Tensor | None = None
     ) -> Tensor:
         """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1)."""
         batch_size = obs_cond.shape[0]
@@ -277,16 +292,17 @@ class TCFMPModel(nn.Module):
         elif tuple(noise.shape) != shape:
             raise ValueError(f"`noise` must have shape {shape}, got {tuple(noise.shape)}.")
         return solvers.integrate(
-            self.velocity_fn(obs_cond, text_emb),
+            self.velocity_fn(obs_cond, text_emb, has_text),
             noise,
             num_steps=self.config.num_inference_steps,
             method=self.config.solver,
         )
 
     def generate_actions(
-        self, batch: dict[str, Tensor], text_emb: Tensor | None, noise: Tensor | None = None
+        self, batch: dict[str, Tensor], text_emb: Tensor | None, noise: Tensor | None = None,
+        has_text: Tensor | None = None,
     ) -> Tensor:
         """Observations (B, S, ...) -> the H_a actions to execute, (B, H_a, A)."""
-        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise)
+        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise, has_text)
         start = self.config.n_obs_steps - 1  # the chunk starts at the oldest observation
         return chunk[:, start : start + self.config.n_action_steps]

@@ -206,3 +206,34 @@ def test_wrong_image_size_names_the_env_flags():
     obs["observation.image"] = torch.rand(1, 3, 48, 48)
     with pytest.raises(ValueError, match="observation_height=32"):
         policy.select_action(obs)
+
+
+def test_empty_instruction_gets_the_sampling_models_null_embedding_with_ema():
+    """With EMA the EMA copy samples, so an empty task must get the EMA copy's null embedding."""
+    policy = tiny_policy(use_ema=True, solver="euler", num_inference_steps=1)
+    policy.eval()
+    with torch.no_grad():
+        policy.model.null_text_embedding.fill_(1.0)
+        policy.ema.module.null_text_embedding.fill_(-2.0)
+    seen = []
+    real = policy.ema.module.velocity_net.forward
+    policy.ema.module.velocity_net.forward = lambda x, t, c: seen.append(c) or real(x, t, c)
+    obs = step_observation(policy.config, batch_size=2)
+    obs["task"] = ["Push the block.", ""]
+    policy.select_action(obs)
+    text_part = seen[0][:, -policy.config.text_embed_dim:]  # batched CFG: rows [cond (2), null (2)]
+    assert torch.equal(text_part[1], policy.ema.module.null_text_embedding)  # the empty task
+    assert torch.equal(text_part[2], text_part[3]) and torch.equal(text_part[2], text_part[1])  # null branch
+    assert not torch.equal(text_part[0], text_part[1])
+
+
+def test_instructions_are_read_only_when_replanning():
+    policy = tiny_policy()
+    policy.eval()
+    reads = []
+    real = policy._instructions
+    policy._instructions = lambda batch, n: reads.append(1) or real(batch, n)
+    obs = step_observation(policy.config, batch_size=2)
+    for _ in range(2 * policy.config.n_action_steps):
+        policy.select_action(obs)
+    assert len(reads) == 2  # one per chunk, not one per control step
