@@ -33,7 +33,7 @@ for seed in $SEEDS; do
       echo "unknown recipe '$recipe'; known: ${!FLAGS[*]}" >&2; exit 2
     fi
     echo "[ablations] $(date -u +%FT%TZ) $recipe seed $seed: ${FLAGS[$recipe]:-(default)}" >&2
-    "$PYTHON" benchmarks/main_job.py --recipe "$recipe" --seed "$seed" --train-flags "${FLAGS[$recipe]}" \
+    "$PYTHON" benchmarks/main_job.py --recipe "$recipe" --seed "$seed" --train-flags="${FLAGS[$recipe]}" \
       --out "$OUT" --curve
   done
 done
