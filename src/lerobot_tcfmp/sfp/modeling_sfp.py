@@ -20,7 +20,7 @@ from lerobot.policies.utils import populate_queues
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
-from lerobot_tcfmp.flow import streaming
+from lerobot_tcfmp.flow import solvers, streaming
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.film_mlp import FiLMMLP
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
@@ -177,12 +177,13 @@ class SFPModel(nn.Module):
         if tuple(a.shape) != (obs_cond.shape[0], self.state_to_action_scale.shape[0]):
             raise ValueError(f"The flow start must be (B, A) = {(obs_cond.shape[0], self.state_to_action_scale.shape[0])}, "
                              f"got {tuple(a.shape)}.")
-        n_sub = self.config.integration_steps_per_action
-        dt = 1.0 / (self.config.n_action_steps * n_sub)
+        def velocity(x: Tensor, tau: Tensor) -> Tensor:  # solvers.VelocityFn: tau is 0-d
+            return self.velocity(x, tau.expand(x.shape[0]), obs_cond)
+
+        h_a = self.config.n_action_steps
         out = []
-        for i in range(self.config.n_action_steps):
+        for i in range(h_a):  # Euler from tau_i = i / H_a to tau_{i+1}, `integration_steps_per_action` steps
             out.append(a)  # a(tau_i): the action of step i
-            for j in range(n_sub):
-                tau = torch.full((a.shape[0],), (i * n_sub + j) * dt, device=a.device, dtype=a.dtype)
-                a = a + dt * self.velocity(a, tau, obs_cond)
+            a = solvers.integrate(velocity, a, self.config.integration_steps_per_action, "euler",
+                                  t_start=i / h_a, t_end=(i + 1) / h_a)
         return torch.stack(out, dim=1), a
