@@ -1,9 +1,10 @@
 """TC-FMP: a text-conditioned flow-matching visuomotor policy, as a LeRobot 0.6.1 plugin.
 
 Importing this package registers the `tcfmp` policy config (and `sfp`, the Streaming Flow Policy
-baseline, `lerobot_tcfmp.sfp`) with LeRobot and the bimanual
+baseline, `lerobot_tcfmp.sfp`) with LeRobot, the bimanual
 insertion task (gym id `lerobot_tcfmp/BimanualInsertion-v0`, LeRobot env type
-`bimanual_insertion`). Heavy dependencies (sentence-transformers, mujoco) load lazily.
+`bimanual_insertion`) and the two-goal PushT (gym id `lerobot_tcfmp/PushTGoal-v0`, LeRobot env
+type `pusht_goal`). Heavy dependencies (sentence-transformers, mujoco, gym-pusht) load lazily.
 """
 
 from lerobot_tcfmp import envs  # noqa: F401  (registers the gym env and its EnvConfig)

@@ -2,7 +2,10 @@
 
 - the gym id `lerobot_tcfmp/BimanualInsertion-v0` (entry point string, so MuJoCo loads on
   `gym.make`), and
-- the LeRobot env type `bimanual_insertion` (`BimanualInsertionEnvConfig`).
+- the LeRobot env type `bimanual_insertion` (`BimanualInsertionEnvConfig`),
+- the gym id `lerobot_tcfmp/PushTGoal-v0` (gym-pusht's PushT with a configurable goal; gym-pusht
+  and pygame load on `gym.make`), and
+- the LeRobot env type `pusht_goal` (`PushTGoalEnvConfig`).
 """
 
 import os
@@ -15,9 +18,10 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 import gymnasium as gym  # noqa: E402
 from gymnasium.envs.registration import registry  # noqa: E402
 
-from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig  # noqa: E402
+from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig, PushTGoalEnvConfig  # noqa: E402
 
 BIMANUAL_INSERTION_ID = "lerobot_tcfmp/BimanualInsertion-v0"
+PUSHT_GOAL_ID = "lerobot_tcfmp/PushTGoal-v0"
 
 if BIMANUAL_INSERTION_ID not in registry:
     gym.register(
@@ -26,4 +30,11 @@ if BIMANUAL_INSERTION_ID not in registry:
         max_episode_steps=300,
     )
 
-__all__ = ["BIMANUAL_INSERTION_ID", "BimanualInsertionEnvConfig"]
+if PUSHT_GOAL_ID not in registry:
+    gym.register(
+        id=PUSHT_GOAL_ID,
+        entry_point="lerobot_tcfmp.envs.pusht_goal.env:PushTGoalEnv",
+        max_episode_steps=300,  # as gym_pusht/PushT-v0
+    )
+
+__all__ = ["BIMANUAL_INSERTION_ID", "PUSHT_GOAL_ID", "BimanualInsertionEnvConfig", "PushTGoalEnvConfig"]
