@@ -13,6 +13,11 @@ Features written (fps 10, images stored as PNG `image` features, no video codec)
 instruction (default: the `lerobot/pusht` task string). The result
 trains through `lerobot-train --dataset.repo_id=<repo id> --dataset.root=<root>` unchanged.
 
+`--goal lower_right` converts the set recorded with that goal (`pusht_keypoint_x356_y356.zarr`) with the
+instruction that names it (`envs/pusht_goal/goals.py`); `--goal centre` the standard set likewise.
+`--two-goal` converts both and merges them into one dataset (`data/pusht_two_goal.py`; `--episodes N`
+then takes the first N of each set).
+
 The dataset is written into `<root>.partial` and renamed to `<root>` when complete, so an interrupted
 conversion (Ctrl-C, SIGTERM, an error) leaves no `<root>` (`data/atomic.py`). Source frames with
 NaN/inf are refused before anything is written, naming the episode and frame. `--verify` checks an
@@ -22,6 +27,7 @@ exits 1 if it is incomplete or from other settings.
 Example:
     tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state
     tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state --verify
+    tcfmp-convert-pusht --root /tmp/pusht_two_goal --two-goal --no-images --environment-state
 """
 
 from __future__ import annotations
@@ -37,7 +43,14 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 from lerobot_tcfmp.data.atomic import atomic_dataset_root, check_finite_frames, sigterm_raises
 from lerobot_tcfmp.data.pusht_keypoints import ENV_STATE_DIM, NUM_KEYPOINTS, keypoints_from_state
-from lerobot_tcfmp.data.pusht_source import PUSHT_DIR_ENV_VAR, STANDARD_ZARR_NAME, PushTZarr, pusht_data_dir
+from lerobot_tcfmp.data.pusht_source import (
+    GOAL_ZARR_NAMES,
+    PUSHT_DIR_ENV_VAR,
+    STANDARD_ZARR_NAME,
+    PushTZarr,
+    pusht_data_dir,
+)
+from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_NAMES, INSTRUCTIONS
 
 logger = logging.getLogger(__name__)
 
@@ -198,15 +211,24 @@ def check_converted(
 ) -> list[str]:
     """What is wrong with the dataset at `root` as a conversion of `num_episodes` (default all) source
     episodes with these features; an empty list if it is complete. Reads metadata and parquet footers only."""
+    source = PushTZarr(zarr_path)
+    n = source.num_episodes if num_episodes is None else num_episodes
+    return check_dataset_root(root, source.episode_lengths[:n].tolist(), f"the first {n} of {source.path}",
+                              images=images, environment_state=environment_state)
+
+
+def check_dataset_root(
+    root: str | Path, lengths: list[int], expected: str, *, images: bool, environment_state: bool
+) -> list[str]:
+    """What is wrong with the dataset at `root` as one holding episodes of `lengths` frames (described by
+    `expected` in the messages) with these features; an empty list if nothing is."""
     import pyarrow.parquet as pq
 
     root = Path(root).expanduser().resolve()
     info_path = root / "meta" / "info.json"
     if not info_path.is_file():
         return [f"{info_path} does not exist"]
-    source = PushTZarr(zarr_path)
-    n = source.num_episodes if num_episodes is None else num_episodes
-    lengths = source.episode_lengths[:n].tolist()
+    n = len(lengths)
     try:
         info = json.loads(info_path.read_text())
         written = {k for k in info["features"] if k == ACTION or k.startswith("observation.")}
@@ -218,13 +240,13 @@ def check_converted(
     problems = []
     if info.get("total_episodes") != n or saved_lengths != lengths:
         problems.append(f"{info.get('total_episodes')} episodes with {len(saved_lengths)} episode records, "
-                        f"expected the first {n} of {source.path}")
+                        f"expected {expected}")
     elif info.get("total_frames") != sum(lengths) or data_rows != sum(lengths):
         problems.append(f"{info.get('total_frames')} frames in meta/info.json and {data_rows} in data/, "
                         f"expected {sum(lengths)}")
-    expected = set(pusht_features(images=images, environment_state=environment_state))
-    if written != expected:
-        problems.append(f"features {sorted(written)}, expected {sorted(expected)} for these flags")
+    features = set(pusht_features(images=images, environment_state=environment_state))
+    if written != features:
+        problems.append(f"features {sorted(written)}, expected {sorted(features)} for these flags")
     return problems
 
 
@@ -247,12 +269,28 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="output directory, must not exist (default: $HF_LEROBOT_HOME/<repo-id>)",
     )
-    parser.add_argument("--repo-id", default=DEFAULT_REPO_ID, help="dataset repo id (default: %(default)s)")
     parser.add_argument(
-        "--instruction", default=DEFAULT_INSTRUCTION, help="task string of every frame (default: %(default)r)"
+        "--repo-id", default=None, help=f"dataset repo id (default: {DEFAULT_REPO_ID}; local/pusht_two_goal with --two-goal)"
     )
     parser.add_argument(
-        "--episodes", type=int, default=None, metavar="N", help="convert only the first N episodes"
+        "--instruction",
+        default=None,
+        help=f"task string of every frame (default: {DEFAULT_INSTRUCTION!r}; with --goal, the goal's instruction)",
+    )
+    parser.add_argument(
+        "--goal",
+        choices=GOAL_NAMES,
+        default=None,
+        help="convert the set recorded with this goal (default --zarr: its store), task = its instruction",
+    )
+    parser.add_argument(
+        "--two-goal",
+        action="store_true",
+        help="convert both goals' sets and merge them into one dataset, each episode's task naming its goal",
+    )
+    parser.add_argument(
+        "--episodes", type=int, default=None, metavar="N",
+        help="convert only the first N episodes (with --two-goal: of each set)",
     )
     parser.add_argument(
         "--environment-state",
@@ -283,33 +321,53 @@ def main(argv: Sequence[str] | None = None) -> int:
     import datasets
 
     datasets.disable_progress_bars()  # one bar per episode from `datasets.Dataset.map` otherwise
+    if args.two_goal:
+        clash = [flag for flag, value in (("--zarr", args.zarr), ("--instruction", args.instruction),
+                                          ("--goal", args.goal)) if value is not None]
+        if clash:
+            parser.error(f"--two-goal takes both shared sets and their goal instructions; drop {', '.join(clash)}")
     if args.verify:
         return _verify(parser, args)
+    from lerobot_tcfmp.data.pusht_two_goal import TWO_GOAL_REPO_ID, convert_two_goal_pusht
+
+    common = dict(num_episodes=args.episodes, images=not args.no_images, environment_state=args.environment_state,
+                  image_writer_threads=args.image_writer_threads, progress=not args.no_progress)
     try:
         with sigterm_raises():  # SIGTERM cleans up like Ctrl-C: no partial root is left
-            convert_pusht(
-            args.root,
-            zarr_path=args.zarr,
-            repo_id=args.repo_id,
-            instruction=args.instruction,
-            num_episodes=args.episodes,
-            images=not args.no_images,
-            environment_state=args.environment_state,
-                image_writer_threads=args.image_writer_threads,
-                progress=not args.no_progress,
-            )
+            if args.two_goal:
+                convert_two_goal_pusht(args.root, repo_id=args.repo_id or TWO_GOAL_REPO_ID, **common)
+            else:
+                convert_pusht(args.root, zarr_path=_zarr_path(args), repo_id=args.repo_id or DEFAULT_REPO_ID,
+                              instruction=_instruction(args), **common)
     except (FileExistsError, FileNotFoundError, ConversionArgumentError) as err:
         parser.error(str(err))
     return 0
 
 
+def _zarr_path(args: argparse.Namespace) -> Path | None:
+    if args.zarr is None and args.goal is not None:
+        return pusht_data_dir() / GOAL_ZARR_NAMES[args.goal]
+    return args.zarr
+
+
+def _instruction(args: argparse.Namespace) -> str:
+    if args.instruction is not None:
+        return args.instruction
+    return INSTRUCTIONS[args.goal] if args.goal is not None else DEFAULT_INSTRUCTION
+
+
 def _verify(parser: argparse.ArgumentParser, args: argparse.Namespace) -> int:
     if args.root is None:
         parser.error("--verify needs --root")
+    flags = dict(num_episodes=args.episodes, images=not args.no_images, environment_state=args.environment_state)
     try:
-        problems = check_converted(args.root, zarr_path=args.zarr, num_episodes=args.episodes,
-                                   images=not args.no_images, environment_state=args.environment_state)
-    except FileNotFoundError as err:
+        if args.two_goal:
+            from lerobot_tcfmp.data.pusht_two_goal import check_two_goal
+
+            problems = check_two_goal(args.root, **flags)
+        else:
+            problems = check_converted(args.root, zarr_path=_zarr_path(args), **flags)
+    except (FileNotFoundError, ConversionArgumentError) as err:
         parser.error(str(err))
     for problem in problems:
         logger.error("%s is not a complete conversion: %s", args.root, problem)

@@ -24,6 +24,8 @@ PUSHT_DIR_ENV_VAR = "TCFMP_PUSHT_DIR"
 STANDARD_ZARR_NAME = "pusht_cchi_v7_replay.zarr"
 # Goal T moved to (356, 356, pi/4): 151 episodes, 24,644 frames.
 MOVED_GOAL_ZARR_NAME = "pusht_keypoint_x356_y356.zarr"
+# The store recorded with each named goal of the two-goal PushT (`envs/pusht_goal/goals.py`).
+GOAL_ZARR_NAMES = {"centre": STANDARD_ZARR_NAME, "lower_right": MOVED_GOAL_ZARR_NAME}
 
 _REQUIRED_ARRAYS = ("data/img", "data/state", "data/action", "meta/episode_ends")
 
