@@ -69,6 +69,8 @@ def evaluate_checkpoint(
     episode_length: int = PUSHT_EPISODE_LENGTH,
     progress: bool = False,
     policy_overrides: dict | None = None,
+    env_cfg=None,
+    make_envs=None,
 ) -> dict:
     """Roll out the policy saved in `pretrained_dir` for `n_episodes` PushT episodes.
 
@@ -77,7 +79,9 @@ def evaluate_checkpoint(
     (wall time of `eval_policy_all`), `eval_ep_s` (eval_s / episodes) and `load_s` (env + policy
     construction, not counted in eval_s). `policy_overrides` replaces saved config fields for this
     evaluation only (e.g. `{"solver": "euler", "num_inference_steps": 5}`), as `--policy.<field>=`
-    does for lerobot-eval.
+    does for lerobot-eval. `env_cfg` replaces the mode's gym-pusht config (e.g. the two-goal
+    `PushTGoalEnvConfig`), and `make_envs(env_cfg, n_envs)` LeRobot's `make_env` (it must return the
+    same `{suite: {0: SyncVectorEnv}}`, e.g. of wrapped envs).
     """
     import torch
     from lerobot.configs.policies import PreTrainedConfig
@@ -94,7 +98,7 @@ def evaluate_checkpoint(
     t_load = time.perf_counter()
     batch_size = max(1, min(batch_size, n_episodes))
 
-    env_cfg = make_pusht_env_config(mode, episode_length)
+    env_cfg = env_cfg if env_cfg is not None else make_pusht_env_config(mode, episode_length)
     policy_cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
     policy_cfg.pretrained_path = pretrained_dir
     policy_cfg.device = device
@@ -106,7 +110,10 @@ def evaluate_checkpoint(
         policy_cfg.__post_init__()  # the config's own validation of the overridden values
 
     set_seed(start_seed)  # eval_main seeds torch/numpy with --seed, which is also the first env seed
-    envs = make_env(env_cfg, n_envs=batch_size, use_async_envs=False)
+    if make_envs is not None:
+        envs = make_envs(env_cfg, n_envs=batch_size)
+    else:
+        envs = make_env(env_cfg, n_envs=batch_size, use_async_envs=False)
     try:
         policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg, rename_map={})
         policy.eval()
