@@ -169,3 +169,62 @@ def test_main_job_tiny_budget(tmp_path):
     assert (cfg["solver"], cfg["num_inference_steps"], cfg["optimizer_lr"]) == (
         default["solver"], default["num_inference_steps"], default["optimizer_lr"])
     assert (tmp_path / "main/data/meta/info.json").is_file() and not (tmp_path / "main/data.partial").exists()
+
+
+NO_INSTRUCTION_WARNING = "TC-FMP got no instruction"
+
+
+def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
+    """Two-goal PushT: convert 2 episodes of each goal's set, lerobot-train a tiny TC-FMP on the merged data
+    (its instruction = each frame's task), then `lerobot-eval --env.type=pusht_goal --env.goal=lower_right`
+    writes eval_info.json and passes the env's instruction to the policy."""
+    data = tmp_path / "data"
+    _run([_bin("tcfmp-convert-pusht"), "--two-goal", "--root", str(data), "--episodes", "2", "--no-images",
+          "--environment-state", "--no-progress"], tmp_path)
+    train_dir = tmp_path / "train"
+    _run(
+        [
+            _bin("lerobot-train"),
+            "--dataset.repo_id=local/pusht_two_goal",
+            f"--dataset.root={data}",
+            "--dataset.video_backend=pyav",
+            "--policy.type=tcfmp",
+            *TINY,
+            "--policy.push_to_hub=false",
+            "--policy.device=cpu",
+            "--steps=2",
+            "--batch_size=4",
+            "--save_freq=2",
+            "--log_freq=1",
+            "--num_workers=0",
+            "--wandb.enable=false",
+            f"--output_dir={train_dir}",
+        ],
+        tmp_path,
+    )
+    ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
+    config = json.loads((ckpt / "config.json").read_text())
+    assert config["type"] == "tcfmp" and config["instruction"] is None  # the text comes from data / env
+
+    eval_dir = tmp_path / "eval"
+    proc = _run(
+        [
+            _bin("lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--policy.device=cpu",
+            "--env.type=pusht_goal",
+            "--env.goal=lower_right",
+            "--env.obs_type=environment_state_agent_pos",
+            "--env.episode_length=16",
+            "--eval.n_episodes=1",
+            "--eval.batch_size=1",
+            f"--output_dir={eval_dir}",
+        ],
+        tmp_path,
+    )
+    # The env's task_description (the lower-right instruction) reached the policy as its task.
+    assert NO_INSTRUCTION_WARNING not in proc.stdout + proc.stderr
+    overall = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 1
+    assert 0.0 <= overall["avg_max_reward"] <= 1.0 and 0.0 <= overall["pc_success"] <= 100.0
+    assert all(Path(p).is_file() for p in overall["video_paths"])
