@@ -75,6 +75,7 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
     for recipe, runs in sorted(by_recipe.items()):
         for r in sorted(runs, key=lambda r: r["seed"]):
             wall = f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not measured"
+            wall += " †" if r.get("wall_time_note") else ""
             commit = (r.get("git") or {}).get("commit") or "?"
             seed = f"{r['seed']} (re-evaluated*)" if r.get("first_eval") else str(r["seed"])
             lines.append(f"| {recipe} | {seed} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
@@ -82,6 +83,8 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
         walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
         lines.append(f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
                      f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+    for r in (r for runs in by_recipe.values() for r in runs if r.get("wall_time_note")):
+        lines += ["", f"† Seed {r['seed']} of `{r['recipe']}`, wall time: {r['wall_time_note']}"]
     reevaluated = [r for runs in by_recipe.values() for r in runs if r.get("first_eval")]
     for r in reevaluated:
         fe = r["first_eval"]
