@@ -83,7 +83,7 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
         """Flow-matching loss of a training batch.
 
-        Batch: observation.state (B, S, Ds); observation.image* (B, S, C, H, W) and/or
+        Batch: observation.state (B, S, Ds); optionally observation.image* (B, S, C, H, W) and/or
         observation.environment_state (B, S, De); action (B, T, A); action_is_pad (B, T);
         task: list of B strings (unless `instruction` is set or `use_text` is False).
         Returns the mean loss (or (B,) losses with reduction="none") and a log dict.

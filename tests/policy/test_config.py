@@ -53,9 +53,8 @@ def test_validate_features():
     with pytest.raises(ValueError, match="observation.state"):
         tiny_config(env_state=True, input_features={
             "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))}).validate_features()
-    with pytest.raises(ValueError, match="environment_state"):
-        tiny_config(input_features={
-            "observation.state": PolicyFeature(FeatureType.STATE, (2,))}).validate_features()
+    tiny_config(input_features={  # state-only is a supported input (tests/policy/test_state_only.py)
+        "observation.state": PolicyFeature(FeatureType.STATE, (2,))}).validate_features()
     with pytest.raises(ValueError, match="crop_shape"):
         tiny_config(image=True, crop_shape=(40, 40)).validate_features()
     tiny_config(image=True).validate_features()

@@ -19,8 +19,8 @@ from lerobot_tcfmp.optim import FusedAdamWConfig
 class SFPConfig(PreTrainedConfig):
     """Configuration for `SFPPolicy`.
 
-    Inputs: "observation.state" (required) plus "observation.image*" and/or
-    "observation.environment_state"; output "action".
+    Inputs: "observation.state" (required; alone it is a state-only policy), optionally
+    "observation.image*" and/or "observation.environment_state"; output "action".
 
     Args:
         n_obs_steps: H_o, observation steps the velocity is conditioned on.
@@ -120,11 +120,9 @@ class SFPConfig(PreTrainedConfig):
 
     def validate_features(self) -> None:
         if self.robot_state_feature is None:
-            raise ValueError(f"SFP needs `observation.state` among the inputs; got {sorted(self.input_features)}.")
-        if not self.image_features and self.env_state_feature is None:
             raise ValueError(
-                "SFP needs a camera (`observation.image*`) or `observation.environment_state`; got inputs "
-                f"{sorted(self.input_features)}."
+                f"SFP needs `observation.state` among the inputs; got {sorted(self.input_features)}. Record or "
+                "rename the state as `observation.state` (lerobot-train `--rename_map`)."
             )
         if self.action_feature is None:
             raise ValueError("SFP needs an `action` output feature.")
