@@ -306,6 +306,33 @@ def test_lerobot_env_config_and_make_env():
     vec.close()
 
 
+def test_environment_state_obs_type_copies_the_state():
+    """`environment_state_agent_pos` (for LeRobot's diffusion policy) adds a copy of the state and draws
+    no extra random numbers: the trajectory equals the `state` env's, and LeRobot maps the copy to
+    observation.environment_state."""
+    from lerobot.envs.factory import make_env, make_env_config
+    from lerobot.envs.utils import preprocess_observation
+    from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
+
+    plain = BimanualInsertionEnv(obs_type="state", noise="low")
+    copied = BimanualInsertionEnv(obs_type="environment_state_agent_pos", noise="low")
+    assert set(copied.observation_space.spaces) == {"agent_pos", "environment_state"}
+    for x, y in zip(_trajectory(plain, 3, n=5), _trajectory(copied, 3, n=5), strict=True):
+        np.testing.assert_array_equal(x, y)
+    obs, _ = copied.reset(seed=3)
+    np.testing.assert_array_equal(obs["environment_state"], obs["agent_pos"])
+    assert obs["environment_state"] is not obs["agent_pos"]  # a copy, not an alias
+
+    cfg = make_env_config("bimanual_insertion", noise="low", obs_type="environment_state_agent_pos")
+    assert cfg.features["environment_state"].shape == (36,) and cfg.features_map["environment_state"] == OBS_ENV_STATE
+    assert cfg.gym_kwargs["cameras"] == ()
+    vec = make_env(cfg, n_envs=1)["bimanual_insertion"][0]
+    batch = preprocess_observation(vec.reset(seed=0)[0])
+    vec.close()
+    assert batch[OBS_STATE].shape == (1, 36) and batch[OBS_ENV_STATE].shape == (1, 36)
+    assert batch[OBS_STATE].equal(batch[OBS_ENV_STATE])
+
+
 def test_generated_dataset_loads(tmp_path):
     from lerobot.datasets.lerobot_dataset import LeRobotDataset
 

@@ -10,7 +10,7 @@ from dataclasses import dataclass, field
 
 from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
-from lerobot.utils.constants import ACTION, OBS_IMAGES, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGES, OBS_STATE
 
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import resolve_instruction
 
@@ -18,7 +18,8 @@ ACTION_DIM = 18
 STATE_DIM = 36
 CAMERAS = ("front", "left_wrist", "right_wrist")
 NOISE_CHOICES = ("none", "low", "high")
-OBS_TYPE_CHOICES = ("pixels_agent_pos", "state", "pixels")
+OBS_TYPE_CHOICES = ("pixels_agent_pos", "state", "pixels", "environment_state_agent_pos")
+STATE_OBS_TYPES = ("state", "environment_state_agent_pos")  # no cameras
 
 
 @EnvConfig.register_subclass("bimanual_insertion")
@@ -31,7 +32,9 @@ class BimanualInsertionEnvConfig(EnvConfig):
         fps: control rate; fixed by the simulation (50 Hz).
         episode_length: `max_episode_steps` of the gym env.
         noise: "none", "low" or "high" action and observation noise.
-        obs_type: "pixels_agent_pos", "state" or "pixels".
+        obs_type: "pixels_agent_pos", "state", "pixels" or "environment_state_agent_pos" (the state,
+            plus a copy of it as `observation.environment_state` for LeRobot's diffusion policy, which
+            refuses a state-only input).
         cameras: observed cameras among "front", "left_wrist", "right_wrist".
         observation_width, observation_height: camera image size.
         visualization_width, visualization_height: size of the frames of eval videos.
@@ -75,12 +78,15 @@ class BimanualInsertionEnvConfig(EnvConfig):
         bad = [c for c in self.cameras if c not in CAMERAS]
         if bad:
             raise ValueError(f"env.cameras must be among {CAMERAS}, got unknown {bad}")
-        if self.obs_type != "state" and not self.cameras:
+        if self.obs_type not in STATE_OBS_TYPES and not self.cameras:
             raise ValueError(f"env.obs_type={self.obs_type!r} needs at least one camera in env.cameras")
         resolve_instruction(self.instruction)  # raises on an empty instruction
-        if self.obs_type in ("state", "pixels_agent_pos"):
+        if self.obs_type != "pixels":
             self.features["agent_pos"] = PolicyFeature(type=FeatureType.STATE, shape=(STATE_DIM,))
-        if self.obs_type != "state":
+        if self.obs_type == "environment_state_agent_pos":
+            self.features["environment_state"] = PolicyFeature(type=FeatureType.ENV, shape=(STATE_DIM,))
+            self.features_map["environment_state"] = OBS_ENV_STATE
+        if self.obs_type not in STATE_OBS_TYPES:
             for cam in self.cameras:
                 self.features[f"pixels/{cam}"] = PolicyFeature(
                     type=FeatureType.VISUAL, shape=(self.observation_height, self.observation_width, 3)
@@ -99,7 +105,7 @@ class BimanualInsertionEnvConfig(EnvConfig):
     def gym_kwargs(self) -> dict:
         return {
             "obs_type": self.obs_type,
-            "cameras": tuple(self.cameras) if self.obs_type != "state" else (),
+            "cameras": tuple(self.cameras) if self.obs_type not in STATE_OBS_TYPES else (),
             "observation_width": self.observation_width,
             "observation_height": self.observation_height,
             "visualization_width": self.visualization_width,

@@ -36,7 +36,10 @@ from lerobot_tcfmp.envs.bimanual_insertion.scene import FRONT_CAMERA, PHYSICS_TI
 ACTION_DIM_PER_ARM = 9
 STATE_DIM_PER_ARM = 18
 FT_EWMA_ALPHA = 0.05
-OBS_TYPES = ("state", "pixels", "pixels_agent_pos")
+OBS_TYPES = ("state", "pixels", "pixels_agent_pos", "environment_state_agent_pos")
+# Observation types without cameras. "environment_state_agent_pos" adds `environment_state`, a copy of
+# `agent_pos`, for policies that require an `observation.environment_state` input (LeRobot's diffusion).
+STATE_OBS_TYPES = ("state", "environment_state_agent_pos")
 SETTLE_STEPS = 50  # physics steps after placing the grasp, before the episode starts
 
 
@@ -63,6 +66,8 @@ class BimanualInsertionEnv(gym.Env):
     p_hover - p_ee (m), the element-wise cube root of (far peg - its hole) (m^(1/3)), and the
     EWMA (alpha 0.05) of the wrist force (N, 3) and torque (N m, 3) in the world frame.
     `pixels` (obs_type "pixels_agent_pos" or "pixels"): dict camera -> uint8 (H, W, 3).
+    `environment_state` (obs_type "environment_state_agent_pos"): a copy of `agent_pos`, for
+    policies that refuse a state-only input (LeRobot's diffusion); same numbers, same noise.
 
     ## Rewards
     Sum over arms of [mean of exp(-10 e^2) over the 3 position and 3 quaternion-vector errors
@@ -85,7 +90,7 @@ class BimanualInsertionEnv(gym.Env):
     same step). Truncation comes from `max_episode_steps` (gym.make).
 
     ## Arguments
-    obs_type: "pixels_agent_pos" (default), "state" or "pixels".
+    obs_type: "pixels_agent_pos" (default), "state", "pixels" or "environment_state_agent_pos".
     cameras: camera names among "front", "left_wrist", "right_wrist".
     observation_width / observation_height: camera image size (96 x 96 default).
     visualization_width / visualization_height: size of `render()` frames.
@@ -147,11 +152,11 @@ class BimanualInsertionEnv(gym.Env):
         self._adapter_dof = self.model.jnt_dofadr[jid]
 
         all_cams = (FRONT_CAMERA, *self.robot.camera_names)
-        self.cameras = tuple(cameras) if obs_type != "state" else ()
+        self.cameras = tuple(cameras) if obs_type not in STATE_OBS_TYPES else ()
         for cam in self.cameras:
             if cam not in all_cams:
                 raise ValueError(f"unknown camera {cam!r}; available: {all_cams}")
-        if obs_type != "state" and not self.cameras:
+        if obs_type not in STATE_OBS_TYPES and not self.cameras:
             raise ValueError(f"obs_type {obs_type!r} needs at least one camera")
         self.observation_width, self.observation_height = observation_width, observation_height
         self.visualization_width, self.visualization_height = visualization_width, visualization_height
@@ -159,8 +164,10 @@ class BimanualInsertionEnv(gym.Env):
         n_arms = len(self.arms)
         self.action_space = spaces.Box(-1.0, 1.0, (ACTION_DIM_PER_ARM * n_arms,), np.float32)
         obs = {}
-        if obs_type in ("state", "pixels_agent_pos"):
+        if obs_type != "pixels":
             obs["agent_pos"] = spaces.Box(-np.inf, np.inf, (STATE_DIM_PER_ARM * n_arms,), np.float32)
+        if obs_type == "environment_state_agent_pos":
+            obs["environment_state"] = obs["agent_pos"]
         if self.cameras:
             img = spaces.Box(0, 255, (observation_height, observation_width, 3), np.uint8)
             obs["pixels"] = spaces.Dict({cam: img for cam in self.cameras})
@@ -337,6 +344,8 @@ class BimanualInsertionEnv(gym.Env):
         obs = {}
         if self.obs_type != "pixels":
             obs["agent_pos"] = self._state(peg_err, poses)
+        if self.obs_type == "environment_state_agent_pos":
+            obs["environment_state"] = obs["agent_pos"].copy()
         if self.cameras:
             if self._obs_renderer is None:
                 self._obs_renderer = mujoco.Renderer(
