@@ -1,5 +1,6 @@
 """End to end through LeRobot's own CLIs: record 3 demos, lerobot-train a tiny TC-FMP for 2
-steps, then lerobot-eval it on `--env.type=bimanual_insertion` (CPU, offline)."""
+steps, then lerobot-eval it on `--env.type=bimanual_insertion` (CPU, offline); with a camera, and
+state-only (the 36-D agent_pos as the only input)."""
 
 import json
 import os
@@ -96,3 +97,39 @@ def test_train_then_lerobot_eval(tmp_path):
     assert 0.0 <= overall["pc_success"] <= 100.0
     assert -2.0 * 20 <= overall["avg_sum_reward"] <= 100.0
     assert all(Path(p).is_file() for p in overall["video_paths"])
+
+
+def test_state_only_train_then_lerobot_eval(tmp_path):
+    """A state-only TC-FMP (no camera, no environment state) through lerobot-train and lerobot-eval."""
+    data = tmp_path / "demos"
+    generate_main(["--root", str(data), "--repo-id", "local/insertion_state", "--episodes", "2", "--noise", "low",
+                   "--max-steps", "300", "--no-progress"])
+    train_dir = tmp_path / "train"
+    _run(
+        [
+            str(BIN / "lerobot-train"), "--dataset.repo_id=local/insertion_state", f"--dataset.root={data}",
+            "--policy.type=tcfmp", "--policy.down_dims=[16,32]", "--policy.n_groups=4",
+            "--policy.time_embed_dim=16", "--policy.crop_shape=null", "--policy.n_obs_steps=4",
+            "--policy.horizon=16", "--policy.n_action_steps=8", "--policy.drop_n_last_frames=5",
+            "--policy.device=cpu", "--policy.push_to_hub=false", "--steps=2", "--batch_size=2",
+            "--save_freq=2", "--log_freq=1", "--num_workers=0", "--wandb.enable=false", f"--output_dir={train_dir}",
+        ],
+        cwd=tmp_path,
+    )
+    ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
+    saved = json.loads((ckpt / "config.json").read_text())
+    assert list(saved["input_features"]) == ["observation.state"]
+    assert saved["input_features"]["observation.state"]["shape"] == [36]
+    eval_dir = tmp_path / "eval"
+    _run(
+        [
+            str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
+            "--env.type=bimanual_insertion", "--env.noise=low", "--env.obs_type=state",
+            "--env.episode_length=20", "--eval.n_episodes=2", "--eval.batch_size=2",
+            "--eval.use_async_envs=false", f"--output_dir={eval_dir}",
+        ],
+        cwd=tmp_path,
+    )
+    overall = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
+    assert overall["n_episodes"] == 2 and overall["pc_success"] == 0.0  # 20 steps cannot seat the adapter
+    assert -2.0 * 20 <= overall["avg_sum_reward"] <= 0.0
