@@ -1,0 +1,267 @@
+"""Bookkeeping shared by the benchmark runners (`pusht_comparison.py`, `insertion_comparison.py`).
+
+One run = train with `tcfmp-train` into K evenly spaced checkpoints, evaluate every checkpoint, and write
+one result file with the config, seed, machine, commit and per-checkpoint numbers:
+`<name>.partial.json` while the checkpoints are evaluated, `<name>.json` (atomically) when all are.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import math
+import os
+import platform
+import shutil
+import socket
+import subprocess
+import sys
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+
+from lerobot_tcfmp.data.atomic import write_json_atomic
+
+logger = logging.getLogger("bench")
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+RESULT_SCHEMA_VERSION = 1
+# The --quick budget both runners share (a smoke test of the pipeline, never a result); each adds its data
+# size and episode length.
+QUICK_COMMON = {"steps": 4, "checkpoints": 2, "eval_episodes": 2, "batch_size": 8, "down_dims": [16, 32],
+                "diffusion_inference_steps": 2, "sfp_hidden_dims": [32, 32]}
+
+
+def run_budget(args, defaults: dict, quick: dict, default_checkpoints: int, default_episodes: int) -> dict:
+    """The training and evaluation budget of a run: the flags given, else the `--quick` budget with
+    --quick, else `defaults` (the task config's steps, batch size, widths) and the default checkpoints and
+    episodes. Exits with the fix when --steps is not a multiple of --checkpoints or a diffusion-only flag
+    is given to another method."""
+    def pick(flag, key, default):
+        return flag or (quick[key] if args.quick else default)
+
+    budget = {
+        "steps": pick(args.steps, "steps", defaults["steps"]),
+        "checkpoints": pick(args.checkpoints, "checkpoints", default_checkpoints),
+        "episodes": pick(args.episodes, "eval_episodes", default_episodes),
+        "batch_size": pick(args.batch_size, "batch_size", defaults["batch_size"]),
+        "down_dims": pick(args.down_dims, "down_dims", defaults["down_dims"]),
+        "diffusion_inference_steps": args.diffusion_inference_steps,
+    }
+    if args.quick and args.method == "diffusion" and budget["diffusion_inference_steps"] is None:
+        budget["diffusion_inference_steps"] = quick["diffusion_inference_steps"]
+    if args.method != "diffusion" and args.diffusion_inference_steps is not None:
+        raise SystemExit("--diffusion-inference-steps applies to --method=diffusion only")
+    if budget["checkpoints"] < 1 or budget["steps"] % budget["checkpoints"] != 0:
+        raise SystemExit(f"--steps ({budget['steps']}) must be a positive multiple of --checkpoints "
+                         f"({budget['checkpoints']})")
+    return budget
+
+
+def budget_flags(budget: dict, seed: int, device: str) -> list[str]:
+    """The tcfmp-train flags of a run's budget: steps, K evenly spaced checkpoints, batch, seed, device."""
+    steps = budget["steps"]
+    return [f"--steps={steps}", f"--save_freq={steps // budget['checkpoints']}", f"--batch_size={budget['batch_size']}",
+            f"--seed={seed}", f"--log_freq={max(1, steps // 20)}", f"--policy.device={device}", "--wandb.enable=false"]
+
+
+def result_header(args, benchmark: str, script: str, budget: dict) -> dict:
+    """The fields every result file starts with: what ran, at which budget, by which command."""
+    return {
+        "schema_version": RESULT_SCHEMA_VERSION,
+        "benchmark": benchmark,
+        "method": args.method,
+        "seed": args.seed,
+        "quick": args.quick,
+        "steps": budget["steps"],
+        "batch_size": budget["batch_size"],
+        "n_checkpoints": budget["checkpoints"],
+        "save_freq": budget["steps"] // budget["checkpoints"],
+        "down_dims": list(budget["down_dims"]),
+        "diffusion_inference_steps": budget["diffusion_inference_steps"],
+        "device": args.device,
+        "command": ["python", script, *args.argv],
+    }
+
+
+def run_name(seed: int) -> str:
+    """`seed<S>_<host>_<UTC timestamp>`: the stem of a run's result file and training folder."""
+    host = socket.gethostname().split(".")[0]
+    return f"seed{seed}_{host}_{datetime.now(UTC).strftime('%Y%m%dT%H%M%SZ')}"
+
+
+def tcfmp_train_command() -> list[str]:
+    """`tcfmp-train` of this interpreter's environment (the module itself if the script is not installed)."""
+    script = Path(sys.executable).parent / "tcfmp-train"
+    return [str(script)] if script.is_file() else [sys.executable, "-m", "lerobot_tcfmp.scripts.train"]
+
+
+def dims_flag(dims: list[int]) -> str:
+    return "[" + ",".join(str(d) for d in dims) + "]"
+
+
+def horizon_flags(horizons: dict[str, int]) -> list[str]:
+    return [f"--policy.{k}={horizons[k]}" for k in ("horizon", "n_action_steps", "n_obs_steps")]
+
+
+def policy_flags(
+    method: str,
+    config_path: Path,
+    down_dims: list[int],
+    horizons: dict[str, int],
+    diffusion_inference_steps: int | None,
+    sfp_hidden_dims: list[int],
+    *,
+    crop_shape: list[int] | None,
+    instruction: str | None,
+    sfp_start_from_state: bool = True,
+) -> list[str]:
+    """`tcfmp-train` policy flags of one benchmark method (everything except data, budget and output).
+
+    tcfmp_p*: the TC-FMP config at `config_path` with `down_dims`, the instruction `instruction` (None:
+    the dataset's task strings); fmp: the same without text; sfp: policy type `sfp` with `horizons`
+    and `sfp_hidden_dims`; diffusion: LeRobot's `diffusion` with `horizons`, `down_dims`, GroupNorm from
+    scratch, and DDIM in `diffusion_inference_steps` steps if given (DDPM-100 otherwise).
+    """
+    crop = f"--policy.crop_shape={dims_flag(crop_shape) if crop_shape else 'null'}"
+    if method == "sfp":
+        return ["--policy.type=sfp", "--policy.push_to_hub=false", *horizon_flags(horizons),
+                f"--policy.hidden_dims={dims_flag(sfp_hidden_dims)}", "--dataset.video_backend=pyav", crop,
+                *([] if sfp_start_from_state else ["--policy.start_from_state=false"])]
+    if method.startswith("tcfmp_") or method == "fmp":
+        flags = [f"--config_path={config_path}", f"--policy.down_dims={dims_flag(down_dims)}"]
+        if method == "fmp":
+            return [*flags, "--policy.use_text=false", "--policy.cfg_drop_prob=0", "--policy.instruction=null"]
+        return [*flags, f"--policy.instruction={instruction}" if instruction else "--policy.instruction=null"]
+    if method == "diffusion":
+        flags = [
+            "--policy.type=diffusion", "--policy.push_to_hub=false", *horizon_flags(horizons),
+            "--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true",
+            "--policy.use_separate_rgb_encoder_per_camera=false",
+            f"--policy.down_dims={dims_flag(down_dims)}", "--dataset.video_backend=pyav", crop,
+        ]
+        if diffusion_inference_steps is not None:
+            # DDIM shares DDPM's forward (noising) process and beta schedule: training is unchanged,
+            # only sampling takes `diffusion_inference_steps` steps instead of 100.
+            flags += ["--policy.noise_scheduler_type=DDIM",
+                      f"--policy.num_inference_steps={diffusion_inference_steps}"]
+        return flags
+    raise ValueError(f"unknown benchmark method {method!r}")
+
+
+def machine_info(device: str) -> dict:
+    import torch
+
+    cpu = platform.processor() or ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    info = {"hostname": socket.gethostname(), "cpu_model": cpu, "cpu_cores": os.cpu_count(),
+            "torch": torch.__version__, "python": platform.python_version(), "device": device}
+    if hasattr(os, "sched_getaffinity"):
+        info["cpu_cores_usable"] = len(os.sched_getaffinity(0))
+    if device.startswith("cuda") and torch.cuda.is_available():
+        info["gpu"] = torch.cuda.get_device_name(0)
+    return info
+
+
+def git_info() -> dict:
+    def _git(*args: str) -> str | None:
+        try:
+            out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, check=True)
+        except (OSError, subprocess.CalledProcessError):
+            return None
+        return out.stdout.strip()
+
+    commit = _git("rev-parse", "HEAD")
+    status = _git("status", "--porcelain", "--untracked-files=no")
+    return {"commit": commit, "dirty": None if status is None else bool(status)}
+
+
+def count_parameters(model_dir: Path) -> int:
+    """Number of weights in a checkpoint's model.safetensors (buffers included)."""
+    from safetensors import safe_open
+
+    with safe_open(str(model_dir / "model.safetensors"), framework="pt") as f:
+        return sum(math.prod(f.get_slice(k).get_shape()) for k in f.keys())
+
+
+def list_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
+    ckpt_root = train_dir / "checkpoints"
+    out = []
+    for d in sorted(ckpt_root.iterdir()):
+        if d.name.isdigit() and (d / "pretrained_model" / "config.json").is_file():
+            out.append((int(d.name), d / "pretrained_model"))
+    return sorted(out)
+
+
+def train_and_evaluate(
+    train_cmd: list[str],
+    train_dir: Path,
+    n_checkpoints: int,
+    result: dict,
+    result_path: Path,
+    evaluate: Callable[[Path], dict],
+    delete_checkpoints: bool = False,
+) -> Path:
+    """Train with `train_cmd` (a tcfmp-train command writing into `train_dir`), then evaluate each of its
+    `n_checkpoints` checkpoints with `evaluate(pretrained_model_dir) -> numbers`.
+
+    `result` holds the run's own fields; this adds the policy config, parameter count, optimiser and
+    scheduler (from the last checkpoint), train command, machine, commit, wall times and the
+    per-checkpoint numbers, writing `<stem>.partial.json` after every checkpoint and `result_path`
+    (with `complete: true`) at the end. Returns `result_path`.
+    """
+    device = result.get("device", "cpu")
+    logger.info("Training: %s", " ".join(train_cmd))
+    t0 = time.perf_counter()
+    subprocess.run(train_cmd, check=True, cwd=REPO_ROOT)
+    train_s = time.perf_counter() - t0
+    checkpoints = list_checkpoints(train_dir)
+    if len(checkpoints) != n_checkpoints:
+        found = [s for s, _ in checkpoints]
+        raise RuntimeError(f"expected {n_checkpoints} checkpoints in {train_dir}, found {found}")
+    last_model = checkpoints[-1][1]
+    train_config = json.loads((last_model / "train_config.json").read_text())
+    n_prefix = len(tcfmp_train_command())
+    result.update({
+        "complete": False,
+        "policy_config": json.loads((last_model / "config.json").read_text()),
+        "params": count_parameters(last_model),
+        "optimizer": train_config.get("optimizer"),
+        "scheduler": train_config.get("scheduler"),
+        "train_command": ["tcfmp-train", *train_cmd[n_prefix:]],
+        "machine": machine_info(device),
+        "git": git_info(),
+        "train_wall_s": train_s,
+        "checkpoints": [],
+    })
+    partial_path = result_path.with_name(result_path.stem + ".partial.json")
+    for step, model_dir in checkpoints:
+        logger.info("Evaluating checkpoint %d/%d (step %d)", len(result["checkpoints"]) + 1, n_checkpoints, step)
+        result["checkpoints"].append({"step": step, "path": str(model_dir), **evaluate(model_dir)})
+        write_json_atomic(partial_path, result)
+    result["complete"] = True
+    result["eval_wall_s"] = sum(c["eval_s"] for c in result["checkpoints"])
+    write_json_atomic(result_path, result)
+    partial_path.unlink(missing_ok=True)
+    logger.info("Wrote %s", result_path)
+    if delete_checkpoints:
+        shutil.rmtree(train_dir / "checkpoints", ignore_errors=True)
+        logger.info("Deleted %s", train_dir / "checkpoints")
+    return result_path
+
+
+def runner_main(build_parser: Callable, run: Callable, argv: list[str] | None = None) -> int:
+    """A runner's `main`: log to stderr, parse `argv`, keep it in `args.argv` (recorded in the result), run."""
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
+    argv = sys.argv[1:] if argv is None else list(argv)
+    args = build_parser().parse_args(argv)
+    args.argv = argv
+    run(args)
+    return 0
