@@ -8,7 +8,8 @@ paper's Table I metric; every checkpoint if there are fewer than 5), "best" = th
 picks its own 5 best checkpoints. Across the seeds of a method: mean ± sample std (ddof = 1) and
 min-max. Rollout time = eval wall time / episodes, averaged over checkpoints and seeds.
 Also renders `<results>/latency.json` (rows of the latency benchmark), embeds
-`<results>/insertion_expert.md`, and plots `<results>/return_by_prompt.png`.
+`<results>/insertion_expert.md`, plots `<results>/return_by_prompt.png`, and writes the insertion
+comparison's Table II section (`report_insertion.py`).
 """
 
 from __future__ import annotations
@@ -22,7 +23,9 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
+from report_insertion import insertion_sections  # noqa: E402
 from report_recipe import recipe_sections  # noqa: E402
+from report_stats import TOP_K, difference, load_finished_runs, fmt_set, fmt_spread, spread, top_k_mean, verdict  # noqa: E402
 
 logger = logging.getLogger("report")
 
@@ -57,7 +60,6 @@ PAPER_ROWS = [
     ("TC-FMP, P1-P4 (range over prompts)", "89.2 to 95.9", "91.3 to 100.0", "10 s"),
 ]
 PAPER_DP_RETURN = 91.8
-TOP_K = 5
 LATENCY_COLUMNS = ("name", "method", "size", "solver", "steps", "passes_per_chunk", "median_ms", "p90_ms",
                    "ratio_to_ddpm100")
 PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp", "sfp")
@@ -72,32 +74,10 @@ COMPARISONS = (
 # ----------------------------------------------------------------------------------------------- loading
 def load_results(results_dir: Path, include_quick: bool = False) -> list[dict]:
     """Finished PushT comparison results under `results_dir/pusht/<mode>/<method>/*.json`."""
-    runs = []
-    for path in sorted((results_dir / "pusht").glob("*/*/*.json")):
-        if path.name.endswith(".partial.json") or path.name.startswith("."):
-            continue
-        try:
-            run = json.loads(path.read_text())
-        except (OSError, json.JSONDecodeError) as err:
-            logger.warning("Skipping unreadable result %s: %s", path, err)
-            continue
-        if not run.get("checkpoints") or not run.get("complete", True):
-            logger.warning("Skipping incomplete result %s", path)
-            continue
-        if run.get("quick") and not include_quick:
-            continue
-        run["_path"] = str(path)
-        runs.append(run)
-    return runs
+    return load_finished_runs(results_dir / "pusht", "*/*/*.json", include_quick)
 
 
 # ------------------------------------------------------------------------------------------------ numbers
-def top_k_mean(values: list[float], k: int = TOP_K) -> float:
-    """Mean of the k highest values (of all of them if there are fewer than k)."""
-    best = sorted(values, reverse=True)[:k]
-    return sum(best) / len(best)
-
-
 def summarize_run(run: dict) -> dict:
     """Per-run numbers over the run's checkpoints (rewards x 100, success in %)."""
     rewards = [100.0 * c["avg_max_reward"] for c in run["checkpoints"]]
@@ -110,17 +90,6 @@ def summarize_run(run: dict) -> dict:
         "rollout_s": statistics.fmean(c["eval_ep_s"] for c in run["checkpoints"]),
         "n_checkpoints": len(rewards),
         "episodes": run["checkpoints"][0]["n_episodes"],
-    }
-
-
-def spread(values: list[float]) -> dict:
-    return {
-        "mean": statistics.fmean(values),
-        "std": statistics.stdev(values) if len(values) > 1 else None,
-        "min": min(values),
-        "max": max(values),
-        "n": len(values),
-        "values": list(values),
     }
 
 
@@ -157,27 +126,6 @@ def sampler_description(run: dict) -> str:
     return str(cfg.get("type", "?"))
 
 
-def difference(a: dict, b: dict) -> dict:
-    """Difference of two cells' seed means, with the standard error of that difference
-    (sqrt(s_a^2 / n_a + s_b^2 / n_b), Welch's form; None unless both cells have >= 2 seeds)."""
-    diff = a["mean"] - b["mean"]
-    se = None
-    if a["std"] is not None and b["std"] is not None:
-        se = (a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]) ** 0.5
-    return {"diff": diff, "se": se}
-
-
-def verdict(d: dict) -> str:
-    if d["se"] is None:
-        return "spread not measured (1 seed)"
-    if d["se"] == 0:
-        return "no spread" if d["diff"] == 0 else "differs (zero spread)"
-    z = d["diff"] / d["se"]
-    if abs(z) < 2:
-        return f"within the spread ({z:+.1f} SE)"
-    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE)"
-
-
 def comparison_table(cells: dict[str, dict]) -> list[str]:
     """Pairwise differences behind the paper's claims, against the spread over training seeds."""
     rows = []
@@ -201,19 +149,9 @@ def comparison_table(cells: dict[str, dict]) -> list[str]:
             *rows]
 
 
-def fmt_spread(s: dict, digits: int = 1) -> str:
-    if s["n"] == 1:
-        return f"{s['mean']:.{digits}f} (1 seed)"
-    return f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f} ({s['min']:.{digits}f}-{s['max']:.{digits}f})"
-
-
 def episode_note(cell: dict) -> str:
     """Flags rollouts shorter than gym-pusht's 300-step episodes (only --quick runs use them)."""
     return "" if cell["episode_steps"] == [300] else f" ({fmt_set(cell['episode_steps'])}-step episodes)"
-
-
-def fmt_set(values: list) -> str:
-    return "/".join(str(v) for v in values)
 
 
 # ----------------------------------------------------------------------------------------------- markdown
@@ -503,6 +441,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     plot_returns(cells, plot)
     lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
               "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.", ""]
+    lines += insertion_sections(results_dir, out, include_quick)
     latency = results_dir / "latency.json"
     if latency.is_file():
         lines += latency_table(latency)

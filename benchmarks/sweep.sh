@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The state-mode PushT comparison sweep: 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion Policy) x seeds 0 1 2, one benchmarks/pusht_comparison.py run
+# The comparison sweeps (PushT, Table I; insertion, Table II): 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion Policy) x seeds 0 1 2, one benchmarks/pusht_comparison.py run
 # each. A run whose result file exists (<OUT>/pusht/<MODE>/<method>/seed<S>_*.json, not *.partial.json)
 # at the same budget (steps, checkpoints) is skipped, so the sweep resumes where it stopped; runs at other
 # budgets stay and are reported in their own tables. Then writes the report.
@@ -7,23 +7,33 @@
 #   bash benchmarks/sweep.sh
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
 #
-# Environment: STEPS (default: the mode config's), CHECKPOINTS (10), EPISODES (eval episodes per
-# checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state), OUT (benchmarks/results),
+#   TASK=insertion bash benchmarks/sweep.sh      # Table II: the insertion task, NOISES="low high"
+#
+# Environment: TASK (pusht | insertion), STEPS (default: the mode / task config's), CHECKPOINTS (10; insertion 5),
+# EPISODES (eval episodes per checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state; PushT),
+# NOISES ("low high"; insertion, result files <OUT>/insertion/<noise>/<method>/), OUT (benchmarks/results),
 # BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100), DEVICE (cpu),
 # EXTRA_ARGS (more runner flags), REPORT (1: run benchmarks/report.py at the end; 0: skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
 
+TASK=${TASK:-pusht}
 MODE=${MODE:-state}
 OUT=${OUT:-benchmarks/results}
 SEEDS=${SEEDS:-"0 1 2"}
 METHODS=${METHODS:-"tcfmp_p1 tcfmp_p2 tcfmp_p3 tcfmp_p4 fmp sfp diffusion"}
-CHECKPOINTS=${CHECKPOINTS:-10}
 EPISODES=${EPISODES:-50}
 PYTHON=${PYTHON:-python}
+case "$TASK" in
+  pusht) RUNNER=benchmarks/pusht_comparison.py; CHECKPOINTS=${CHECKPOINTS:-10}; VARIANTS=$MODE
+         case "$MODE" in state) MODE_CONFIG=configs/pusht_state_cpu.json ;; *) MODE_CONFIG=configs/pusht_image.json ;; esac ;;
+  insertion) RUNNER=benchmarks/insertion_comparison.py; CHECKPOINTS=${CHECKPOINTS:-5}; VARIANTS=${NOISES:-"low high"}
+             MODE_CONFIG=configs/insertion_state_cpu.json ;;
+  *) echo "TASK must be pusht or insertion, got $TASK" >&2; exit 2 ;;
+esac
 
-ARGS=(--mode "$MODE" --checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --out "$OUT")
+ARGS=(--checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --out "$OUT")
 ARGS+=(--device "${DEVICE:-cpu}")
 [ -n "${STEPS:-}" ] && ARGS+=(--steps "$STEPS")
 [ -n "${BATCH_SIZE:-}" ] && ARGS+=(--batch-size "$BATCH_SIZE")
@@ -31,12 +41,11 @@ ARGS+=(--device "${DEVICE:-cpu}")
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
 
 # The budget a finished run must have to count as done (runs at other budgets are kept and reported apart).
-case "$MODE" in state) MODE_CONFIG=configs/pusht_state_cpu.json ;; *) MODE_CONFIG=configs/pusht_image.json ;; esac
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
 
-done_run() {  # $1 method, $2 seed: does a finished result file at this budget exist?
+done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file at this budget?
   local f
-  for f in "$OUT/pusht/$MODE/$1/seed$2_"*.json; do
+  for f in "$OUT/$TASK/$1/$2/seed$3_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
     grep -Eq "\"steps\": $BUDGET_STEPS(,|$)" "$f" && grep -Eq "\"n_checkpoints\": $CHECKPOINTS(,|$)" "$f" && return 0
@@ -45,17 +54,20 @@ done_run() {  # $1 method, $2 seed: does a finished result file at this budget e
 }
 
 for seed in $SEEDS; do
-  for method in $METHODS; do
-    if done_run "$method" "$seed"; then
-      echo "[sweep] skip $method seed $seed: result exists" >&2
-      continue
-    fi
-    extra=()
-    if [ "$method" = diffusion ] && [ -n "${DIFFUSION_INFERENCE_STEPS:-}" ]; then
-      extra=(--diffusion-inference-steps "$DIFFUSION_INFERENCE_STEPS")
-    fi
-    echo "[sweep] $(date -u +%FT%TZ) $method seed $seed" >&2
-    "$PYTHON" benchmarks/pusht_comparison.py --method "$method" --seed "$seed" "${ARGS[@]}" "${extra[@]}"
+  for variant in $VARIANTS; do
+    for method in $METHODS; do
+      if done_run "$variant" "$method" "$seed"; then
+        echo "[sweep] skip $TASK $variant $method seed $seed: result exists" >&2
+        continue
+      fi
+      extra=()
+      if [ "$method" = diffusion ] && [ -n "${DIFFUSION_INFERENCE_STEPS:-}" ]; then
+        extra=(--diffusion-inference-steps "$DIFFUSION_INFERENCE_STEPS")
+      fi
+      case "$TASK" in pusht) where=(--mode "$variant") ;; *) where=(--noise "$variant") ;; esac
+      echo "[sweep] $(date -u +%FT%TZ) $TASK $variant $method seed $seed" >&2
+      "$PYTHON" "$RUNNER" --method "$method" --seed "$seed" "${where[@]}" "${ARGS[@]}" "${extra[@]}"
+    done
   done
 done
 

@@ -1,0 +1,202 @@
+"""The Table II section of BENCHMARKS.md: the bimanual insertion comparison (`insertion_comparison.py`).
+
+Reads `<results>/insertion/<noise>/<method>/*.json` (finished runs) and `<results>/insertion/
+reference_<noise>.json` (`insertion_reference.py`). Per run and metric, over its checkpoints: "mean of 5
+best" and "best" (`report_stats.py`); across seeds mean ± std. Metrics: success %, normalised return
+(docs/bimanual_insertion.md; "not measured" until the reference file covers the evaluation seeds),
+the mean return in the env's [31] form, rollout time per episode. A cell with no finished run says
+"not run". Called by `report.py`; plots `<results>/insertion/table2.png`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import statistics
+import sys
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from insertion_reference import normalised_return  # noqa: E402
+from report_stats import difference, fmt_set, load_finished_runs, fmt_spread, spread, top_k_mean, verdict  # noqa: E402
+
+NOISES = ("low", "high")
+METHOD_ORDER = ("diffusion", "fmp", "sfp", "tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4")
+METHOD_LABELS = {"diffusion": "Diffusion Policy (LeRobot `diffusion`)", "fmp": "Flow Matching Policy (FMP)",
+                 "sfp": "Streaming Flow Policy", **{f"tcfmp_p{i}": f"TC-FMP, P{i}" for i in range(1, 5)}}
+METRICS = ("success", "normalised", "return")
+# The differences the issue asks for (first minus second).
+COMPARISONS = (("tcfmp_p4", "tcfmp_p1"), ("tcfmp_p1", "fmp"), ("tcfmp_p1", "diffusion"), ("sfp", "tcfmp_p1"))
+# TC-FMP paper, Table II (insertion, "Avg / Max return", rollout time): no copy of its numbers is kept in
+# this repository; fill in {method: (noise low avg, low max, noise high avg, high max, rollout time)} from
+# the paper to print them beside ours. Its returns are on [31]'s robot and reward scale, not ours.
+PAPER_TABLE_II: dict[str, tuple[str, str, str, str, str]] = {}
+
+
+def load_runs(results_dir: Path, include_quick: bool) -> dict[str, dict[str, list[dict]]]:
+    """noise -> method -> finished runs."""
+    grouped: dict[str, dict[str, list[dict]]] = {}
+    for run in load_finished_runs(results_dir / "insertion", "*/*/*.json", include_quick):
+        grouped.setdefault(run["noise"], {}).setdefault(run["method"], []).append(run)
+    return grouped
+
+
+def load_reference(results_dir: Path, noise: str) -> dict | None:
+    path = results_dir / "insertion" / f"reference_{noise}.json"
+    return json.loads(path.read_text()) if path.is_file() else None
+
+
+def checkpoint_normalised(checkpoint: dict, episode_length: int, reference: dict | None) -> float | None:
+    if reference is None or reference.get("episode_length") != episode_length:
+        return None
+    return normalised_return(checkpoint["sum_rewards"], checkpoint["seeds"], reference)
+
+
+def summarize_run(run: dict, reference: dict | None) -> dict:
+    """Per-run numbers over its checkpoints: mean of 5 best and best of each metric."""
+    length = run["eval"]["max_episode_steps"]
+    values = {
+        "success": [float(c["pc_success"]) for c in run["checkpoints"]],
+        "return": [float(c["avg_sum_reward"]) for c in run["checkpoints"]],
+        "normalised": [checkpoint_normalised(c, length, reference) for c in run["checkpoints"]],
+    }
+    out = {"rollout_s": statistics.fmean(c["eval_ep_s"] for c in run["checkpoints"]),
+           "n_checkpoints": len(run["checkpoints"]), "episodes": run["checkpoints"][0]["n_episodes"]}
+    for metric, vals in values.items():
+        if any(v is None for v in vals):
+            out[f"{metric}_top5"] = out[f"{metric}_best"] = None
+        else:
+            out[f"{metric}_top5"], out[f"{metric}_best"] = top_k_mean(vals), max(vals)
+    return out
+
+
+def aggregate(runs: list[dict], reference: dict | None) -> dict:
+    per_run = [summarize_run(r, reference) for r in runs]
+    cell = {"seeds": sorted(r["seed"] for r in runs), "steps": sorted({r["steps"] for r in runs}),
+            "n_checkpoints": sorted({s["n_checkpoints"] for s in per_run}),
+            "episodes": sorted({s["episodes"] for s in per_run}),
+            "quick": any(r.get("quick") for r in runs), "rollout_s": spread([s["rollout_s"] for s in per_run])}
+    for metric in METRICS:
+        for kind in ("top5", "best"):
+            vals = [s[f"{metric}_{kind}"] for s in per_run]
+            cell[f"{metric}_{kind}"] = None if any(v is None for v in vals) else spread(vals)
+    return cell
+
+
+def _fmt(s: dict | None, digits: int = 1) -> str:
+    return "not measured" if s is None else fmt_spread(s, digits)
+
+
+def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | None) -> list[str]:
+    cells = {m: aggregate(runs, reference) for m, runs in by_method.items()}
+    lines = [f"### Noise {noise}", ""]
+    if any(c["quick"] for c in cells.values()):
+        lines += ["**Includes `--quick` smoke-test results (a few training steps): not a benchmark.**", ""]
+    lines += ["| Method | seeds | steps | checkpoints x rollouts | success %, mean of 5 best | success %, best | "
+              "normalised return, mean of 5 best | normalised return, best | return [31], mean of 5 best | "
+              "return [31], best | rollout s / episode |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for method in METHOD_ORDER:
+        label = METHOD_LABELS[method]
+        if method not in cells:
+            lines.append(f"| {label} | not run | | | | | | | | | |")
+            continue
+        c = cells[method]
+        lines.append(
+            f"| {label} | {len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | {fmt_set(c['steps'])} | "
+            f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | "
+            + " | ".join(_fmt(c[f"{m}_{k}"]) for m in METRICS for k in ("top5", "best"))
+            + f" | {_fmt(c['rollout_s'], 2)} |")
+    if reference is None:
+        lines += ["", f"Normalised return not measured: run `python benchmarks/insertion_reference.py --noise {noise}`."]
+    else:
+        lines += ["", f"References on seeds {reference['seeds'][0]}-{reference['seeds'][-1]}: do-nothing mean return "
+                  f"{reference['do_nothing']['mean_return']:.1f}, expert {reference['expert']['mean_return']:.1f} "
+                  f"(success {reference['expert']['pc_success']:.0f} %)."]
+    lines += differences_table(cells)
+    return lines
+
+
+def differences_table(cells: dict[str, dict]) -> list[str]:
+    rows = []
+    for a, b in COMPARISONS:
+        if a not in cells or b not in cells:
+            rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | not run | | |")
+            continue
+        parts = []
+        for metric in ("success", "normalised", "return"):
+            x, y = cells[a][f"{metric}_top5"], cells[b][f"{metric}_top5"]
+            if x is None or y is None:
+                parts.append("not measured")
+                continue
+            d = difference(x, y)
+            se = "" if d["se"] is None else f" ± {d['se']:.1f}"
+            parts.append(f"{d['diff']:+.1f}{se} ({verdict(d)})")
+        rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | " + " | ".join(parts) + " |")
+    return ["", "Differences (first minus second, mean of 5 best, means over seeds ± standard error of the "
+            "difference; 'within the spread' = less than 2 SE):", "",
+            "| comparison | success % | normalised return | return [31] |", "|---|---|---|---|", *rows]
+
+
+def paper_table() -> list[str]:
+    lines = ["Paper reference, TC-FMP paper Table II (Avg / Max return on [31]'s UR5 setup; not on our "
+             "scale, so only the ranking is comparable):", ""]
+    if not PAPER_TABLE_II:
+        return [*lines, "Not recorded in this repository: `PAPER_TABLE_II` in `benchmarks/report_insertion.py` "
+                "is empty until the paper's numbers are copied in.", ""]
+    lines += ["| Method (paper) | low avg | low max | high avg | high max | rollout time |", "|---|---|---|---|---|---|"]
+    lines += [f"| {m} | " + " | ".join(v) + " |" for m, v in PAPER_TABLE_II.items()]
+    return [*lines, ""]
+
+
+def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
+    """Normalised return (mean of 5 best; mean ± std over seeds, dots = seeds) per method and noise."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(NOISES), figsize=(11, 4.5), squeeze=False)
+    for ax, noise in zip(axes[0], NOISES):
+        noise_cells = cells.get(noise, {})
+        xs = range(len(METHOD_ORDER))
+        for x, method in zip(xs, METHOD_ORDER):
+            s = noise_cells.get(method, {}).get("normalised_top5")
+            if s is None:
+                ax.text(x, 2, "not run" if method not in noise_cells else "not measured",
+                        ha="center", va="bottom", rotation=90, fontsize=8)
+                continue
+            ax.bar(x, s["mean"], yerr=s["std"] or 0.0, capsize=4, color="tab:blue" if "tcfmp" in method else "tab:gray")
+            ax.scatter([x] * len(s["values"]), s["values"], color="black", s=12, zorder=3)
+        ax.set_xticks(list(xs), ["DP", "FMP", "SFP", "P1", "P2", "P3", "P4"])
+        ax.set_ylim(-5, 105)
+        ax.set_ylabel("normalised return, mean of 5 best checkpoints")
+        ax.set_title(f"insertion, noise {noise}")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+
+
+def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False) -> list[str]:
+    """Markdown lines of the Table II section, and the plot."""
+    grouped = load_runs(results_dir, include_quick)
+    references = {noise: load_reference(results_dir, noise) for noise in NOISES}
+    lines = ["# Bimanual insertion comparison (TC-FMP paper, Table II)", "",
+             "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level, every checkpoint "
+             "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
+             "(`benchmarks/insertion_comparison.py`). Normalised return = 100 x (return - do-nothing) / "
+             "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
+             "seeds ± sample std (min-max).", ""]
+    for noise in NOISES:
+        lines += noise_table(noise, grouped.get(noise, {}), references[noise])
+        lines.append("")
+    lines += paper_table()
+    plot = results_dir / "insertion" / "table2.png"
+    cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in grouped.items()}
+    plot_normalised(cells, plot)
+    lines += [f"![normalised return by method]({os.path.relpath(plot, out.parent)})", "",
+              "Reproduce:", "", "```bash",
+              "TASK=insertion bash benchmarks/sweep.sh   # all methods x noise low, high x seeds 0 1 2, resumable",
+              "python benchmarks/insertion_reference.py --noise low && python benchmarks/insertion_reference.py --noise high",
+              f"python benchmarks/report.py --results {results_dir.as_posix()}", "```", ""]
+    return lines

@@ -1,0 +1,154 @@
+"""The insertion comparison (Table II) end to end at its `--quick` budget: runner -> result file ->
+reference returns -> report section, plus the sweep's resume logic for TASK=insertion.
+
+The quick runs record 3 demonstrations (once, shared), train 4 steps at widths [16, 32] into 2 checkpoints
+and roll each out for 2 episodes of 30 steps through LeRobot's eval code. TC-FMP P2 exercises the
+per-prompt dataset variant, Diffusion Policy the state copied as environment state.
+"""
+
+import json
+import math
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+REPO_ROOT = Path(__file__).resolve().parents[2]
+BENCH = REPO_ROOT / "benchmarks"
+P2 = "Insert the white dynamic adapter into the black stationary adapter."
+
+sys.path.insert(0, str(BENCH))
+import insertion_reference  # noqa: E402
+
+
+def _env() -> dict:
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl")
+    env.pop("PYTHONPATH", None)
+    return env
+
+
+def _run(cmd: list[str], timeout: int = 300) -> None:
+    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=timeout)
+    assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+
+
+@pytest.fixture(scope="module")
+def bench(tmp_path_factory) -> dict:
+    """Two quick runs (tcfmp_p2, diffusion) and a quick reference; paths of their files."""
+    root = tmp_path_factory.mktemp("insertion_bench")
+    out = root / "results"
+    files = {}
+    for method in ("tcfmp_p2", "diffusion"):
+        _run([sys.executable, str(BENCH / "insertion_comparison.py"), "--task", "insertion", "--method", method,
+              "--noise", "low", "--seed", "0", "--quick", "--out", str(out), "--data-root", str(root / "data"),
+              "--work-dir", str(root / "work")])
+        found = sorted((out / "insertion" / "low" / method).glob("*.json"))
+        assert len(found) == 1 and not found[0].name.endswith(".partial.json"), found
+        files[method] = found[0]
+    _run([sys.executable, str(BENCH / "insertion_reference.py"), "--noise", "low", "--quick", "--out", str(out)])
+    files["reference"] = out / "insertion" / "reference_low.json"
+    files["out"], files["data"] = out, root / "data"
+    return files
+
+
+def _check_run(path: Path, method: str) -> dict:
+    r = json.loads(path.read_text())
+    assert (r["benchmark"], r["task"], r["method"], r["noise"], r["seed"]) == ("insertion_comparison", "insertion",
+                                                                               method, "low", 0)
+    assert r["quick"] is True and r["complete"] is True and r["steps"] == 4 and r["n_checkpoints"] == 2
+    assert r["horizons"] == {"n_obs_steps": 4, "horizon": 16, "n_action_steps": 8}
+    cfg = r["policy_config"]
+    assert (cfg["n_obs_steps"], cfg["horizon"], cfg["n_action_steps"]) == (4, 16, 8)  # every method the same
+    assert set(r["machine"]) >= {"hostname", "cpu_model", "cpu_cores", "torch"} and set(r["git"]) == {"commit", "dirty"}
+    # Demonstrations: seeds 0..attempts-1; evaluation: seeds 100000.. that the generator never used.
+    gen = r["data"]["generation"]
+    assert gen["kept"] == 3 and gen["seeds"] == [0, gen["attempts"] - 1]
+    assert r["eval"]["seeds"] == [100000, 100001] and gen["seeds"][1] < 100000
+    assert r["eval"]["env_config"]["noise"] == "low" and r["eval"]["max_episode_steps"] == 30
+    assert [c["step"] for c in r["checkpoints"]] == [2, 4]
+    for c in r["checkpoints"]:
+        assert c["seeds"] == [100000, 100001] and len(c["sum_rewards"]) == len(c["successes"]) == 2
+        # 30 steps of tracking reward in [-2, 0] per step; no success in 30 steps.
+        assert all(-60.0 <= x <= 0.0 for x in c["sum_rewards"]) and c["pc_success"] == 0.0
+        assert math.isclose(c["avg_sum_reward"], sum(c["sum_rewards"]) / 2, rel_tol=1e-6)
+        assert c["eval_ep_s"] > 0
+    return r
+
+
+def test_quick_tcfmp_p2_trains_on_the_p2_dataset_and_is_evaluated_with_p2(bench):
+    r = _check_run(bench["tcfmp_p2"], "tcfmp_p2")
+    assert r["policy_config"]["type"] == "tcfmp" and r["policy_config"]["instruction"] is None  # the dataset's task
+    assert r["instruction"] == P2 and r["eval"]["env_config"]["instruction"] == P2
+    assert r["eval"]["env_config"]["obs_type"] == "state"
+    assert r["data"]["variant"] == "p2" and Path(r["data"]["dataset_root"]).name == "p2"
+    assert list(r["policy_config"]["input_features"]) == ["observation.state"]  # state-only TC-FMP
+    trained_on = json.loads((Path(r["checkpoints"][0]["path"]) / "train_config.json").read_text())["dataset"]["root"]
+    assert trained_on.endswith("/p2")
+
+
+def test_quick_diffusion_sees_the_state_as_environment_state(bench):
+    r = _check_run(bench["diffusion"], "diffusion")
+    cfg = r["policy_config"]
+    assert cfg["type"] == "diffusion" and cfg["noise_scheduler_type"] == "DDIM"
+    assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state"}
+    assert r["eval"]["env_config"]["obs_type"] == "environment_state_agent_pos"
+    assert r["data"]["variant"] == "dp"
+
+
+def test_quick_reference_and_normalised_return(bench):
+    ref = json.loads(bench["reference"].read_text())
+    assert ref["quick"] is True and ref["seeds"] == [100000, 100001] and ref["episode_length"] == 30
+    for key in ("do_nothing", "expert"):
+        assert len(ref[key]["returns"]) == 2 and all(-60.0 <= x <= 0.0 for x in ref[key]["returns"])
+    # The expert tracks the reference it was built from; doing nothing falls behind it.
+    assert ref["expert"]["mean_return"] > ref["do_nothing"]["mean_return"]
+    zero, best = ref["do_nothing"]["returns"], ref["expert"]["returns"]
+    seeds = ref["seeds"]
+    assert math.isclose(insertion_reference.normalised_return(zero, seeds, ref), 0.0, abs_tol=1e-9)
+    assert math.isclose(insertion_reference.normalised_return(best, seeds, ref), 100.0)
+    half = [(a + b) / 2 for a, b in zip(zero, best)]
+    assert math.isclose(insertion_reference.normalised_return(half, seeds, ref), 50.0)
+    assert insertion_reference.normalised_return(zero, [5, 6], ref) is None  # seeds the reference lacks
+
+
+def test_report_renders_table_ii(bench, tmp_path):
+    out = tmp_path / "BENCHMARKS.md"
+    _run([sys.executable, str(BENCH / "report.py"), "--results", str(bench["out"]), "--out", str(out),
+          "--include-quick"], timeout=120)
+    section = out.read_text().split("# Bimanual insertion comparison (TC-FMP paper, Table II)")[1]
+    low, high = section.split("### Noise high")
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in low.splitlines() if line.startswith("| ")}
+    for label in ("TC-FMP, P2", "Diffusion Policy (LeRobot `diffusion`)"):
+        assert "| 1 (0) | 4 | 2 x 2 |" in rows[label] and "not measured" not in rows[label], rows[label]
+    for label in ("TC-FMP, P1", "TC-FMP, P3", "TC-FMP, P4", "Flow Matching Policy (FMP)", "Streaming Flow Policy"):
+        assert "| not run |" in rows[label]
+    # The normalised return printed for P2 is the mean over its (2 < 5) checkpoints, against the reference.
+    r = json.loads(bench["tcfmp_p2"].read_text())
+    ref = json.loads(bench["reference"].read_text())
+    expected = sum(insertion_reference.normalised_return(c["sum_rewards"], c["seeds"], ref)
+                   for c in r["checkpoints"]) / 2
+    assert f"| {expected:.1f} (1 seed) |" in rows["TC-FMP, P2"]
+    assert "Normalised return not measured" in high and high.count("| not run |") >= 7
+    assert "--quick" in low and "P4 - TC-FMP, P1" in low
+    png = bench["out"] / "insertion" / "table2.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def test_sweep_insertion_skips_finished_runs(tmp_path):
+    out = tmp_path / "results"
+    done = out / "insertion" / "low" / "fmp"
+    done.mkdir(parents=True)
+    (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}, indent=2))
+    (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}))
+    env = dict(_env(), TASK="insertion", OUT=str(out), SEEDS="0 1", METHODS="fmp", PYTHON="echo", REPORT="0",
+               STEPS="20", EPISODES="3")
+    proc = subprocess.run(["bash", str(BENCH / "sweep.sh")], cwd=REPO_ROOT, env=env, capture_output=True,
+                          text=True, timeout=60)
+    assert proc.returncode == 0, proc.stderr
+    launched = [line for line in proc.stdout.splitlines() if "insertion_comparison.py" in line]
+    assert len(launched) == 3, launched  # (low, seed 0) is done; (high, 0), (low, 1), (high, 1) are not
+    assert not any("--seed 0 --noise low " in line for line in launched)
+    for line in launched:
+        assert "--checkpoints 5" in line and "--episodes 3" in line and "--steps 20" in line, line
