@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The comparison sweeps (PushT, Table I; insertion, Table II): 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion Policy) x seeds 0 1 2, one benchmarks/pusht_comparison.py run
-# each. A run whose result file exists (<OUT>/pusht/<MODE>/<method>/seed<S>_*.json, not *.partial.json)
+# The comparison sweeps (PushT, Table I; insertion, Table II): 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion
+# Policy) x seeds 0 1 2 [x noise low, high], one benchmarks/pusht_comparison.py (insertion_comparison.py) run
+# each. A run whose result file exists (<OUT>/<TASK>/<MODE or noise>/<method>/seed<S>_*.json, not *.partial.json)
 # at the same budget (steps, checkpoints) is skipped, so the sweep resumes where it stopped; runs at other
 # budgets stay and are reported in their own tables. Then writes the report.
 #

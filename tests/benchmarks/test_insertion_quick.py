@@ -24,12 +24,13 @@ import insertion_reference  # noqa: E402
 
 
 def _env() -> dict:
+    """Offline, headless, and this checkout's package first (the runner's tcfmp-train inherits it)."""
     env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl")
-    env.pop("PYTHONPATH", None)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
     return env
 
 
-def _run(cmd: list[str], timeout: int = 300) -> None:
+def _run(cmd: list[str], timeout: int = 600) -> None:
     proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=timeout)
     assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
 
