@@ -55,9 +55,9 @@ from lerobot_tcfmp.envs.pusht_goal.goals import (  # noqa: E402
     PARAPHRASES,
     other_goal,
 )
+from bench_common import dims_flag  # noqa: E402
 from pusht_comparison import (  # noqa: E402
     MODE_CONFIGS,
-    dims_flag,
     git_info,
     list_checkpoints,
     machine_info,
