@@ -80,7 +80,7 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
             seed = f"{r['seed']} (re-evaluated*)" if r.get("first_eval") else str(r["seed"])
             lines.append(f"| {recipe} | {seed} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
                          f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
-        walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
+        walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s") and not r.get("wall_time_note")]  # † excluded
         lines.append(f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
                      f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
     for r in (r for runs in by_recipe.values() for r in runs if r.get("wall_time_note")):
