@@ -24,8 +24,12 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.modeling_tcfmp import TCFMPModel
 
+from lerobot_tcfmp.data.atomic import write_json_atomic
+
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pusht_comparison import git_info, machine_info, write_json_atomic  # noqa: E402
+from bench_common import REPO_ROOT, git_info, machine_info  # noqa: E402
+
+MAIN_JOB_CONFIG = REPO_ROOT / "configs" / "pusht_state_cpu.json"
 
 VARIANTS = {  # name: (fused AdamW, foreach gradient clipping)
     "adamw_default+clip_default": (False, None),
@@ -34,12 +38,15 @@ VARIANTS = {  # name: (fused AdamW, foreach gradient clipping)
 }
 
 
-def main_job_model(down_dims=(32, 64, 128)) -> TCFMPModel:
+def main_job_model() -> TCFMPModel:
+    """The main job's network: the U-Net sizes of configs/pusht_state_cpu.json, PushT's state shapes."""
+    saved = json.loads(MAIN_JOB_CONFIG.read_text())["policy"]
     cfg = TCFMPConfig(
         input_features={"observation.state": PolicyFeature(FeatureType.STATE, (2,)),
                         "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))},
         output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
-        down_dims=down_dims, time_embed_dim=128, device="cpu", push_to_hub=False,  # as configs/pusht_state_cpu.json
+        device="cpu", push_to_hub=False,
+        **{k: saved[k] for k in ("down_dims", "kernel_size", "n_groups", "time_embed_dim", "horizon", "n_obs_steps")},
     )
     torch.manual_seed(0)
     return TCFMPModel(cfg)

@@ -261,3 +261,15 @@ def test_report_latency_ratios():
     lines = report_module.latency_ratios(rows)
     assert "| ours | TC-FMP Heun-2 | 50.0 | 0.100 | 20.0 | 2.50 |" in lines
     assert "| ours | TC-FMP Heun-3 | 70.0 | 0.140 | not measured | not measured |" in lines
+
+
+def test_train_step_speed_quick(tmp_path):
+    """The training-step benchmark times every optimiser variant on the main job's network."""
+    out = tmp_path / "speed.json"
+    proc = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "train_step_speed.py"), "--quick",
+                           "--out", str(out)], cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    result = json.loads(out.read_text())
+    assert set(result["variants"]) == {"adamw_default+clip_default", "adamw_default+clip_foreach",
+                                       "adamw_fused+clip_foreach"}
+    assert all(v["ms_per_step_median"] > 0 and len(v["ms_per_step_blocks"]) == 1 for v in result["variants"].values())
