@@ -55,8 +55,9 @@ def run(args: argparse.Namespace) -> dict:
     saved = json.loads((checkpoint / "config.json").read_text())
     if args.out.is_file():
         result = json.loads(args.out.read_text())
-        if result.get("checkpoint") != str(checkpoint):
-            raise SystemExit(f"{args.out} holds a sweep of {result.get('checkpoint')}, not {checkpoint}: "
+        if result.get("checkpoint") != str(checkpoint) or result.get("start_seed") != args.start_seed:
+            raise SystemExit(f"{args.out} holds a sweep of {result.get('checkpoint')} from seed "
+                             f"{result.get('start_seed')}, not {checkpoint} from seed {args.start_seed}: "
                              "pass another --out.")
     else:
         result = {
@@ -67,7 +68,7 @@ def run(args: argparse.Namespace) -> dict:
             "label": args.label,
             "policy_config": saved,
             "episodes": args.episodes,
-            "start_seed": EVAL_START_SEED,
+            "start_seed": args.start_seed,
             "eval_batch_size": args.eval_batch_size,
             "machine": machine_info("cpu"),
             "git": git_info(),
@@ -82,7 +83,7 @@ def run(args: argparse.Namespace) -> dict:
             continue
         t0 = time.perf_counter()
         numbers = evaluate_checkpoint(
-            checkpoint, "state", n_episodes=args.episodes, batch_size=args.eval_batch_size,
+            checkpoint, "state", n_episodes=args.episodes, batch_size=args.eval_batch_size, start_seed=args.start_seed,
             policy_overrides={"solver": solver, "num_inference_steps": steps, "guidance_scale": w,
                               **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {})},
         )
@@ -115,6 +116,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="H_a executed per chunk (default: the saved config's); an evaluation-only change")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--eval-batch-size", type=int, default=50)
+    p.add_argument("--start-seed", type=int, default=EVAL_START_SEED,
+                   help="first evaluation seed; choose settings on another range (e.g. 200000) than the one "
+                        "the results are reported on (100000), so the choice is not fitted to the report's seeds")
     p.add_argument("--out", type=Path, required=True)
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
