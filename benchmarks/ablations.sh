@@ -20,9 +20,10 @@ declare -A FLAGS=(
   [steps10k]="--steps=10000"
   [steps30k]="--steps=30000"
   [h32_a16]="--policy.horizon=32 --policy.n_action_steps=16 --policy.drop_n_last_frames=15"
+  [drop0]="--policy.drop_n_last_frames=0"                               # episode ends (near-goal states) start windows too
   [demos90]="--dataset.episodes=[$(seq -s, 0 89)]"                       # the Diffusion Policy paper's 90
 )
-RECIPES=${RECIPES:-"w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90"}
+RECIPES=${RECIPES:-"w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 drop0 demos90"}
 SEEDS=${SEEDS:-"0 1 2"}
 OUT=${OUT:-benchmarks/results/recipe}
 PYTHON=${PYTHON:-python}
