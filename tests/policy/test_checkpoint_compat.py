@@ -1,0 +1,86 @@
+"""Checkpoints written by an earlier version of the code load and act the same.
+
+tests/fixtures/checkpoints/ holds a tiny TC-FMP and a tiny SFP checkpoint (weights, config.json and
+processors) with the outputs they gave when `tests/fixtures/make_tiny_checkpoints.py` wrote them.
+Everything here goes through LeRobot's registry, as `--policy.path=...` does: the policy class by
+`config.json`'s `type`, the processors from the checkpoint's files. Outputs must match to 1e-6
+(absolute, normalised units) or 1e-6 of their size (raw actions in pixels): the same code gives the
+same numbers; a different thread count may only change the rounding of a sum.
+"""
+
+import importlib.util
+import json
+from pathlib import Path
+
+import draccus
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from lerobot.configs.policies import PreTrainedConfig
+from lerobot.policies.factory import get_policy_class, make_pre_post_processors
+
+FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
+_spec = importlib.util.spec_from_file_location("make_tiny_checkpoints", FIXTURES / "make_tiny_checkpoints.py")
+fixture = importlib.util.module_from_spec(_spec)
+_spec.loader.exec_module(fixture)
+
+# Config fields added since the fixtures were written: absent from their config.json, so they load
+# with their defaults.
+ADDED_FIELDS: dict[str, set[str]] = {"tcfmp": set(), "sfp": set()}
+POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
+
+
+def _load(policy_type: str):
+    ckpt = fixture.checkpoint_dir(policy_type)
+    policy = get_policy_class(policy_type).from_pretrained(ckpt)
+    preprocessor, postprocessor = make_pre_post_processors(policy.config, pretrained_path=str(ckpt))
+    fixture.use_fake_text_encoder(policy)
+    return policy, preprocessor, postprocessor
+
+
+@pytest.mark.parametrize("policy_type", fixture.POLICY_TYPES)
+def test_registered_names_resolve_the_policy_and_its_processors(policy_type):
+    cls = get_policy_class(policy_type)
+    assert cls.__name__ == POLICY_CLASS_NAMES[policy_type] and cls.name == policy_type
+    assert PreTrainedConfig.get_choice_class(policy_type) is cls.config_class
+    config = PreTrainedConfig.from_pretrained(fixture.checkpoint_dir(policy_type))
+    preprocessor, _ = make_pre_post_processors(config, dataset_stats=fixture.STATS)  # `processor_<type>`
+    saved = json.loads((fixture.checkpoint_dir(policy_type) / "policy_preprocessor.json").read_text())
+    assert [s["registry_name"] for s in saved["steps"]] == [
+        s["registry_name"] for s in preprocessor.get_config()["steps"]
+    ]
+
+
+@pytest.mark.parametrize("policy_type", fixture.POLICY_TYPES)
+def test_old_config_json_decodes_to_the_same_fields(policy_type):
+    saved = json.loads((fixture.checkpoint_dir(policy_type) / "config.json").read_text())
+    config = PreTrainedConfig.from_pretrained(fixture.checkpoint_dir(policy_type))
+    assert config.type == policy_type
+    encoded = json.loads(json.dumps(draccus.encode(config, PreTrainedConfig)))
+    added = ADDED_FIELDS[policy_type]
+    assert {k: v for k, v in encoded.items() if k not in added} == saved
+    defaults = type(config)()
+    assert all(getattr(config, f) == getattr(defaults, f) for f in added)
+
+
+@pytest.mark.parametrize("policy_type", fixture.POLICY_TYPES)
+def test_old_checkpoint_loads_every_weight(policy_type):
+    policy, _, _ = _load(policy_type)
+    saved = load_file(fixture.checkpoint_dir(policy_type) / "model.safetensors")
+    state = policy.state_dict()
+    assert set(state) == set(saved)
+    for key, value in saved.items():
+        assert torch.equal(state[key], value), key
+
+
+@pytest.mark.parametrize("policy_type", fixture.POLICY_TYPES)
+def test_old_checkpoint_gives_the_same_outputs(policy_type):
+    policy, preprocessor, postprocessor = _load(policy_type)
+    io = load_file(fixture.io_file(policy_type))
+    inputs = {k.removeprefix("in."): v for k, v in io.items() if k.startswith("in.")}
+    outputs = fixture.compute_outputs(policy, preprocessor, postprocessor, inputs)
+    assert set(outputs) == {k.removeprefix("out.") for k in io if k.startswith("out.")}
+    for name, value in outputs.items():
+        torch.testing.assert_close(value, io[f"out.{name}"], rtol=1e-6, atol=1e-6,
+                                   msg=lambda m, n=name: f"{n}: {m}")
