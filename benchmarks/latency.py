@@ -29,8 +29,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 

@@ -21,8 +21,8 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.modeling_tcfmp import TCFMPModel
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPModel
 
 from lerobot_tcfmp.data.atomic import write_json_atomic
 

@@ -5,8 +5,8 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.nn.text import CachedTextEncoder
 
 TEXT_DIM = 8

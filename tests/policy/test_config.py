@@ -3,7 +3,7 @@ import pytest
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
 from .helpers import tiny_config
 

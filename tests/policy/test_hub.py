@@ -147,7 +147,7 @@ PULL_SCRIPT = textwrap.dedent(
     import torch
     import lerobot_tcfmp  # noqa: F401  (registers the policy type)
     from lerobot.policies.factory import make_pre_post_processors
-    from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+    from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 
     hub_id, local_dir, out = sys.argv[1:4]
 
@@ -241,7 +241,7 @@ CORRUPT_HUB_SCRIPT = textwrap.dedent(
     import json, sys
     from huggingface_hub import HfApi
     import lerobot_tcfmp  # noqa: F401
-    from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+    from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 
     corrupt_dir, config_only_dir, out = sys.argv[1:4]
     api = HfApi()

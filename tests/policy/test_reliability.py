@@ -14,8 +14,8 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_tcfmp.checkpoint import CheckpointMismatchError
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.processor_safety import ProcessorFileError, check_processor_files
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy

@@ -8,13 +8,13 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 
 from .helpers import step_observation, tiny_policy
 
 CHILD = r"""
 import json, sys, torch
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 policy = TCFMPPolicy.from_pretrained(sys.argv[1])
 policy.eval()
 obs = torch.load(sys.argv[2])

@@ -6,8 +6,8 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.nn.text import CachedTextEncoder
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy

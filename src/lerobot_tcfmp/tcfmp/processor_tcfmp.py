@@ -12,7 +12,7 @@ import torch
 
 from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
 
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
 
 def make_tcfmp_pre_post_processors(

@@ -23,7 +23,7 @@ from lerobot.policies.utils import populate_queues
 from lerobot.utils.constants import ACTION, OBS_STATE
 
 from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
-from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.flow import guidance, paths, solvers
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
