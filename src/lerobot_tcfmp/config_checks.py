@@ -1,4 +1,5 @@
-"""Range checks shared by the policy configs, and a way for their messages to survive LeRobot's CLI.
+"""Range checks for the policy configs (`receding_horizon.configuration` and its subclasses), and a
+way for their messages to survive LeRobot's CLI.
 
 draccus turns any `ValueError` raised in a config's `__post_init__` into "Couldn't instantiate class
 TCFMPConfig using the given arguments", and LeRobot's parser then prints only that (`lerobot-train`,
@@ -55,20 +56,3 @@ def check_positive_ints(name: str, values: Sequence) -> None:
     if len(values) < 1 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in values):
         raise ValueError(f"`{name}` must be one or more positive integers, got {values!r}.")
 
-
-def check_training_fields(config) -> None:
-    """The horizon, image-encoder and optimiser fields TC-FMP and SFP share (same names in both)."""
-    check_number("horizon", config.horizon, low=1, integer=True)
-    check_number("drop_n_last_frames", config.drop_n_last_frames, low=0, integer=True)
-    check_number("spatial_softmax_num_keypoints", config.spatial_softmax_num_keypoints, low=1, integer=True)
-    check_number("optimizer_lr", config.optimizer_lr, low=0, low_open=True)
-    for i, beta in enumerate(config.optimizer_betas):
-        check_number(f"optimizer_betas[{i}]", beta, low=0, high=1, high_open=True)
-    check_number("optimizer_eps", config.optimizer_eps, low=0, low_open=True)
-    check_number("optimizer_weight_decay", config.optimizer_weight_decay, low=0)
-    check_number("optimizer_grad_clip_norm", config.optimizer_grad_clip_norm, low=0)
-    check_number("scheduler_warmup_steps", config.scheduler_warmup_steps, low=0, integer=True)
-    if config.crop_shape is not None and (
-        len(config.crop_shape) != 2 or not all(isinstance(v, int) and v > 0 for v in config.crop_shape)
-    ):
-        raise ValueError(f"`crop_shape` must be two positive integers or null, got {config.crop_shape}.")

@@ -83,7 +83,7 @@ class ObservationEncoder(nn.Module):
 
 
 def observation_encoder_from_config(config) -> ObservationEncoder:
-    """The encoder a policy config (TCFMPConfig, SFPConfig: same field names) describes."""
+    """The encoder a policy config describes (`RecedingHorizonConfig`: TCFMPConfig, SFPConfig)."""
     image_kwargs = {}
     if config.image_features:
         image_kwargs = {
@@ -93,7 +93,7 @@ def observation_encoder_from_config(config) -> ObservationEncoder:
             "backbone": config.vision_backbone,
             "pretrained_weights": config.pretrained_backbone_weights,
             "use_group_norm": config.use_group_norm,
-            "freeze_backbone": getattr(config, "freeze_backbone", False),
+            "freeze_backbone": config.freeze_backbone,
             "crop_shape": config.crop_shape,
             "crop_is_random": config.crop_is_random,
             "num_keypoints": config.spatial_softmax_num_keypoints,

@@ -15,57 +15,39 @@ import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 
-from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.utils import populate_queues
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
 from lerobot_tcfmp.flow import solvers, streaming
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.film_mlp import FiLMMLP
-from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
-from lerobot_tcfmp.queues import copy_queues, make_queues, queued_observations
+from lerobot_tcfmp.nn.observation import observation_encoder_from_config
+from lerobot_tcfmp.receding_horizon.modeling import RecedingHorizonPolicy, check_action_chunk
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
-from lerobot_tcfmp.step_inputs import check_actions_finite, prepare_step_inputs
 
 
-class SFPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
-    """LeRobot shell of SFP: observation queues, the streamed action queue, the chunk-to-chunk carry."""
+class SFPPolicy(RecedingHorizonPolicy):
+    """LeRobot shell of SFP: the streamed chunks and the chunk-to-chunk carry on top of the
+    receding-horizon shell (queues, `select_action`, loss reduction, checked loading:
+    `lerobot_tcfmp.receding_horizon`)."""
 
     config_class = SFPConfig
     name = "sfp"
     checkpoint_label = "SFP"
+    loss_name = "sfp_loss"
+    # Where the last chunk's flow ended (B, A), the next chunk's start; None: start from the state.
+    episode_attributes = ("_carry",)
 
     def __init__(self, config: SFPConfig, dataset_stats: dict | None = None, **kwargs):
         """`dataset_stats` (from `make_policy` in training) fixes the state -> action map of the first
         flow start; a loaded checkpoint carries it in its weights."""
         super().__init__(config)
-        config.validate_features()
-        self.config = config
         self.model = SFPModel(config)
         if dataset_stats is not None:
             self.model.set_state_to_action_map(dataset_stats)
-        self._queues: dict = {}
-        self._carry: Tensor | None = None
-        self.reset()
 
-    def get_optim_params(self) -> list:
-        return [p for p in self.model.parameters() if p.requires_grad]
-
-    def reset(self) -> None:
-        """Clear the queues and the carried action; call on every `env.reset()`."""
-        self._queues = make_queues(self.config)
-        self._carry = None
-
-    def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
-        """Streaming-flow loss; batch as for TC-FMP (observations (B, S, ...), action (B, horizon, A))."""
-        losses = self.model.compute_loss(self._stack_images(batch, add_time_dim=self.config.n_obs_steps == 1))
-        info = {"sfp_loss": losses.mean().item()}
-        if reduction == "none":
-            return losses, info
-        if reduction != "mean":
-            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}.")
-        return losses.mean(), info
+    def compute_losses(self, batch: dict) -> Tensor:
+        """Streaming-flow loss per sample (B,)."""
+        return self.model.compute_loss(batch)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict, start: Tensor | None = None, **kwargs) -> Tensor:
@@ -75,31 +57,10 @@ class SFPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
         actions, _ = self.model.stream(obs, start)
         return actions
 
-    @torch.no_grad()
-    def select_action(self, batch: dict, **kwargs) -> Tensor:
-        """(B, A) action for this step; a new chunk of H_a actions is streamed every H_a steps.
-
-        Inputs are checked before anything is queued (`lerobot_tcfmp.step_inputs`); a call that fails
-        leaves the queues and the carried action as they were.
-        """
-        batch = prepare_step_inputs(batch, self.config, self._queues, next(self.model.parameters()).dtype)
-        batch = self._stack_images(batch, add_time_dim=False)
-        saved = copy_queues(self._queues)
-        try:
-            self._queues = populate_queues(self._queues, batch, exclude_keys=[ACTION])
-            if len(self._queues[ACTION]) == 0:
-                obs = queued_observations(self._queues)
-                actions, carry = self.model.stream(obs, self._carry)
-                check_actions_finite(actions, "SFP")
-                self._queues[ACTION].extend(actions.transpose(0, 1))
-                self._carry = carry
-        except BaseException:
-            self._queues = saved
-            raise
-        return self._queues[ACTION].popleft()
-
-    def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
-        return stack_cameras(batch, self.config.image_features, add_time_dim)
+    def plan_chunk(self, batch: dict, obs: dict[str, Tensor], **kwargs) -> Tensor:
+        """Stream the next H_a actions (B, H_a, A) from where the last chunk ended, and carry the end."""
+        actions, self._carry = self.model.stream(obs, self._carry)
+        return actions
 
 
 class SFPModel(nn.Module):
@@ -142,8 +103,7 @@ class SFPModel(nn.Module):
     def compute_loss(self, batch: dict[str, Tensor]) -> Tensor:
         """Per-sample loss (B,); samples whose trajectory point lies in the copy-padding are masked."""
         actions = batch[ACTION]
-        if actions.ndim != 3 or actions.shape[1] != self.config.horizon:
-            raise ValueError(f"`{ACTION}` must be (B, horizon={self.config.horizon}, A), got {tuple(actions.shape)}.")
+        check_action_chunk(actions, self.config.horizon)
         current = self.config.n_obs_steps - 1
         knots = actions[:, current : current + self.config.n_action_steps + 1]  # (B, H_a + 1, A)
         obs_cond = self.obs_encoder(batch)

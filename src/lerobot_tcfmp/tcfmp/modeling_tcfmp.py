@@ -11,43 +11,39 @@ Shape letters: B batch, S = H_o observation steps, N cameras, T = H_p chunk leng
 """
 
 import logging
-from collections import deque
 
 import torch
 import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
-from lerobot.policies.pretrained import PreTrainedPolicy
-from lerobot.policies.utils import populate_queues
 from lerobot.utils.constants import ACTION, OBS_STATE
 
-from lerobot_tcfmp.checkpoint import CheckedLoadingMixin
-from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.flow import guidance, paths, solvers
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
+from lerobot_tcfmp.nn.observation import observation_encoder_from_config
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
-from lerobot_tcfmp.nn.observation import observation_encoder_from_config, stack_cameras
 from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D, VelocityNetwork
-from lerobot_tcfmp.queues import copy_queues, make_queues, queued_observations
-from lerobot_tcfmp.step_inputs import check_actions_finite, prepare_step_inputs
+from lerobot_tcfmp.queues import queued_observations
+from lerobot_tcfmp.receding_horizon.modeling import RecedingHorizonPolicy, check_action_chunk
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
 TASK = "task"
 
 
-class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
-    """LeRobot shell of TC-FMP: observation/action queues, instruction handling, EMA, the LeRobot API."""
+class TCFMPPolicy(RecedingHorizonPolicy):
+    """LeRobot shell of TC-FMP: instruction handling and EMA on top of the receding-horizon shell
+    (queues, `select_action`, loss reduction, checked loading: `lerobot_tcfmp.receding_horizon`)."""
 
     config_class = TCFMPConfig
     name = "tcfmp"
     checkpoint_label = "TC-FMP"
+    loss_name = "fm_loss"
 
     def __init__(self, config: TCFMPConfig, **kwargs):
         """`kwargs` (dataset_stats, dataset_meta from `make_policy`) are accepted and unused:
         normalisation lives in the processors."""
         super().__init__(config)
-        config.validate_features()
-        self.config = config
         self.model = TCFMPModel(config)
         self.ema = (
             AveragedModel(self.model, multi_avg_fn=get_ema_multi_avg_fn(config.ema_decay), use_buffers=True)
@@ -60,35 +56,20 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
             else None
         )
         self._warned_no_text = False
-        self._queues: dict[str, deque] = {}
-        self.reset()
 
     # ---- LeRobot contract -------------------------------------------------------------------------
-    def get_optim_params(self) -> dict:
-        return [p for p in self.model.parameters() if p.requires_grad]
-
     def update(self) -> None:
         """Called by lerobot-train after every optimiser step: advance the EMA of the weights."""
         if self.ema is not None:
             self.ema.update_parameters(self.model)
 
-    def reset(self) -> None:
-        """Clear the observation and action queues; call on every `env.reset()`."""
-        self._queues = make_queues(self.config)
-
     @property
     def inference_model(self) -> "TCFMPModel":
         return self.ema.module if self.ema is not None else self.model
 
-    def forward(self, batch: dict, reduction: str = "mean") -> tuple[Tensor, dict]:
-        """Flow-matching loss of a training batch.
-
-        Batch: observation.state (B, S, Ds); optionally observation.image* (B, S, C, H, W) and/or
-        observation.environment_state (B, S, De); action (B, T, A); action_is_pad (B, T);
-        task: list of B strings (unless `instruction` is set or `use_text` is False).
-        Returns the mean loss (or (B,) losses with reduction="none") and a log dict.
-        """
-        batch = self._stack_images(batch, add_time_dim=self.config.n_obs_steps == 1)
+    def compute_losses(self, batch: dict) -> Tensor:
+        """Flow-matching loss per sample (B,); the batch also holds `task`, a list of B strings, unless
+        `instruction` is set or `use_text` is False."""
         text_emb = has_text = None
         if self.config.use_text:
             texts = self._instructions(batch, batch[OBS_STATE].shape[0])
@@ -99,57 +80,27 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
                     "or train FMP without text with `--policy.use_text=false`."
                 )
             text_emb, has_text = self._encode_text(texts, device=batch[OBS_STATE].device)
-        losses = self.model.compute_loss(batch, text_emb, has_text)  # (B,)
-        info = {"fm_loss": losses.mean().item()}
-        if reduction == "none":
-            return losses, info
-        if reduction != "mean":
-            raise ValueError(f"reduction must be 'mean' or 'none', got {reduction!r}.")
-        return losses.mean(), info
+        return self.model.compute_loss(batch, text_emb, has_text)
 
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
         """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
         observations (B, S, ...))."""
-        texts = self._instructions(batch, batch[OBS_STATE].shape[0]) if self.config.use_text else None
         if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
-            obs = self._queued_observations()
+            obs = queued_observations(self._queues)
         else:
             obs = self._stack_images(batch, add_time_dim=True)
-        return self._generate(obs, texts, noise)
+        return self.plan_chunk(batch, obs, noise)
 
-    @torch.no_grad()
-    def select_action(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
-        """(B, A) action for the current step: re-plans a chunk every H_a steps (receding horizon).
-
-        Observations are (B, ...) for one step; `batch["task"]` (list of B strings) is optional. Inputs
-        are checked (shape, batch size, dtype, NaN/inf; `lerobot_tcfmp.step_inputs`) before anything is
-        queued, and a call that fails leaves the queues as they were.
-        """
-        batch = prepare_step_inputs(batch, self.config, self._queues, self._dtype())
-        step_batch = self._stack_images(batch, add_time_dim=False)
-        saved = copy_queues(self._queues)
-        try:
-            # The env pipeline carries an `action: None` entry: never queue it as an action.
-            self._queues = populate_queues(self._queues, step_batch, exclude_keys=[ACTION])
-            if len(self._queues[ACTION]) == 0:  # re-plan: the only step that reads the instruction
-                texts = self._instructions(batch, batch[OBS_STATE].shape[0]) if self.config.use_text else None
-                obs = self._queued_observations()
-                actions = self._generate(obs, texts, noise)  # (B, H_a, A)
-                check_actions_finite(actions, "TC-FMP")
-                self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
-        except BaseException:
-            self._queues = saved
-            raise
-        return self._queues[ACTION].popleft()
-
-    # ---- helpers ----------------------------------------------------------------------------------
-    def _queued_observations(self) -> dict[str, Tensor]:
-        return queued_observations(self._queues)
-
-    def _generate(self, obs: dict[str, Tensor], texts: list[str] | None, noise: Tensor | None) -> Tensor:
+    def plan_chunk(
+        self, batch: dict, obs: dict[str, Tensor], noise: Tensor | None = None, **kwargs
+    ) -> Tensor:
+        """The next H_a actions (B, H_a, A) from observations (B, S, ...) and the instruction of `batch`
+        (`batch["task"]`, list of B strings, optional), the only place it is read: once per chunk in
+        `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here."""
         text_emb = has_text = None
         if self.config.use_text:
+            texts = self._instructions(batch, batch[OBS_STATE].shape[0])
             text_emb, has_text = self._encode_text(texts, device=obs[OBS_STATE].device)
             if text_emb is None and not self._warned_no_text:
                 logging.warning(
@@ -160,6 +111,7 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
                 self._warned_no_text = True
         return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text)
 
+    # ---- helpers ----------------------------------------------------------------------------------
     def _encode_text(self, texts: list[str] | None, device: torch.device) -> tuple[Tensor | None, Tensor | None]:
         """Frozen sentence embeddings (B, D) of the instructions and which of them are non-empty (B,) bool;
         (None, None) when there is no text at all. The model swaps in its null embedding (`text_condition`)."""
@@ -184,13 +136,6 @@ class TCFMPPolicy(CheckedLoadingMixin, PreTrainedPolicy):
                 f"batch['task'] must be a string or a list of {batch_size} strings (one per sample), got {texts!r}."
             )
         return texts
-
-    def _stack_images(self, batch: dict, add_time_dim: bool) -> dict:
-        """Add observation.images = the cameras stacked on a camera axis: (B, [S,] N, C, H, W)."""
-        return stack_cameras(batch, self.config.image_features, add_time_dim)
-
-    def _dtype(self) -> torch.dtype:
-        return next(self.model.parameters()).dtype
 
 
 class TCFMPModel(nn.Module):
@@ -248,10 +193,7 @@ class TCFMPModel(nn.Module):
         samples without one, and a random `cfg_drop_prob` fraction of the others, get the null embedding.
         """
         x_1 = batch[ACTION]  # (B, T, A)
-        if x_1.shape[1] != self.config.horizon:
-            raise ValueError(
-                f"`{ACTION}` must be (B, horizon={self.config.horizon}, A), got {tuple(x_1.shape)}."
-            )
+        check_action_chunk(x_1, self.config.horizon)
         obs_cond = self.encode_observations(batch)
         if text_emb is not None:
             keep = torch.rand(x_1.shape[0], device=x_1.device) >= self.config.cfg_drop_prob  # (B,)
