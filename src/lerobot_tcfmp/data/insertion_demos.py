@@ -22,10 +22,18 @@ from pathlib import Path
 import numpy as np
 
 from lerobot_tcfmp.data.atomic import atomic_dataset_root, check_finite_frames, sigterm_raises
+from lerobot_tcfmp.envs.bimanual_insertion.constants import (
+    ACTION_DIM,
+    ARMS,
+    CAMERAS,
+    EPISODE_LENGTH,
+    FPS,
+    IMAGE_SIZE,
+    NOISE_CHOICES,
+    STATE_DIM,
+)
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS, resolve_instruction
-from lerobot_tcfmp.envs.configs import CAMERAS, NOISE_CHOICES
 
-FPS = 50
 ARM_STATE_NAMES = [
     *(f"rot6d_{i}" for i in range(6)),
     "dpos_x", "dpos_y", "dpos_z",
@@ -41,13 +49,13 @@ def dataset_features(cameras: tuple[str, ...], height: int, width: int, use_vide
     features = {
         "observation.state": {
             "dtype": "float32",
-            "shape": (36,),
-            "names": [f"{arm}_{n}" for arm in ("left", "right") for n in ARM_STATE_NAMES],
+            "shape": (STATE_DIM,),
+            "names": [f"{arm}_{n}" for arm in ARMS for n in ARM_STATE_NAMES],
         },
         "action": {
             "dtype": "float32",
-            "shape": (18,),
-            "names": [f"{arm}_{n}" for arm in ("left", "right") for n in ARM_ACTION_NAMES],
+            "shape": (ACTION_DIM,),
+            "names": [f"{arm}_{n}" for arm in ARMS for n in ARM_ACTION_NAMES],
         },
     }
     for cam in cameras:
@@ -81,11 +89,11 @@ def generate(
     noise: str = "none",
     images: bool = False,
     cameras: tuple[str, ...] = CAMERAS,
-    image_size: int = 96,
+    image_size: int = IMAGE_SIZE,
     use_videos: bool = False,
     instruction: str = "P1",
     seed: int = 0,
-    max_steps: int = 300,
+    max_steps: int = EPISODE_LENGTH,
     max_attempts: int | None = None,
     overwrite: bool = False,
     progress: bool = True,
@@ -205,7 +213,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--cameras", default=",".join(CAMERAS), help=f"comma-separated cameras with --images, among {CAMERAS}"
     )
-    p.add_argument("--image-size", type=int, default=96, help="square image size in pixels")
+    p.add_argument("--image-size", type=int, default=IMAGE_SIZE, help="square image size in pixels")
     p.add_argument("--videos", action="store_true", help="store images as MP4 videos instead of PNG images")
     p.add_argument(
         "--instruction",
@@ -213,7 +221,7 @@ def build_parser() -> argparse.ArgumentParser:
         help=f"task instruction: one of {list(PROMPTS)} or any string (default P1)",
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first attempt (attempt i uses seed + i)")
-    p.add_argument("--max-steps", type=int, default=300, help="step limit of an episode")
+    p.add_argument("--max-steps", type=int, default=EPISODE_LENGTH, help="step limit of an episode")
     p.add_argument(
         "--max-attempts", type=int, default=None, help="give up after this many (default 2 x episodes)"
     )

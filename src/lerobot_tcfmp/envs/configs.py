@@ -12,15 +12,22 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_IMAGES, OBS_STATE
 
+from lerobot_tcfmp.envs.bimanual_insertion.constants import (
+    ACTION_DIM,
+    CAMERAS,
+    EPISODE_LENGTH,
+    FPS,
+    IMAGE_SIZE,
+    NOISE_CHOICES,
+    OBS_TYPES,
+    STATE_DIM,
+    STATE_OBS_TYPES,
+    TASK,
+    VISUALIZATION_HEIGHT,
+    VISUALIZATION_WIDTH,
+)
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import resolve_instruction
 from lerobot_tcfmp.envs.pusht_goal.goals import CENTRE, goal_instruction, resolve_goal
-
-ACTION_DIM = 18
-STATE_DIM = 36
-CAMERAS = ("front", "left_wrist", "right_wrist")
-NOISE_CHOICES = ("none", "low", "high")
-OBS_TYPE_CHOICES = ("pixels_agent_pos", "state", "pixels", "environment_state_agent_pos")
-STATE_OBS_TYPES = ("state", "environment_state_agent_pos")  # no cameras
 
 
 def check_common_fields(cfg: EnvConfig, *, obs_types: tuple[str, ...], fps: int, fps_reason: str) -> None:
@@ -55,16 +62,16 @@ class BimanualInsertionEnvConfig(EnvConfig):
         instruction: "P1".."P4" (the TC-FMP paper's prompts) or any instruction string.
     """
 
-    task: str | None = "BimanualInsertion-v0"
-    fps: int = 50
-    episode_length: int = 300
+    task: str | None = TASK
+    fps: int = FPS
+    episode_length: int = EPISODE_LENGTH
     noise: str = "none"
     obs_type: str = "pixels_agent_pos"
     cameras: list[str] = field(default_factory=lambda: list(CAMERAS))
-    observation_width: int = 96
-    observation_height: int = 96
-    visualization_width: int = 320
-    visualization_height: int = 240
+    observation_width: int = IMAGE_SIZE
+    observation_height: int = IMAGE_SIZE
+    visualization_width: int = VISUALIZATION_WIDTH
+    visualization_height: int = VISUALIZATION_HEIGHT
     render_mode: str = "rgb_array"
     instruction: str = "P1"
     features: dict[str, PolicyFeature] = field(
@@ -75,7 +82,7 @@ class BimanualInsertionEnvConfig(EnvConfig):
     def __post_init__(self):
         if self.noise not in NOISE_CHOICES:
             raise ValueError(f"env.noise must be one of {NOISE_CHOICES}, got {self.noise!r}")
-        check_common_fields(self, obs_types=OBS_TYPE_CHOICES, fps=50, fps_reason="the simulation")
+        check_common_fields(self, obs_types=OBS_TYPES, fps=FPS, fps_reason="the simulation")
         bad = [c for c in self.cameras if c not in CAMERAS]
         if bad:
             raise ValueError(f"env.cameras must be among {CAMERAS}, got unknown {bad}")

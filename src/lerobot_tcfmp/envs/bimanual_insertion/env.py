@@ -1,29 +1,40 @@
-"""Gymnasium env of the bimanual quad-peg insertion task (MuJoCo, CPU rendering)."""
+"""Gymnasium env of the bimanual quad-peg insertion task (MuJoCo, CPU rendering).
+
+MuJoCo renders headless by default: `lerobot_tcfmp.envs`, imported before this module, sets `MUJOCO_GL`.
+"""
 
 from __future__ import annotations
 
-import os
+import gymnasium as gym
+import mujoco
+import numpy as np
+from gymnasium import spaces
 
-# Headless rendering: EGL (Mesa's software path works without a GPU); osmesa also works
-# (MUJOCO_GL=osmesa). Must be set before mujoco is imported; an explicit user setting wins.
-os.environ.setdefault("MUJOCO_GL", "egl")
-
-import gymnasium as gym  # noqa: E402
-import mujoco  # noqa: E402
-import numpy as np  # noqa: E402
-from gymnasium import spaces  # noqa: E402
-
-from lerobot_tcfmp.envs.bimanual_insertion import geometry as g  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion import task as T  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.noise import (  # noqa: E402
+from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
+from lerobot_tcfmp.envs.bimanual_insertion import task as T
+from lerobot_tcfmp.envs.bimanual_insertion.constants import (
+    ACTION_DIM_PER_ARM,
+    CAMERAS,
+    FPS,
+    FRONT_CAMERA,
+    IMAGE_SIZE,
+    OBS_TYPES,
+    PHYSICS_TIMESTEP,
+    STATE_DIM_PER_ARM,
+    STATE_OBS_TYPES,
+    TASK,
+    VISUALIZATION_HEIGHT,
+    VISUALIZATION_WIDTH,
+)
+from lerobot_tcfmp.envs.bimanual_insertion.noise import (
     NoiseSpec,
     get_noise_spec,
     perturb_vector,
     random_rotation,
 )
-from lerobot_tcfmp.envs.bimanual_insertion.prompts import P1, resolve_instruction  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.robot import BimanualRobot, FloatingGrippers  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.rotations import (  # noqa: E402
+from lerobot_tcfmp.envs.bimanual_insertion.prompts import P1, resolve_instruction
+from lerobot_tcfmp.envs.bimanual_insertion.robot import BimanualRobot, FloatingGrippers
+from lerobot_tcfmp.envs.bimanual_insertion.rotations import (
     axis_angle_to_matrix,
     matrix_to_axis_angle,
     matrix_to_quat,
@@ -31,15 +42,9 @@ from lerobot_tcfmp.envs.bimanual_insertion.rotations import (  # noqa: E402
     quat_error,
     sixd_to_matrix,
 )
-from lerobot_tcfmp.envs.bimanual_insertion.scene import FRONT_CAMERA, PHYSICS_TIMESTEP, build_mjcf  # noqa: E402
+from lerobot_tcfmp.envs.bimanual_insertion.scene import build_mjcf
 
-ACTION_DIM_PER_ARM = 9
-STATE_DIM_PER_ARM = 18
 FT_EWMA_ALPHA = 0.05
-OBS_TYPES = ("state", "pixels", "pixels_agent_pos", "environment_state_agent_pos")
-# Observation types without cameras. "environment_state_agent_pos" adds `environment_state`, a copy of
-# `agent_pos`, for policies that require an `observation.environment_state` input (LeRobot's diffusion).
-STATE_OBS_TYPES = ("state", "environment_state_agent_pos")
 SETTLE_STEPS = 50  # physics steps after placing the grasp, before the episode starts
 
 
@@ -100,16 +105,16 @@ class BimanualInsertionEnv(gym.Env):
     max_delta_pos / max_delta_rot: per-step limits of |dp| (m) and of the rotation (rad), > 0.
     """
 
-    metadata = {"render_modes": ["rgb_array"], "render_fps": 50}
+    metadata = {"render_modes": ["rgb_array"], "render_fps": FPS}
 
     def __init__(
         self,
         obs_type: str = "pixels_agent_pos",
-        cameras: tuple[str, ...] | list[str] = ("front", "left_wrist", "right_wrist"),
-        observation_width: int = 96,
-        observation_height: int = 96,
-        visualization_width: int = 320,
-        visualization_height: int = 240,
+        cameras: tuple[str, ...] | list[str] = CAMERAS,
+        observation_width: int = IMAGE_SIZE,
+        observation_height: int = IMAGE_SIZE,
+        visualization_width: int = VISUALIZATION_WIDTH,
+        visualization_height: int = VISUALIZATION_HEIGHT,
         render_mode: str = "rgb_array",
         noise: str | NoiseSpec = "none",
         instruction: str = P1,
@@ -129,7 +134,7 @@ class BimanualInsertionEnv(gym.Env):
         self.noise_level = noise
         self._noise = get_noise_spec(noise)
         self.task_description = resolve_instruction(instruction)
-        self.task = "BimanualInsertion-v0"
+        self.task = TASK
         self.robot = robot if robot is not None else FloatingGrippers()
         self.arms = self.robot.arms
         self.max_delta_pos = max_delta_pos

@@ -20,21 +20,9 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
+from lerobot_tcfmp.envs.bimanual_insertion.constants import ARMS
+from lerobot_tcfmp.envs.bimanual_insertion.mjcf import fmt, look_at_xyaxes
 from lerobot_tcfmp.envs.bimanual_insertion.rotations import interpolate_rotation, matrix_to_quat
-
-ARMS = ("left", "right")
-
-
-def _look_at_xyaxes(pos: np.ndarray, target: np.ndarray, up=(0.0, 0.0, 1.0)) -> str:
-    fwd = (target - pos) / np.linalg.norm(target - pos)
-    x = np.cross(fwd, up)
-    x /= np.linalg.norm(x)
-    return " ".join(f"{v:.4f}" for v in (*x, *np.cross(x, fwd)))
-
-
-def _f(*vals: float) -> str:
-    return " ".join(f"{v:.6g}" for v in vals)
-
 
 # Wrist camera, in the gripper frame: beside the palm, looking down and ahead along +y, where
 # the arm's far hole and peg are when holding the adapter.
@@ -135,7 +123,7 @@ class FloatingGrippers(BimanualRobot):
         for arm in self.arms:
             mirror = _MIRROR.get(arm, _MIRROR["left"])
             cam_pos = _WRIST_CAM_POS * mirror
-            cam_xyaxes = _look_at_xyaxes(cam_pos, _WRIST_CAM_TARGET * mirror)
+            cam_xyaxes = look_at_xyaxes(cam_pos, _WRIST_CAM_TARGET * mirror)
             fingers = []
             for side, sign in (("a", 1), ("b", -1)):
                 fingers.append(f"""
@@ -166,7 +154,7 @@ class FloatingGrippers(BimanualRobot):
               rgba="0.5 0.5 0.55 1"/>
         <geom type="cylinder" size="0.03 0.03" pos="0 0 0.105" mass="0.2" contype="0" conaffinity="0"
               rgba="0.3 0.3 0.35 1"/>
-        <camera name="{arm}_wrist" pos="{_f(*cam_pos)}" xyaxes="{cam_xyaxes}" fovy="70"/>
+        <camera name="{arm}_wrist" pos="{fmt(*cam_pos)}" xyaxes="{cam_xyaxes}" fovy="70"/>
         {"".join(fingers)}
       </body>
     </body>""")

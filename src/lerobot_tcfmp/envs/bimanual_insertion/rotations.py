@@ -1,12 +1,17 @@
-"""Rotation helpers in numpy: the 6D representation, quaternions (w, x, y, z), axis-angle.
+"""Rotation helpers: the 6D representation, quaternions (w, x, y, z), axis-angle.
 
 The 6D representation of a rotation matrix `R` is its first two columns written row-major
 as a 3x2 block: `[R00, R01, R10, R11, R20, R21]`. `sixd_to_matrix` reads the same layout and
 rebuilds `R` by Gram-Schmidt, so `sixd_to_matrix(matrix_to_sixd(R)) == R` for any rotation.
+
+Quaternion conversions are MuJoCo's (`mju_mat2Quat`, `mju_quat2Mat`, `mju_axisAngle2Quat`,
+`mju_quat2Vel`), wrapped to take and return numpy arrays (MuJoCo's write into an output array).
+Every helper here takes one rotation, not a batch, as MuJoCo's functions do.
 """
 
 from __future__ import annotations
 
+import mujoco
 import numpy as np
 
 _EPS = 1e-9
@@ -63,54 +68,36 @@ def skew(v: np.ndarray) -> np.ndarray:
 
 
 def axis_angle_to_matrix(rotvec: np.ndarray) -> np.ndarray:
-    """Rotation vector (axis * angle) -> (3, 3) matrix (Rodrigues)."""
+    """Rotation vector (axis * angle) -> (3, 3) matrix (first order below 1e-9 rad)."""
+    rotvec = np.asarray(rotvec, dtype=np.float64)
     angle = float(np.linalg.norm(rotvec))
     if angle < _EPS:
         return np.eye(3) + skew(rotvec)
-    k = skew(np.asarray(rotvec) / angle)
-    return np.eye(3) + np.sin(angle) * k + (1.0 - np.cos(angle)) * (k @ k)
+    quat = np.empty(4)
+    mujoco.mju_axisAngle2Quat(quat, rotvec / angle, angle)
+    return quat_to_matrix(quat)
 
 
 def matrix_to_axis_angle(rot: np.ndarray) -> np.ndarray:
-    """(3, 3) matrix -> rotation vector, via the quaternion (stable near 0 and pi)."""
-    q = matrix_to_quat(rot)
-    w = np.clip(q[0], -1.0, 1.0)
-    s = np.linalg.norm(q[1:])
-    if s < _EPS:
-        return 2.0 * q[1:]
-    return q[1:] / s * 2.0 * np.arctan2(s, w)
+    """(3, 3) matrix -> rotation vector (angle in [0, pi]), via the quaternion (stable near 0 and pi)."""
+    rotvec = np.empty(3)
+    mujoco.mju_quat2Vel(rotvec, matrix_to_quat(rot), 1.0)  # the rotation per unit time: axis * angle
+    return rotvec
 
 
 def matrix_to_quat(rot: np.ndarray) -> np.ndarray:
     """(3, 3) matrix -> unit quaternion (w, x, y, z) with w >= 0."""
-    m = rot
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
-    if tr > 0.0:
-        s = 2.0 * np.sqrt(tr + 1.0)
-        q = np.array([0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s])
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        q = np.array([(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s])
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        q = np.array([(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s])
-    else:
-        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        q = np.array([(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s])
-    q /= np.linalg.norm(q)
-    return -q if q[0] < 0.0 else q
+    quat = np.empty(4)
+    mujoco.mju_mat2Quat(quat, np.asarray(rot, dtype=np.float64).reshape(9))  # row-major, as numpy's
+    return -quat if quat[0] < 0.0 else quat
 
 
 def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Unit quaternion (w, x, y, z) -> (3, 3) matrix."""
-    w, x, y, z = q / np.linalg.norm(q)
-    return np.array(
-        [
-            [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
-            [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
-            [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
-        ]
-    )
+    """Quaternion (w, x, y, z), normalised first -> (3, 3) matrix."""
+    q = np.asarray(q, dtype=np.float64)
+    mat = np.empty(9)
+    mujoco.mju_quat2Mat(mat, q / np.linalg.norm(q))
+    return mat.reshape(3, 3)
 
 
 def quat_error(rot_ref: np.ndarray, rot: np.ndarray) -> np.ndarray:

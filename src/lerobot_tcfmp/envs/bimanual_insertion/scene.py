@@ -10,26 +10,13 @@ from __future__ import annotations
 import numpy as np
 
 from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
+from lerobot_tcfmp.envs.bimanual_insertion.constants import FRONT_CAMERA, PHYSICS_TIMESTEP
+from lerobot_tcfmp.envs.bimanual_insertion.mjcf import fmt, look_at_xyaxes
 from lerobot_tcfmp.envs.bimanual_insertion.robot import BimanualRobot
 
-PHYSICS_TIMESTEP = 0.002
-FRONT_CAMERA = "front"
 _FRONT_CAMERA_POS = np.array([0.6, -0.25, 0.9])
 _FRONT_CAMERA_LOOKAT = np.array([-0.3, 0.0, 0.05])
 ADAPTER_DENSITY = 250.0  # kg/m^3: about 0.9 kg in all
-
-
-def _xyaxes_looking_at(pos: np.ndarray, target: np.ndarray) -> str:
-    fwd = target - pos
-    fwd /= np.linalg.norm(fwd)
-    x = np.cross(fwd, [0.0, 0.0, 1.0])
-    x /= np.linalg.norm(x)
-    y = np.cross(x, fwd)
-    return " ".join(f"{v:.4f}" for v in (*x, *y))
-
-
-def _f(*vals: float) -> str:
-    return " ".join(f"{v:.9g}" for v in vals)
 
 
 def _stationary_adapter() -> str:
@@ -41,29 +28,29 @@ def _stationary_adapter() -> str:
         yaw = np.arctan2(d[1], d[0])
         geoms.append(
             f'<geom class="fixture" type="box"'
-            f' size="{_f(np.linalg.norm(d) / 2 + 0.02, 0.02, g.PLATE_THICKNESS / 2)}"'
-            f' pos="{_f(mid[0], mid[1], g.PLATE_THICKNESS / 2)}" euler="0 0 {yaw:.6g}"/>'
+            f' size="{fmt(np.linalg.norm(d) / 2 + 0.02, 0.02, g.PLATE_THICKNESS / 2)}"'
+            f' pos="{fmt(mid[0], mid[1], g.PLATE_THICKNESS / 2)}" euler="0 0 {yaw:.6g}"/>'
         )
     sx, sy, sz = g.STAND_SIZE
     for k, (x, y) in enumerate(g.PEG_XY):
         geoms.append(
-            f'<geom name="stand_{k}" class="fixture" type="box" size="{_f(sx / 2, sy / 2, sz / 2)}"'
-            f' pos="{_f(x, y, g.PLATE_THICKNESS + sz / 2)}"/>'
+            f'<geom name="stand_{k}" class="fixture" type="box" size="{fmt(sx / 2, sy / 2, sz / 2)}"'
+            f' pos="{fmt(x, y, g.PLATE_THICKNESS + sz / 2)}"/>'
         )
         z0 = g.STAND_TOP_Z
         z1 = g.STAND_TOP_Z + g.PEG_HEIGHT - g.PEG_RADIUS
         geoms.append(
             f'<geom name="peg_{k}" class="fixture" type="capsule" size="{g.PEG_RADIUS}"'
-            f' fromto="{_f(x, y, z0, x, y, z1)}" rgba="0.25 0.25 0.25 1"/>'
+            f' fromto="{fmt(x, y, z0, x, y, z1)}" rgba="0.25 0.25 0.25 1"/>'
         )
-        geoms.append(f'<site name="peg_{k}" pos="{_f(x, y, z0)}" size="0.003" group="4"/>')
+        geoms.append(f'<site name="peg_{k}" pos="{fmt(x, y, z0)}" size="0.003" group="4"/>')
     return "\n      ".join(geoms)
 
 
 def _dynamic_adapter() -> str:
     bx, by, bz = g.BASE_SIZE
     parts = [
-        f'<geom name="adapter_base" class="adapter" type="box" size="{_f(bx / 2, by / 2, bz / 2)}"'
+        f'<geom name="adapter_base" class="adapter" type="box" size="{fmt(bx / 2, by / 2, bz / 2)}"'
         f' pos="0 0 {bz / 2}"/>'
     ]
     n, r_in, w, t = g.HOLE_RING_SEGMENTS, g.HOLE_RADIUS, g.HOLE_RING_WIDTH, g.TAB_THICKNESS
@@ -73,8 +60,8 @@ def _dynamic_adapter() -> str:
             th = 2.0 * np.pi * i / n
             c = (r_in + w / 2.0) * np.array([np.cos(th), np.sin(th)])
             parts.append(
-                f'<geom class="adapter" type="box" size="{_f(w / 2, half_tan, t / 2)}"'
-                f' pos="{_f(hx + c[0], hy + c[1], t / 2)}" euler="0 0 {th:.6g}"/>'
+                f'<geom class="adapter" type="box" size="{fmt(w / 2, half_tan, t / 2)}"'
+                f' pos="{fmt(hx + c[0], hy + c[1], t / 2)}" euler="0 0 {th:.6g}"/>'
             )
         # A square frame around the ring makes a solid 40 x 40 mm tab that overlaps the base edge.
         for dx, dy, sx, sy in (
@@ -84,15 +71,15 @@ def _dynamic_adapter() -> str:
             (-0.016, 0.0, 0.004, 0.012),
         ):
             parts.append(
-                f'<geom class="adapter" type="box" size="{_f(sx, sy, t / 2)}"'
-                f' pos="{_f(hx + dx, hy + dy, t / 2)}"/>'
+                f'<geom class="adapter" type="box" size="{fmt(sx, sy, t / 2)}"'
+                f' pos="{fmt(hx + dx, hy + dy, t / 2)}"/>'
             )
-        parts.append(f'<site name="hole_{k}" pos="{_f(hx, hy, 0.0)}" size="0.003" group="4"/>')
+        parts.append(f'<site name="hole_{k}" pos="{fmt(hx, hy, 0.0)}" size="0.003" group="4"/>')
     hx, hy, hz = g.HANDLE_SIZE
     for arm, y in g.HANDLE_Y.items():
         parts.append(
-            f'<geom name="handle_{arm}" class="handle" type="box" size="{_f(hx / 2, hy / 2, hz / 2)}"'
-            f' pos="{_f(0.0, y, bz + hz / 2)}"/>'
+            f'<geom name="handle_{arm}" class="handle" type="box" size="{fmt(hx / 2, hy / 2, hz / 2)}"'
+            f' pos="{fmt(0.0, y, bz + hz / 2)}"/>'
         )
     return "\n        ".join(parts)
 
@@ -100,7 +87,7 @@ def _dynamic_adapter() -> str:
 def build_mjcf(robot: BimanualRobot, offscreen_width: int = 640, offscreen_height: int = 480) -> str:
     """The complete MJCF string of the scene with `robot` in it."""
     rp = robot.mjcf()
-    cam_xy = _xyaxes_looking_at(_FRONT_CAMERA_POS, _FRONT_CAMERA_LOOKAT)
+    cam_xy = look_at_xyaxes(_FRONT_CAMERA_POS, _FRONT_CAMERA_LOOKAT)
     return f"""<mujoco model="bimanual_quad_peg_insertion">
   <compiler angle="radian" autolimits="true"/>
   <option timestep="{PHYSICS_TIMESTEP}" integrator="implicitfast" cone="elliptic" impratio="10"/>
@@ -132,7 +119,7 @@ def build_mjcf(robot: BimanualRobot, offscreen_width: int = 640, offscreen_heigh
   <worldbody>
     <light pos="0 0 2.5" dir="0 0 -1" diffuse="0.6 0.6 0.6" castshadow="false"/>
     <geom name="floor" type="plane" size="2 2 0.05" material="floor" contype="1" conaffinity="2"/>
-    <camera name="{FRONT_CAMERA}" pos="{_f(*_FRONT_CAMERA_POS)}" xyaxes="{cam_xy}" fovy="62"/>
+    <camera name="{FRONT_CAMERA}" pos="{fmt(*_FRONT_CAMERA_POS)}" xyaxes="{cam_xy}" fovy="62"/>
     <body name="stationary_adapter">
       {_stationary_adapter()}
     </body>

@@ -14,9 +14,9 @@ from dataclasses import dataclass
 import numpy as np
 
 from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
+from lerobot_tcfmp.envs.bimanual_insertion.constants import ARMS
 from lerobot_tcfmp.envs.bimanual_insertion.rotations import interpolate_rotation, matrix_to_quat, rot_z
 
-ARMS = ("left", "right")
 CARRY_S = 2.5
 DESCENT_S = 1.0
 HOVER_HEIGHT = 0.05
