@@ -11,7 +11,8 @@ One call = one (method, noise, seed) run, state-based (the 36-D `agent_pos`):
    --env.noise=<noise> --env.obs_type=state` (DP: `environment_state_agent_pos`, the same numbers twice),
    the env's instruction = the run's prompt, on seeds 100000, 100001, ... (the generator's seeds are
    checked to be disjoint from them);
-4. write `<out>/insertion/<noise>/<method>/seed<S>_<host>_<UTC timestamp>.json` (`bench_common.py`).
+4. write `<out>/insertion/<noise>/<method>/seed<S>_<host>_<UTC timestamp>.json`
+   (`lerobot_tcfmp.benchmarking.runs`).
 
 Per checkpoint: success rate, mean return in the env's [31] form (`avg_sum_reward`), per-episode returns
 and successes, rollout time per episode. The normalised return (docs/bimanual_insertion.md) is computed
@@ -34,7 +35,6 @@ import json
 import logging
 import os
 import shutil
-import sys
 from pathlib import Path
 
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
@@ -42,11 +42,16 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
-from bench_common import (  # noqa: E402
+from lerobot_tcfmp.benchmarking.checkpoint_eval import (  # noqa: E402
+    EVAL_BATCH_SIZE,
+    EVAL_START_SEED,
+    evaluate_in_env,
+)
+from lerobot_tcfmp.benchmarking.insertion import NOISES  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
+from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     QUICK_COMMON,
-    REPO_ROOT,
     budget_flags,
     policy_flags,
     result_header,
@@ -56,22 +61,18 @@ from bench_common import (  # noqa: E402
     tcfmp_train_command,
     train_and_evaluate,
 )
-from checkpoint_eval import evaluate_in_env  # noqa: E402
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
+from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH  # noqa: E402  (6 s at 50 Hz)
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS as PROMPT_TEXTS  # noqa: E402
 
 logger = logging.getLogger("insertion_comparison")
 
 PROMPTS = {f"tcfmp_p{i}": f"P{i}" for i in range(1, 5)}  # method -> the env's prompt name
 METHODS = (*PROMPTS, "fmp", "sfp", "diffusion")
-NOISES = ("low", "high")
 TASK_CONFIG = REPO_ROOT / "configs/insertion_state_cpu.json"
 SFP_HIDDEN_DIMS = [512, 512, 512]
 DATA_EPISODES = 200
 DATA_SEED = 0  # the generator's first seed; attempt i uses DATA_SEED + i
-EVAL_START_SEED = 100_000
-EVAL_BATCH_SIZE = 10
-EPISODE_LENGTH = 300  # the env config's episode_length: 6 s at 50 Hz
 DEFAULT_CHECKPOINTS, DEFAULT_EVAL_EPISODES = 5, 50
 QUICK = {**QUICK_COMMON, "data_episodes": 3, "max_episode_steps": 30}
 

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
@@ -20,6 +19,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 import numpy as np  # noqa: E402
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.provenance import machine_info  # noqa: E402
 from lerobot_tcfmp.data.insertion_demos import generate  # noqa: E402
 from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv  # noqa: E402
 from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert  # noqa: E402
@@ -96,12 +96,13 @@ def main() -> None:
             gens.append((n, images, s))
             print(f"generate {n} (images={images}): {s['seconds']:.1f} s, discarded {s['discarded']}")
 
+    machine = machine_info("cpu")
     lines = [
         "# Bimanual insertion: scripted expert and env speed",
         "",
         f"Command: `python benchmarks/insertion_expert.py --seeds {args.seeds} --steps {args.steps} "
         f"--gen-episodes {args.gen_episodes} --gen-image-episodes {args.gen_image_episodes}`",
-        f"Machine: {platform.processor() or platform.machine()}, {os.cpu_count()} CPU cores visible, "
+        f"Machine: {machine['cpu_model']}, {machine['cpu_cores']} CPU cores visible, "
         f"MUJOCO_GL={os.environ.get('MUJOCO_GL')}, {time.strftime('%Y-%m-%d')}.",
         "",
         "## Expert success (seeds 0..N-1, 300-step limit)",

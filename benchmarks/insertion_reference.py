@@ -1,6 +1,7 @@
 """Reference returns of the bimanual insertion task: a do-nothing policy and the scripted expert, per seed.
 
-The normalised return (docs/bimanual_insertion.md) of a policy evaluated on seeds S is
+The normalised return (docs/bimanual_insertion.md, `lerobot_tcfmp.benchmarking.insertion.normalised_return`)
+of a policy evaluated on seeds S is
     100 x (mean return on S - do-nothing mean on S) / (expert mean on S - do-nothing mean on S),
 so it needs both references on exactly the evaluation seeds of `insertion_comparison.py` (100000, ...),
 rolled out in the same env (`gym.make` with the eval's episode length and noise). Do-nothing = the
@@ -21,11 +22,12 @@ import sys
 import time
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL, registers the gym id)
-from bench_common import REPO_ROOT, git_info, machine_info  # noqa: E402
-from insertion_comparison import EPISODE_LENGTH, EVAL_START_SEED, NOISES  # noqa: E402
-from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
+import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id)
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
+from lerobot_tcfmp.benchmarking.insertion import NOISES
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
+from lerobot_tcfmp.data.atomic import write_json_atomic
+from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH
 
 logger = logging.getLogger("insertion_reference")
 
@@ -64,20 +66,6 @@ def rollout_returns(noise: str, seeds: list[int], episode_length: int, policy: s
     return {"returns": returns, "successes": successes, "lengths": lengths,
             "mean_return": statistics.fmean(returns), "pc_success": 100.0 * sum(successes) / len(seeds),
             "wall_s": time.perf_counter() - t0}
-
-
-def normalised_return(returns: list[float], seeds: list[int], reference: dict) -> float | None:
-    """100 x (mean return - do-nothing mean) / (expert mean - do-nothing mean), both references taken on
-    `seeds` (the policy's evaluation seeds); None if the reference does not cover them or the episode
-    length differs from the one in `reference` (callers check that)."""
-    index = {s: i for i, s in enumerate(reference["seeds"])}
-    if not seeds or any(s not in index for s in seeds):
-        return None
-    zero = statistics.fmean(reference["do_nothing"]["returns"][index[s]] for s in seeds)
-    best = statistics.fmean(reference["expert"]["returns"][index[s]] for s in seeds)
-    if best <= zero:
-        raise ValueError(f"expert mean return {best:.2f} is not above the do-nothing one {zero:.2f}")
-    return 100.0 * (statistics.fmean(returns) - zero) / (best - zero)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -17,9 +17,7 @@ import argparse
 import json
 import logging
 import os
-import platform
 import statistics
-import subprocess
 import time
 from pathlib import Path
 
@@ -29,15 +27,18 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
+from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
+from lerobot_tcfmp.benchmarking.pusht import PROMPTS, SFP_HIDDEN_DIMS
+
 from lerobot_tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 
-PROMPT = "Push the T-shaped gray block to goal zone in green."
+PROMPT = PROMPTS["tcfmp_p4"]
 OURS = (72, 144, 288)  # TCFMPConfig's default widths
 LEROBOT = (512, 1024, 2048)  # LeRobot's DiffusionConfig default widths
-SFP_HIDDEN = (512, 512, 512)  # benchmarks/pusht_comparison.py's SFP_HIDDEN_DIMS
+SFP_HIDDEN = tuple(SFP_HIDDEN_DIMS)  # the PushT comparison's SFP widths
 
 
 def features(image_hw: int):
@@ -127,19 +128,8 @@ def training_throughput(policy, batch_size: int, image_hw: int, steps: int) -> f
 
 
 def machine() -> dict:
-    cpu = platform.processor()
-    try:
-        cpu = next(l.split(":", 1)[1].strip() for l in open("/proc/cpuinfo") if l.startswith("model name"))
-    except (OSError, StopIteration):
-        pass
-    try:
-        commit = subprocess.run(["git", "rev-parse", "HEAD"], capture_output=True, text=True).stdout.strip()
-        dirty = bool(subprocess.run(["git", "status", "--porcelain", "--untracked-files=no"],
-                                    capture_output=True, text=True).stdout.strip())
-    except OSError:
-        commit, dirty = None, None
-    return {"host": platform.node(), "cpu": cpu, "cores": os.cpu_count(), "torch": torch.__version__,
-            "threads": torch.get_num_threads(), "device": "cpu", "git_commit": commit, "git_dirty": dirty}
+    """`machine_info` with torch's thread count (the timings depend on it)."""
+    return {**machine_info("cpu"), "torch_threads": torch.get_num_threads()}
 
 
 def run_default(args) -> dict:
@@ -156,8 +146,9 @@ def run_default(args) -> dict:
              params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
              velocity_net_params_M=round(sum(p.numel() for p in policy.model.velocity_net.parameters()) / 1e6, 2))
     sps = training_throughput(make_tcfmp(OURS, hw, crop), args.train_batch, hw, steps=args.train_steps)
-    return {"machine": machine(), "row": r, "training": {"batch_size": args.train_batch, "samples_per_s": sps,
-            "step_s": args.train_batch / sps}, "command": "python benchmarks/latency.py --default-only"}
+    return {"machine": machine(), "git": git_info(), "row": r,
+            "training": {"batch_size": args.train_batch, "samples_per_s": sps, "step_s": args.train_batch / sps},
+            "command": "python benchmarks/latency.py --default-only"}
 
 
 def run(args) -> dict:
@@ -221,15 +212,16 @@ def run(args) -> dict:
         train_rows.append({"method": method, "down_dims": list(train_dims), "batch_size": bs,
                            "samples_per_s": sps, "step_s": bs / sps})
         logging.info("train %-9s %s batch %d: %.1f samples/s (%.2f s/step)", method, train_dims, bs, sps, bs / sps)
-    return {"machine": machine(), "quick": args.quick, "image_hw": hw, "crop": crop, "rows": rows,
-            "training": train_rows,
+    return {"machine": machine(), "git": git_info(), "quick": args.quick, "image_hw": hw, "crop": crop,
+            "rows": rows, "training": train_rows,
             "command": "python benchmarks/latency.py" + (" --quick" if args.quick else "")}
 
 
 def to_markdown(result: dict) -> str:
     m = result["machine"]
-    lines = [f"Machine: {m['cpu']}, {m['cores']} cores, torch {m['torch']} ({m['threads']} threads), "
-             f"commit {str(m['git_commit'])[:10]}. Command: `{result['command']}`.", "",
+    lines = [f"Machine: {m['cpu_model']}, {m['cpu_cores']} cores, torch {m['torch']} "
+             f"({m['torch_threads']} threads), commit {str(result['git']['commit'])[:10]}. "
+             f"Command: `{result['command']}`.", "",
              "| policy | size | params (M) | passes/chunk | batch/pass | median ms | p90 ms | chunks | x DDPM-100 |",
              "|---|---|---|---|---|---|---|---|---|"]
     for r in result["rows"]:

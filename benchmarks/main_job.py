@@ -25,9 +25,17 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pusht_comparison import REPO_ROOT, git_info, list_checkpoints, machine_info, write_json_atomic  # noqa: E402
-from pusht_eval import EVAL_START_SEED, evaluate_checkpoint  # noqa: E402
+# Offline and quiet, for this process and the main job it runs (set before anything imports huggingface_hub).
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+os.environ.setdefault("WANDB_MODE", "disabled")
+os.environ.setdefault("TQDM_DISABLE", "1")
+
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
+from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS, evaluate_checkpoint  # noqa: E402
+from lerobot_tcfmp.benchmarking.runs import list_checkpoints  # noqa: E402
+from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 
 logger = logging.getLogger("main_job")
 WALL_RE = re.compile(r"main job wall time ([0-9.]+) min")
@@ -59,7 +67,7 @@ def _evaluated_config(saved: dict, reevaluated: bool) -> dict:
     (the state config's current SAMPLER_FIELDS, as examples/pusht_main.sh passes them)."""
     if not reevaluated:
         return saved
-    current = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    current = json.loads(MODE_CONFIGS["state"].read_text())["policy"]
     return {**saved, **{k: current[k] for k in SAMPLER_FIELDS}}
 
 

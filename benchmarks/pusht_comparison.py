@@ -4,8 +4,8 @@ One call = one (method, mode, seed) run:
 1. convert the offline PushT demonstrations once per mode into a cache (`<data-root>/<mode>`; all 206
    episodes; state = `--no-images --environment-state`, image = 96 x 96 frames + agent position);
 2. train with `tcfmp-train` (lerobot-train's flags; K evenly spaced checkpoints, `--save_freq=steps/K`);
-3. evaluate EVERY checkpoint in gym-pusht with LeRobot's eval code (`benchmarks/pusht_eval.py`), same
-   seeds (100000, 100001, ...) for every method;
+3. evaluate EVERY checkpoint in gym-pusht with LeRobot's eval code (`lerobot_tcfmp.benchmarking.pusht`),
+   same seeds (100000, 100001, ...) for every method;
 4. write `<out>/pusht/<mode>/<method>/seed<S>_<host>_<UTC timestamp>.json` atomically; while the
    checkpoints are evaluated, `<same name>.partial.json` holds the numbers so far.
 
@@ -39,17 +39,23 @@ from pathlib import Path
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
-os.environ.setdefault("TQDM_DISABLE", "1")  # per-step rollout bars would drown the log; progress is logged
+os.environ.setdefault("TQDM_DISABLE", "1")  # bars without an explicit disable= stay quiet; progress is logged
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_common import (  # noqa: E402, F401  (git_info, list_checkpoints, machine_info: used by other scripts)
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
+from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
+    METHODS,
+    OBS_TYPES,
+    PROMPTS,
+    PUSHT_EPISODE_LENGTH,
+    SFP_HIDDEN_DIMS,
+    evaluate_checkpoint,
+    method_flags,
+    mode_defaults,
+)
+from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     QUICK_COMMON,
-    REPO_ROOT,
     budget_flags,
-    git_info,
-    list_checkpoints,
-    machine_info,
-    policy_flags,
     result_header,
     run_budget,
     run_name,
@@ -57,55 +63,14 @@ from bench_common import (  # noqa: E402, F401  (git_info, list_checkpoints, mac
     tcfmp_train_command,
     train_and_evaluate,
 )
-from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402, F401  (re-exported for the other scripts)
-from pusht_eval import (  # noqa: E402
-    EVAL_BATCH_SIZE,
-    EVAL_START_SEED,
-    OBS_TYPES,
-    PUSHT_EPISODE_LENGTH,
-    evaluate_checkpoint,
-)
 
 logger = logging.getLogger("pusht_comparison")
 
-PROMPTS = {
-    "tcfmp_p1": "Push the block to goal zone.",
-    "tcfmp_p2": "Push the gray block to goal zone.",
-    "tcfmp_p3": "Push the gray block to goal zone in green.",
-    "tcfmp_p4": "Push the T-shaped gray block to goal zone in green.",
-}
-METHODS = (*PROMPTS, "fmp", "sfp", "diffusion")
-SFP_HIDDEN_DIMS = [512, 512, 512]
-PUSHT_HORIZONS = {"n_obs_steps": 2, "horizon": 16, "n_action_steps": 8}  # SFP and DP (TC-FMP: its config)
-MODE_CONFIGS = {
-    "state": REPO_ROOT / "configs/pusht_state_cpu.json",
-    "image": REPO_ROOT / "configs/pusht_image.json",
-}
 CONVERT_FLAGS = {"state": ["--no-images", "--environment-state"], "image": []}
 PUSHT_EPISODES = 206
 DEFAULT_CHECKPOINTS = 10
 DEFAULT_EVAL_EPISODES = 50
 QUICK = {**QUICK_COMMON, "episodes_converted": 3, "max_episode_steps": 50}
-
-
-def mode_defaults(mode: str) -> dict:
-    """Widths, batch size and steps of the mode's TC-FMP config: the budget every method gets."""
-    cfg = json.loads(MODE_CONFIGS[mode].read_text())
-    return {"down_dims": list(cfg["policy"]["down_dims"]), "batch_size": int(cfg["batch_size"]),
-            "steps": int(cfg["steps"])}
-
-
-def method_flags(
-    method: str, mode: str, down_dims: list[int], diffusion_inference_steps: int | None,
-    sfp_hidden_dims: list[int] = SFP_HIDDEN_DIMS,
-) -> list[str]:
-    """`tcfmp-train` policy flags of a method (everything except data, budget and output)."""
-    if method not in METHODS:
-        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
-    return policy_flags(
-        method, MODE_CONFIGS[mode], down_dims, PUSHT_HORIZONS, diffusion_inference_steps, sfp_hidden_dims,
-        crop_shape=[84, 84] if mode == "image" else None, instruction=PROMPTS.get(method),
-    )
 
 
 def ensure_dataset(data_root: Path, mode: str, episodes: int | None, zarr: Path | None) -> Path:

@@ -1,359 +1,29 @@
-"""Write BENCHMARKS.md from the result files of `benchmarks/pusht_comparison.py` (and friends).
+"""Write BENCHMARKS.md from the result files of the benchmark runners: this script only assembles it.
 
     python benchmarks/report.py [--results benchmarks/results] [--out BENCHMARKS.md] [--include-quick]
 
-Per run (one result file = one method, mode and training seed) and per metric (avg max reward x 100,
-success rate %), over its checkpoints: "mean of 5 best" = mean of the 5 highest checkpoint values (the
-paper's Table I metric; every checkpoint if there are fewer than 5), "best" = the highest. Each metric
-picks its own 5 best checkpoints. Across the seeds of a method: mean ± sample std (ddof = 1) and
-min-max. Rollout time = eval wall time / episodes, averaged over checkpoints and seeds.
-Also renders `<results>/latency.json` (rows of the latency benchmark), embeds
-`<results>/insertion_expert.md`, plots `<results>/return_by_prompt.png`, and writes the insertion
-comparison's Table II section (`report_insertion.py`).
+Sections, in order: the PushT recipe (`report_recipe.py`), the PushT comparison of Table I with its
+return-by-prompt plot (`report_comparison.py`; how runs and seeds are summarised is written there), the
+insertion comparison of Table II (`report_insertion.py`), the inference latency (`<results>/latency.json`,
+`report_latency.py`) and `<results>/insertion_expert.md`, embedded.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
-import statistics
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from report_insertion import insertion_sections  # noqa: E402
-from report_recipe import recipe_sections  # noqa: E402
-from report_stats import TOP_K, difference, load_finished_runs, fmt_set, fmt_spread, spread, top_k_mean, verdict  # noqa: E402
+from report_comparison import comparison_sections, load_results
+from report_insertion import insertion_sections
+from report_latency import latency_table
+from report_recipe import recipe_sections
+
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
+from lerobot_tcfmp.data.atomic import write_text_atomic
 
 logger = logging.getLogger("report")
-
-REPO_ROOT = Path(__file__).resolve().parents[1]
-MODES = ("state", "image")
-MODE_TITLES = {
-    "state": "State-based PushT (16 keypoints + agent position; ours, not in the paper)",
-    "image": "Image-based PushT (96 x 96 RGB + agent position; the paper's setting)",
-}
-METHOD_ORDER = ("diffusion", "fmp", "sfp", "tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4")
-METHOD_LABELS = {
-    "diffusion": "Diffusion Policy (LeRobot `diffusion`)",
-    "fmp": "Flow Matching Policy (FMP)",
-    "sfp": "Streaming Flow Policy",
-    "tcfmp_p1": "TC-FMP, P1",
-    "tcfmp_p2": "TC-FMP, P2",
-    "tcfmp_p3": "TC-FMP, P3",
-    "tcfmp_p4": "TC-FMP, P4",
-}
-NOT_IMPLEMENTED: set[str] = set()
-PROMPTS = {
-    "tcfmp_p1": "Push the block to goal zone.",
-    "tcfmp_p2": "Push the gray block to goal zone.",
-    "tcfmp_p3": "Push the gray block to goal zone in green.",
-    "tcfmp_p4": "Push the T-shaped gray block to goal zone in green.",
-}
-# TC-FMP paper, Table I (PushT, image-based): only the numbers the paper states.
-PAPER_ROWS = [
-    ("Diffusion Policy", "91.8", "96.0", "7 s"),
-    ("Flow Matching Policy", "84.5", "86.6", "4 s"),
-    ("Streaming Flow Policy", "89.5", "91.9", "1 s"),
-    ("TC-FMP, P1-P4 (range over prompts)", "89.2 to 95.9", "91.3 to 100.0", "10 s"),
-]
-PAPER_DP_RETURN = 91.8
-LATENCY_COLUMNS = ("name", "method", "size", "solver", "steps", "passes_per_chunk", "median_ms", "p90_ms",
-                   "ratio_to_ddpm100")
-PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp", "sfp")
-PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP", "sfp": "SFP"}
-# Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
-COMPARISONS = (
-    ("tcfmp_p2", "tcfmp_p1"), ("tcfmp_p3", "tcfmp_p1"), ("tcfmp_p4", "tcfmp_p1"),
-    ("tcfmp_p1", "fmp"), ("tcfmp_p4", "fmp"), ("tcfmp_p4", "sfp"), ("fmp", "diffusion"), ("tcfmp_p4", "diffusion"),
-)
-
-
-# ----------------------------------------------------------------------------------------------- loading
-def load_results(results_dir: Path, include_quick: bool = False) -> list[dict]:
-    """Finished PushT comparison results under `results_dir/pusht/<mode>/<method>/*.json`."""
-    return load_finished_runs(results_dir / "pusht", "*/*/*.json", include_quick)
-
-
-# ------------------------------------------------------------------------------------------------ numbers
-def summarize_run(run: dict) -> dict:
-    """Per-run numbers over the run's checkpoints (rewards x 100, success in %)."""
-    rewards = [100.0 * c["avg_max_reward"] for c in run["checkpoints"]]
-    success = [float(c["pc_success"]) for c in run["checkpoints"]]
-    return {
-        "reward_top5": top_k_mean(rewards),
-        "reward_best": max(rewards),
-        "success_top5": top_k_mean(success),
-        "success_best": max(success),
-        "rollout_s": statistics.fmean(c["eval_ep_s"] for c in run["checkpoints"]),
-        "n_checkpoints": len(rewards),
-        "episodes": run["checkpoints"][0]["n_episodes"],
-    }
-
-
-def aggregate(runs: list[dict]) -> dict:
-    """Numbers of one (mode, method) cell across its runs (one per seed)."""
-    per_run = [summarize_run(r) for r in runs]
-    out = {key: spread([s[key] for s in per_run]) for key in
-           ("reward_top5", "reward_best", "success_top5", "success_best", "rollout_s")}
-    out["seeds"] = sorted({r["seed"] for r in runs})
-    out["n_runs"] = len(runs)
-    out["steps"] = sorted({r["steps"] for r in runs})
-    out["n_checkpoints"] = sorted({s["n_checkpoints"] for s in per_run})
-    out["episodes"] = sorted({s["episodes"] for r, s in zip(runs, per_run)})
-    out["batch_size"] = sorted({r["batch_size"] for r in runs})
-    out["samplers"] = sorted({sampler_description(r) for r in runs})
-    out["quick"] = any(r.get("quick") for r in runs)
-    out["episode_steps"] = sorted({r.get("eval", {}).get("max_episode_steps", 300) for r in runs})
-    out["data_episodes"] = sorted({r.get("data", {}).get("episodes") for r in runs} - {None})
-    return out
-
-
-def sampler_description(run: dict) -> str:
-    cfg = run.get("policy_config", {})
-    if cfg.get("type") == "diffusion":
-        scheduler = cfg.get("noise_scheduler_type", "DDPM")
-        steps = cfg.get("num_inference_steps") or cfg.get("num_train_timesteps")
-        return f"{scheduler}-{steps}"
-    if cfg.get("type") == "sfp":
-        return (f"Euler, {cfg.get('n_action_steps')} x {cfg.get('integration_steps_per_action')} steps "
-                f"(1 per streamed action), sigma0={cfg.get('sigma0')}, k={cfg.get('stabilization_gain')}")
-    if cfg.get("type") == "tcfmp":
-        text = f"CFG w={cfg.get('guidance_scale')}" if cfg.get("use_text") else "no text"
-        return f"{cfg.get('solver')} {cfg.get('num_inference_steps')} steps, {text}"
-    return str(cfg.get("type", "?"))
-
-
-def comparison_table(cells: dict[str, dict]) -> list[str]:
-    """Pairwise differences behind the paper's claims, against the spread over training seeds."""
-    rows = []
-    for a, b in COMPARISONS:
-        if a not in cells or b not in cells:
-            continue
-        r = difference(cells[a]["reward_top5"], cells[b]["reward_top5"])
-        sc = difference(cells[a]["success_top5"], cells[b]["success_top5"])
-        rb = difference(cells[a]["reward_best"], cells[b]["reward_best"])
-        se = "" if r["se"] is None else f"{r['se']:.1f}"
-        sse = "" if sc["se"] is None else f" ± {sc['se']:.1f}"
-        bse = "" if rb["se"] is None else f" ± {rb['se']:.1f}"
-        rows.append(f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
-                    f"{verdict(r)} | {rb['diff']:+.1f}{bse} ({verdict(rb)}) | {sc['diff']:+.1f}{sse} |")
-    if not rows:
-        return []
-    return ["", "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
-            "error of the difference of the two seed means; 'within the spread' = less than 2 SE):", "",
-            "| comparison | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
-            "success % ± SE |", "|---|---|---|---|---|---|",
-            *rows]
-
-
-def episode_note(cell: dict) -> str:
-    """Flags rollouts shorter than gym-pusht's 300-step episodes (only --quick runs use them)."""
-    return "" if cell["episode_steps"] == [300] else f" ({fmt_set(cell['episode_steps'])}-step episodes)"
-
-
-# ----------------------------------------------------------------------------------------------- markdown
-def reproduce_command(runs: list[dict]) -> str:
-    """A run's recorded command with its seed generalised to S."""
-    cmd = list(runs[0].get("command") or [])
-    for i, tok in enumerate(cmd):
-        if tok == "--seed" and i + 1 < len(cmd):
-            cmd[i + 1] = "S"
-        elif tok.startswith("--seed="):
-            cmd[i] = "--seed=S"
-    return " ".join(_quote(t) for t in cmd)
-
-
-def _quote(token: str) -> str:
-    return f"'{token}'" if any(c in token for c in " []\"") else token
-
-
-def by_budget(by_method: dict[str, list[dict]]) -> dict[int, dict[str, list[dict]]]:
-    """Split a mode's runs by training steps: one comparison table per budget, the largest first."""
-    out: dict[int, dict[str, list[dict]]] = {}
-    for method, runs in by_method.items():
-        for run in runs:
-            out.setdefault(int(run["steps"]), {}).setdefault(method, []).append(run)
-    return dict(sorted(out.items(), reverse=True))
-
-
-def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "") -> list[str]:
-    lines = [f"## {MODE_TITLES[mode]}{title_suffix}", ""]
-    cells = {m: aggregate(runs) for m, runs in by_method.items()}
-    if any(c["quick"] for c in cells.values()):
-        lines += ["**Includes `--quick` smoke-test results (a few training steps): not a benchmark.**", ""]
-    lines += [
-        "| Method | seeds | steps | checkpoints x rollouts | avg max reward x100, mean of 5 best | "
-        "avg max reward x100, best checkpoint | success %, mean of 5 best | success %, best checkpoint | "
-        "rollout s / episode | sampler |",
-        "|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    methods = [m for m in METHOD_ORDER] + sorted(set(by_method) - set(METHOD_ORDER))
-    few_checkpoints = False
-    for method in methods:
-        label = METHOD_LABELS.get(method, method)
-        if method not in cells:
-            status = "not implemented" if method in NOT_IMPLEMENTED else "not run"
-            lines.append(f"| {label} | {status} | | | | | | | | |")
-            continue
-        c = cells[method]
-        few_checkpoints |= min(c["n_checkpoints"]) < TOP_K
-        lines.append(
-            f"| {label} | {c['n_runs']} ({', '.join(str(s) for s in c['seeds'])}) | {fmt_set(c['steps'])} | "
-            f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])}{episode_note(c)} | "
-            f"{fmt_spread(c['reward_top5'])} | "
-            f"{fmt_spread(c['reward_best'])} | {fmt_spread(c['success_top5'])} | "
-            f"{fmt_spread(c['success_best'])} | {fmt_spread(c['rollout_s'], 2)} | "
-            f"{'; '.join(c['samplers'])} |"
-        )
-    lines += [
-        "",
-        "Cells: mean over training seeds ± sample std (min-max). Per seed, 'mean of 5 best' averages the "
-        "5 highest of its evenly spaced checkpoints (each metric ranks the checkpoints itself) and 'best' "
-        "is the highest; avg max reward = mean over rollouts of the episode's highest reward "
-        "(coverage / 0.95, clipped to 1), success = coverage > 0.95. Every checkpoint of every method "
-        "is rolled out from the same gym-pusht seeds (100000, 100001, ...). Rollout time = eval wall time / "
-        "episodes (10 envs stepped together, on the machine recorded in each result file).",
-    ]
-    if few_checkpoints:
-        lines += ["", f"Some runs have fewer than {TOP_K} checkpoints: their 'mean of 5 best' is the mean of "
-                  "all their checkpoints."]
-    data = sorted({e for c in cells.values() for e in c["data_episodes"]})
-    if data:
-        lines += ["", "Training data: the PushT human demonstrations (pusht_cchi_v7_replay), "
-                  f"{fmt_set(data)} episodes (206 = all of them, as LeRobot trains; the Diffusion Policy "
-                  "paper used the first 90)."]
-    lines += comparison_table(cells)
-    lines += settings_table(by_method, methods)
-    lines += ["", "Paper reference, TC-FMP paper Table I (image-based PushT; 1 seed x 10 rollouts per "
-              "checkpoint, mean of the 5 best of 10 checkpoints):", "",
-              "| Method (paper) | avg return x100, mean of 5 best | best | rollout time |",
-              "|---|---|---|---|"]
-    lines += [f"| {name} | {avg} | {best} | {t} |" for name, avg, best, t in PAPER_ROWS]
-    lines += ["", "Only the numbers the paper states are quoted (for TC-FMP the lowest and highest prompt). "
-              "The paper's P2 and P3 rows give a mean of the 5 best above the best checkpoint, which cannot "
-              "happen for one set of checkpoints; its rollout times are quoted as printed."]
-    lines += ["", "Reproduce:", "", "```bash"]
-    if mode == "state":
-        budget = {key: sorted({v for c in cells.values() for v in c[field]})
-                  for key, field in (("STEPS", "steps"), ("CHECKPOINTS", "n_checkpoints"), ("EPISODES", "episodes"))}
-        prefix = "".join(f"{k}={v[0]} " for k, v in budget.items() if len(v) == 1)
-        lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
-    for method in methods:
-        if method in by_method:
-            lines.append(f"{reproduce_command(by_method[method])}   # S = "
-                         f"{', '.join(str(s) for s in cells[method]['seeds'])}")
-        elif method not in NOT_IMPLEMENTED:
-            lines.append(f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S"
-                         "   # not run yet")
-    lines.append(f"python benchmarks/report.py --results {results_arg}")
-    lines += ["```", ""]
-    return lines
-
-
-def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list[str]:
-    """Training settings read from each run's checkpoint (optimiser presets differ between policies)."""
-    rows = []
-    for method in methods:
-        groups: dict[tuple[str, ...], set[int]] = {}
-        for r in by_method.get(method, []):
-            recorded = groups.setdefault(_settings(r), set())
-            if r.get("params"):
-                recorded.add(int(r["params"]))
-        for settings, params in sorted(groups.items()):
-            count = "/".join(f"{n / 1e6:.2f} M" for n in sorted(params)) if params else "not recorded"
-            rows.append(f"| {METHOD_LABELS.get(method, method)} | {settings[0]} | {count} | "
-                        + " | ".join(settings[1:]) + " |")
-    if not rows:
-        return []
-    return ["", "Training settings (from the checkpoints' config.json / train_config.json):", "",
-            "| Method | network widths | parameters | batch | optimiser | lr | betas | weight decay | grad clip | "
-            "scheduler | EMA | train data episodes |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows,
-            "", "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
-            "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
-            "not in it); 'not recorded' only where no result file of the row has the count (added after the first runs)."]
-
-
-def _settings(run: dict) -> tuple[str, ...]:
-    opt = run.get("optimizer") or {}
-    sch = run.get("scheduler") or {}
-    cfg = run.get("policy_config", {})
-    scheduler = f"{sch.get('name') or sch.get('type', '?')}, {sch.get('num_warmup_steps', '?')} warm-up"
-    widths = cfg.get("hidden_dims") if cfg.get("type") == "sfp" else cfg.get("down_dims")
-    return (
-        str(widths), str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
-        str(opt.get("betas")), str(opt.get("weight_decay")), str(opt.get("grad_clip_norm")), scheduler,
-        "yes" if cfg.get("use_ema") else "no", str(run.get("data", {}).get("episodes")),
-    )
-
-
-def latency_table(path: Path) -> list[str]:
-    try:
-        data = json.loads(path.read_text())
-    except (OSError, json.JSONDecodeError) as err:
-        return ["## Inference latency", "", f"`{path.name}` could not be read: {err}", ""]
-    rows = data.get("rows", []) if isinstance(data, dict) else data
-    rows = [r for r in rows if isinstance(r, dict)]
-    lines = ["## Inference latency", ""]
-    if isinstance(data, dict):
-        for key in ("command", "machine", "description"):
-            if key in data:
-                value = data[key] if isinstance(data[key], str) else json.dumps(data[key])
-                lines += [f"{key}: `{value}`", ""]
-    if not rows:
-        return [*lines, "No rows.", ""]
-    cols = [c for c in LATENCY_COLUMNS if any(c in r for r in rows)]
-    cols += [c for r in rows for c in r if c not in cols and not isinstance(r[c], (dict, list))]
-    cols = list(dict.fromkeys(cols))
-
-    def cell(v) -> str:
-        if v is None:
-            return ""
-        if isinstance(v, float):
-            return f"{v:.3g}" if abs(v) < 1 else f"{v:.2f}"
-        return str(v)
-
-    lines += ["| " + " | ".join(cols) + " |", "|" + "---|" * len(cols)]
-    lines += ["| " + " | ".join(cell(r.get(c)) for c in cols) + " |" for r in rows]
-    lines += ["", f"From `{path.as_posix()}` (written by `benchmarks/latency.py`).", ""]
-    lines += latency_ratios(rows)
-    training = data.get("training") if isinstance(data, dict) else None
-    if training:
-        lines += ["Training throughput (same run, image config, random batch already in memory; median of the timed "
-                  "forward + backward + AdamW steps after one warm-up step):",
-                  "", "| method | down_dims | batch | s / step | samples / s |", "|---|---|---|---|---|"]
-        lines += [f"| {t.get('method')} | {t.get('down_dims')} | {t.get('batch_size')} | "
-                  f"{t.get('step_s', float('nan')):.2f} | {t.get('samples_per_s', float('nan')):.1f} |"
-                  for t in training]
-        lines.append("")
-    return lines
-
-
-def latency_ratios(rows: list[dict]) -> list[str]:
-    """TC-FMP (Heun + CFG) per-chunk time against DDPM-100 and against FMP Euler at equal steps."""
-    out = []
-    for size in dict.fromkeys(r.get("size") for r in rows if r.get("size")):
-        sized = [r for r in rows if r.get("size") == size and "median_ms" in r]
-        ddpm = next((r for r in sized if r.get("method") == "diffusion" and r.get("steps") == 100), None)
-        fmp = {r["steps"]: r for r in sized if r.get("method") == "fmp"}
-        for r in sized:
-            if r.get("method") != "tcfmp" or r.get("solver") != "heun":
-                continue
-            ref = fmp.get(r.get("steps"))
-            out.append(
-                f"| {size} | {r['name']} | {r['median_ms']:.1f} | "
-                + (f"{r['median_ms'] / ddpm['median_ms']:.3f}" if ddpm else "not measured") + " | "
-                + (f"{ref['median_ms']:.1f} | {r['median_ms'] / ref['median_ms']:.2f}" if ref
-                   else "not measured | not measured") + " |")
-    if not out:
-        return []
-    return ["TC-FMP per-chunk median against Diffusion Policy DDPM-100 and FMP Euler with the same number "
-            "of steps, same size, same run:", "",
-            "| size | TC-FMP | median ms | x DDPM-100 | FMP Euler, same steps, ms | x FMP |",
-            "|---|---|---|---|---|---|", *out, ""]
 
 
 def embedded_markdown(path: Path, title: str) -> list[str]:
@@ -363,55 +33,8 @@ def embedded_markdown(path: Path, title: str) -> list[str]:
     return [f"## {title}", "", f"(embedded from `{path.as_posix()}`)", "", *text, ""]
 
 
-# ---------------------------------------------------------------------------------------------------- plot
-def plot_returns(cells: dict[str, dict[str, dict]], path: Path) -> None:
-    """Mean of 5 best avg max reward x100 (mean ± std over seeds) for P1-P4 and FMP; DP as lines."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(MODES), figsize=(5.5 * len(MODES), 4.5), squeeze=False)
-    for ax, mode in zip(axes[0], MODES):
-        mode_cells = cells.get(mode, {})
-        xs = range(len(PLOT_METHODS))
-        means = [mode_cells[m]["reward_top5"]["mean"] if m in mode_cells else 0.0 for m in PLOT_METHODS]
-        stds = [(mode_cells[m]["reward_top5"]["std"] or 0.0) if m in mode_cells else 0.0
-                for m in PLOT_METHODS]
-        colors = ["tab:blue"] * 4 + ["tab:orange", "tab:purple"]
-        ax.bar(xs, means, yerr=stds, capsize=4, color=colors)
-        for x, m in zip(xs, PLOT_METHODS):  # one dot per training seed
-            if m in mode_cells:
-                values = mode_cells[m]["reward_top5"]["values"]
-                ax.scatter([x] * len(values), values, color="black", s=12, zorder=3)
-        for x, m in zip(xs, PLOT_METHODS):
-            if m not in mode_cells:
-                ax.text(x, 2, "not run", ha="center", va="bottom", rotation=90, fontsize=8)
-        if "diffusion" in mode_cells:
-            dp = mode_cells["diffusion"]["reward_top5"]["mean"]
-            ax.axhline(dp, color="tab:green", linestyle="-", label=f"DP, ours ({dp:.1f})")
-        ax.axhline(PAPER_DP_RETURN, color="tab:gray", linestyle="--",
-                   label=f"DP, paper image ({PAPER_DP_RETURN})")
-        ax.set_xticks(list(xs), [PLOT_LABELS[m] for m in PLOT_METHODS])
-        ax.set_ylim(0, 105)
-        ax.set_ylabel("avg max reward x100, mean of 5 best checkpoints")
-        title = mode + (" (ours, not in the paper)" if mode == "state" else "")
-        if any(c["quick"] for c in mode_cells.values()):
-            title += "\nincludes --quick smoke tests"
-        ax.set_title(title if mode_cells else f"{title}: not run")
-        ax.legend(loc="upper center", bbox_to_anchor=(0.5, -0.1), ncol=2, fontsize=8, frameon=False)
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=120)
-    plt.close(fig)
-
-
-# ---------------------------------------------------------------------------------------------------- main
 def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot: Path | None = None) -> str:
     runs = load_results(results_dir, include_quick)
-    grouped: dict[str, dict[str, list[dict]]] = {}
-    for run in runs:
-        grouped.setdefault(run["mode"], {}).setdefault(run["method"], []).append(run)
     plot = plot or results_dir / "return_by_prompt.png"
     results_arg = os.path.relpath(results_dir, REPO_ROOT) if results_dir.is_absolute() else str(results_dir)
     if results_arg.startswith(".."):
@@ -422,25 +45,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     lines = ["# Benchmarks", "", f"Generated by `{cmd}` from {len(runs)} result files"
              + (" (quick smoke-test results included)" if include_quick else "") + ".", ""]
     lines += recipe_sections(results_dir, out)
-    lines += ["# PushT comparison (TC-FMP paper, Table I)", "",
-              "Each method trains on the same data with the same steps, batch size and seeds; every "
-              "checkpoint is evaluated in gym-pusht through LeRobot's eval code "
-              "(`benchmarks/pusht_comparison.py`). Prompts: "
-              + "; ".join(f"{METHOD_LABELS[m].split(', ')[1]} \"{p}\"" for m, p in PROMPTS.items()) + ".", ""]
-    plotted: dict[str, dict[str, list[dict]]] = {}
-    for mode in MODES:
-        budgets = by_budget(grouped.get(mode, {}))
-        if not budgets:
-            lines += mode_table(mode, {}, results_arg)
-        for i, (steps, methods) in enumerate(budgets.items()):
-            early = " (early training)" if i > 0 else ""
-            lines += mode_table(mode, methods, results_arg, f", {steps} training steps{early}")
-        if budgets:
-            plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
-    cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
-    plot_returns(cells, plot)
-    lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
-              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.", ""]
+    lines += comparison_sections(runs, results_arg, plot, out)
     lines += insertion_sections(results_dir, out, include_quick)
     latency = results_dir / "latency.json"
     if latency.is_file():
@@ -449,10 +54,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     if expert.is_file():
         lines += embedded_markdown(expert, "Bimanual insertion: scripted expert")
     text = "\n".join(lines).rstrip() + "\n"
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}")
-    tmp.write_text(text)
-    os.replace(tmp, out)
+    write_text_atomic(out, text)
     logger.info("Wrote %s (%d result files) and %s", out, len(runs), plot)
     return text
 

@@ -13,17 +13,22 @@ from __future__ import annotations
 import json
 import os
 import statistics
-import sys
 from pathlib import Path
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from insertion_reference import normalised_return  # noqa: E402
-from report_stats import difference, fmt_set, load_finished_runs, fmt_spread, spread, top_k_mean, verdict  # noqa: E402
+from report_stats import (
+    METHOD_LABELS,
+    METHOD_ORDER,
+    difference,
+    fmt_set,
+    fmt_spread,
+    load_finished_runs,
+    spread,
+    top_k_mean,
+    verdict,
+)
 
-NOISES = ("low", "high")
-METHOD_ORDER = ("diffusion", "fmp", "sfp", "tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4")
-METHOD_LABELS = {"diffusion": "Diffusion Policy (LeRobot `diffusion`)", "fmp": "Flow Matching Policy (FMP)",
-                 "sfp": "Streaming Flow Policy", **{f"tcfmp_p{i}": f"TC-FMP, P{i}" for i in range(1, 5)}}
+from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
+
 METRICS = ("success", "normalised", "return")
 # The differences the issue asks for (first minus second).
 COMPARISONS = (("tcfmp_p4", "tcfmp_p1"), ("tcfmp_p1", "fmp"), ("tcfmp_p1", "diffusion"), ("sfp", "tcfmp_p1"))

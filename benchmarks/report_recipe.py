@@ -20,6 +20,8 @@ import statistics
 import sys
 from pathlib import Path
 
+from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS
+
 logger = logging.getLogger(__name__)
 
 SOLVER_LABELS = {"euler": "Euler", "heun": "Heun (paper)", "heun_final_euler": "Heun, final step Euler",
@@ -227,7 +229,7 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
         return lines + ["Not run yet.", ""]
     lines += ["Every saved checkpoint of the main job rolled out with the saved sampler (one cosine schedule, so an "
               "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
-              "per step. Rolled out in-process (`benchmarks/pusht_eval.py`, 50 envs at a time), so the last "
+              "per step. Rolled out in-process (`lerobot_tcfmp.benchmarking.pusht`, 50 envs at a time), so the last "
               "checkpoint's numbers differ from the main job's lerobot-eval run (10 envs at a time) by the "
               "sampling noise alone.", "", "| recipe | training seed | step | training min | success % | avg max reward |",
               "|---|---|---|---|---|---|"]
@@ -319,7 +321,7 @@ def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str |
 def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None = None) -> list[str]:
     recipe_dir = results_dir / "recipe"
     by_recipe = _load_recipes(recipe_dir / "main_job")
-    config_path = config_path or Path(__file__).resolve().parents[1] / "configs" / "pusht_state_cpu.json"
+    config_path = config_path or MODE_CONFIGS["state"]
     md_dir = md_path.parent
     lines = ["# PushT recipe (state mode, 2 CPU cores)", ""]
     lines += main_job_section(by_recipe, default_recipe(by_recipe, config_path))

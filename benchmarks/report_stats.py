@@ -1,4 +1,5 @@
-"""Statistics shared by the benchmark reports (`report.py`, `report_insertion.py`).
+"""Statistics and method labels shared by the benchmark report's sections (`report_comparison.py`,
+`report_insertion.py`).
 
 "mean of 5 best" = mean of the 5 highest checkpoint values (the TC-FMP paper's metric; every checkpoint
 if there are fewer); across training seeds: mean ± sample std (ddof = 1) and min-max; differences of two
@@ -15,6 +16,17 @@ from pathlib import Path
 logger = logging.getLogger("report")
 
 TOP_K = 5
+# The methods of both comparisons (Table I and II), in table order, and their row labels.
+METHOD_ORDER = ("diffusion", "fmp", "sfp", "tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4")
+METHOD_LABELS = {
+    "diffusion": "Diffusion Policy (LeRobot `diffusion`)",
+    "fmp": "Flow Matching Policy (FMP)",
+    "sfp": "Streaming Flow Policy",
+    "tcfmp_p1": "TC-FMP, P1",
+    "tcfmp_p2": "TC-FMP, P2",
+    "tcfmp_p3": "TC-FMP, P3",
+    "tcfmp_p4": "TC-FMP, P4",
+}
 
 
 def load_finished_runs(folder: Path, pattern: str, include_quick: bool = False) -> list[dict]:

@@ -26,10 +26,10 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from pusht_comparison import git_info, machine_info, write_json_atomic  # noqa: E402
-from pusht_eval import EVAL_START_SEED, evaluate_checkpoint  # noqa: E402
-
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info  # noqa: E402
+from lerobot_tcfmp.benchmarking.pusht import evaluate_checkpoint  # noqa: E402
+from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations  # noqa: E402
 
 logger = logging.getLogger("sampler_sweep")

@@ -26,10 +26,10 @@ from lerobot_tcfmp.modeling_tcfmp import TCFMPModel
 
 from lerobot_tcfmp.data.atomic import write_json_atomic
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-from bench_common import REPO_ROOT, git_info, machine_info  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
+from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS
 
-MAIN_JOB_CONFIG = REPO_ROOT / "configs" / "pusht_state_cpu.json"
+MAIN_JOB_CONFIG = MODE_CONFIGS["state"]
 
 VARIANTS = {  # name: (fused AdamW, foreach gradient clipping)
     "adamw_default+clip_default": (False, None),

@@ -7,7 +7,7 @@ One call = one (method, training seed) run, state mode:
 2. train with `tcfmp-train` (configs/pusht_state_cpu.json, the instruction = each frame's task), K evenly
    spaced checkpoints (default 1, the last); a finished training run is reused;
 3. roll every checkpoint out in `lerobot_tcfmp/PushTGoal-v0` through LeRobot's eval code
-   (`benchmarks/pusht_eval.py`), for each goal env and each instruction kind, on seeds 100000...:
+   (`lerobot_tcfmp.benchmarking.pusht`), for each goal env and each instruction kind, on seeds 100000...:
    - `matching`: the env's goal's training instruction; `swapped`: the other goal's;
    - `paraphrase<i>`: `goals.PARAPHRASES` of the env's goal, never seen in training;
    - `empty`: "" (the null text condition; no guidance, so evaluated once);
@@ -46,7 +46,16 @@ os.environ.setdefault("TQDM_DISABLE", "1")
 import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
-sys.path.insert(0, str(Path(__file__).resolve().parent))
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
+from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
+    MODE_CONFIGS,
+    PUSHT_EPISODE_LENGTH,
+    evaluate_checkpoint,
+    method_flags,
+    mode_defaults,
+)
+from lerobot_tcfmp.benchmarking.runs import dims_flag, list_checkpoints, tcfmp_train_command  # noqa: E402
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 from lerobot_tcfmp.envs.pusht_goal.goals import (  # noqa: E402
     GOAL_NAMES,
@@ -55,21 +64,9 @@ from lerobot_tcfmp.envs.pusht_goal.goals import (  # noqa: E402
     PARAPHRASES,
     other_goal,
 )
-from bench_common import dims_flag  # noqa: E402
-from pusht_comparison import (  # noqa: E402
-    MODE_CONFIGS,
-    git_info,
-    list_checkpoints,
-    machine_info,
-    method_flags,
-    mode_defaults,
-    tcfmp_train_command,
-)
-from pusht_eval import EVAL_BATCH_SIZE, EVAL_START_SEED, PUSHT_EPISODE_LENGTH, evaluate_checkpoint  # noqa: E402
 
 logger = logging.getLogger("two_goal")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 METHODS = ("tcfmp", "fmp")
 GUIDANCE = (1.0, 2.0, 3.0, 5.0)
 DEFAULT_EPISODES = 100  # per goal, per instruction, per checkpoint

@@ -15,12 +15,11 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tcfmp.benchmarking.insertion import normalised_return
+
 REPO_ROOT = Path(__file__).resolve().parents[2]
 BENCH = REPO_ROOT / "benchmarks"
 P2 = "Insert the white dynamic adapter into the black stationary adapter."
-
-sys.path.insert(0, str(BENCH))
-import insertion_reference  # noqa: E402
 
 
 def _env() -> dict:
@@ -107,11 +106,11 @@ def test_quick_reference_and_normalised_return(bench):
     assert ref["expert"]["mean_return"] > ref["do_nothing"]["mean_return"]
     zero, best = ref["do_nothing"]["returns"], ref["expert"]["returns"]
     seeds = ref["seeds"]
-    assert math.isclose(insertion_reference.normalised_return(zero, seeds, ref), 0.0, abs_tol=1e-9)
-    assert math.isclose(insertion_reference.normalised_return(best, seeds, ref), 100.0)
+    assert math.isclose(normalised_return(zero, seeds, ref), 0.0, abs_tol=1e-9)
+    assert math.isclose(normalised_return(best, seeds, ref), 100.0)
     half = [(a + b) / 2 for a, b in zip(zero, best)]
-    assert math.isclose(insertion_reference.normalised_return(half, seeds, ref), 50.0)
-    assert insertion_reference.normalised_return(zero, [5, 6], ref) is None  # seeds the reference lacks
+    assert math.isclose(normalised_return(half, seeds, ref), 50.0)
+    assert normalised_return(zero, [5, 6], ref) is None  # seeds the reference lacks
 
 
 def test_report_renders_table_ii(bench, tmp_path):
@@ -128,7 +127,7 @@ def test_report_renders_table_ii(bench, tmp_path):
     # The normalised return printed for P2 is the mean over its (2 < 5) checkpoints, against the reference.
     r = json.loads(bench["tcfmp_p2"].read_text())
     ref = json.loads(bench["reference"].read_text())
-    expected = sum(insertion_reference.normalised_return(c["sum_rewards"], c["seeds"], ref)
+    expected = sum(normalised_return(c["sum_rewards"], c["seeds"], ref)
                    for c in r["checkpoints"]) / 2
     assert f"| {expected:.1f} (1 seed) |" in rows["TC-FMP, P2"]
     assert "Normalised return not measured" in high and high.count("| not run |") >= 7

@@ -21,13 +21,16 @@ SWEEP = REPO_ROOT / "benchmarks" / "sweep.sh"
 QUICK_METHODS = ("tcfmp_p1", "fmp", "sfp", "diffusion")
 P1 = "Push the block to goal zone."
 
-sys.path.insert(0, str(REPO_ROOT / "benchmarks"))
-import report as report_module  # noqa: E402
+sys.path.insert(0, str(REPO_ROOT / "benchmarks"))  # the report's sections, beside report.py
+import report_comparison  # noqa: E402
+import report_latency  # noqa: E402
+import report_stats  # noqa: E402
 
 
 def _env() -> dict:
+    """Offline, and this checkout's package first (the scripts import `lerobot_tcfmp.benchmarking`)."""
     env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
-    env.pop("PYTHONPATH", None)
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
     return env
 
 
@@ -197,14 +200,14 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
 
 
 def test_report_statistics():
-    assert report_module.top_k_mean([1, 2, 3]) == 2  # fewer than 5: mean of all
-    assert report_module.top_k_mean([0, 10, 9, 8, 7, 6, 1]) == 8  # mean of the 5 highest
+    assert report_stats.top_k_mean([1, 2, 3]) == 2  # fewer than 5: mean of all
+    assert report_stats.top_k_mean([0, 10, 9, 8, 7, 6, 1]) == 8  # mean of the 5 highest
     runs = []
     for seed, values in enumerate(([0.5, 0.9, 0.7], [0.6, 0.8, 1.0])):
         runs.append({"seed": seed, "steps": 6, "batch_size": 8, "policy_config": {"type": "tcfmp"},
                      "checkpoints": [{"avg_max_reward": v, "pc_success": 100 * v, "eval_ep_s": 1.0,
                                       "n_episodes": 10} for v in values]})
-    cell = report_module.aggregate(runs)
+    cell = report_comparison.aggregate(runs)
     assert math.isclose(cell["reward_top5"]["mean"], (70 + 80) / 2)
     assert math.isclose(cell["reward_best"]["mean"], (90 + 100) / 2)
     assert math.isclose(cell["reward_best"]["std"], math.sqrt(50))  # sample std of 90, 100
@@ -237,16 +240,16 @@ def test_sweep_skips_finished_runs(tmp_path):
 def test_report_differences_against_spread():
     a = {"mean": 60.0, "std": 3.0, "n": 3, "min": 57.0, "max": 63.0}
     b = {"mean": 50.0, "std": 4.0, "n": 3, "min": 46.0, "max": 54.0}
-    d = report_module.difference(a, b)
+    d = report_stats.difference(a, b)
     assert math.isclose(d["diff"], 10.0)
     assert math.isclose(d["se"], math.sqrt(9 / 3 + 16 / 3))  # Welch standard error of the difference
-    assert report_module.verdict(d).startswith("higher")
-    assert report_module.verdict(report_module.difference(b, a)).startswith("lower")
+    assert report_stats.verdict(d).startswith("higher")
+    assert report_stats.verdict(report_stats.difference(b, a)).startswith("lower")
     close = dict(a, mean=52.0)
-    assert report_module.verdict(report_module.difference(close, b)).startswith("within the spread")
+    assert report_stats.verdict(report_stats.difference(close, b)).startswith("within the spread")
     one_seed = {"mean": 60.0, "std": None, "n": 1, "min": 60.0, "max": 60.0}
-    assert report_module.difference(one_seed, b)["se"] is None
-    assert "not measured" in report_module.verdict(report_module.difference(one_seed, b))
+    assert report_stats.difference(one_seed, b)["se"] is None
+    assert "not measured" in report_stats.verdict(report_stats.difference(one_seed, b))
 
 
 def test_report_latency_ratios():
@@ -258,7 +261,7 @@ def test_report_latency_ratios():
         {"name": "TC-FMP Heun-3", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 3,
          "median_ms": 70.0},
     ]
-    lines = report_module.latency_ratios(rows)
+    lines = report_latency.latency_ratios(rows)
     assert "| ours | TC-FMP Heun-2 | 50.0 | 0.100 | 20.0 | 2.50 |" in lines
     assert "| ours | TC-FMP Heun-3 | 70.0 | 0.140 | not measured | not measured |" in lines
 

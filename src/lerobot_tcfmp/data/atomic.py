@@ -1,5 +1,5 @@
-"""All-or-nothing writing (datasets of the converters, JSON result files), and the converters' refusal
-of non-finite source data.
+"""All-or-nothing writing (datasets of the converters, JSON result files, BENCHMARKS.md), and the
+converters' refusal of non-finite source data.
 
 A LeRobotDataset written in place and interrupted (Ctrl-C, SIGTERM, an error) leaves a root that
 looks complete (`finalize()` rewrote `meta/info.json` with fewer episodes) or is corrupt (a parquet
@@ -23,12 +23,17 @@ import numpy as np
 logger = logging.getLogger(__name__)
 
 
-def write_json_atomic(path: Path, obj: dict) -> None:
-    """Write `obj` as JSON to `path` through a temporary sibling and a rename: never a half-written file."""
+def write_text_atomic(path: Path, text: str) -> None:
+    """Write `text` to `path` through a temporary sibling and a rename: never a half-written file."""
     path.parent.mkdir(parents=True, exist_ok=True)
     tmp = path.with_name(f".{path.name}.tmp{os.getpid()}")
-    tmp.write_text(json.dumps(obj, indent=2) + "\n")
+    tmp.write_text(text)
     os.replace(tmp, path)
+
+
+def write_json_atomic(path: Path, obj: dict) -> None:
+    """Write `obj` as indented JSON to `path`, atomically (`write_text_atomic`)."""
+    write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
 
 
 def partial_root(root: Path) -> Path:

@@ -4,8 +4,10 @@ Built the way `lerobot.scripts.lerobot_eval.eval_main` builds its run (make_env 
 make_pre_post_processors with the device / rename overrides -> make_env_pre_post_processors ->
 `eval_policy_all` under `torch.no_grad()`), minus videos and the output directory: no episode is
 rendered. The envs are a SyncVectorEnv (`use_async_envs=False`) and rollouts are seeded
-`start_seed, start_seed + 1, ...`, so every checkpoint of every method starts from the same states.
-Used by `pusht_eval.py` (gym-pusht) and `insertion_comparison.py` (bimanual insertion).
+`start_seed, start_seed + 1, ...` (`EVAL_START_SEED` in every benchmark), so every checkpoint of every
+method starts from the same states. LeRobot's rollout shows its per-step tqdm bars on stderr, as
+lerobot-eval does. Used by `pusht.py` (gym-pusht, two-goal PushT) and `benchmarks/insertion_comparison.py`
+(bimanual insertion).
 """
 
 from __future__ import annotations
@@ -16,24 +18,8 @@ from pathlib import Path
 
 logger = logging.getLogger(__name__)
 
-
-def _silence_eval_progress_bars() -> None:
-    """Hide lerobot_eval's per-step tqdm bars (`disable=inside_slurm()` is explicit: TQDM_DISABLE is ignored).
-
-    Display only: `trange` still yields the same range. Per-checkpoint progress is logged instead.
-    """
-    import tqdm
-    from lerobot.scripts import lerobot_eval
-
-    if getattr(lerobot_eval.trange, "_silenced", False):
-        return
-
-    def quiet_trange(*args, **kwargs):
-        kwargs["disable"] = True
-        return tqdm.trange(*args, **kwargs)
-
-    quiet_trange._silenced = True
-    lerobot_eval.trange = quiet_trange
+EVAL_START_SEED = 100_000  # the first evaluation seed of every benchmark
+EVAL_BATCH_SIZE = 10  # envs stepped together
 
 
 def evaluate_in_env(
@@ -44,7 +30,6 @@ def evaluate_in_env(
     batch_size: int,
     start_seed: int,
     device: str = "cpu",
-    progress: bool = False,
     policy_overrides: dict | None = None,
     make_envs=None,
 ) -> dict:
@@ -68,8 +53,6 @@ def evaluate_in_env(
     from lerobot.utils.random_utils import set_seed
 
     register_third_party_plugins()
-    if not progress:
-        _silence_eval_progress_bars()
     pretrained_dir = Path(pretrained_dir)
     t_load = time.perf_counter()
     batch_size = max(1, min(batch_size, n_episodes))

@@ -1,4 +1,5 @@
-"""Bookkeeping shared by the benchmark runners (`pusht_comparison.py`, `insertion_comparison.py`).
+"""A benchmark run (`benchmarks/pusht_comparison.py`, `benchmarks/insertion_comparison.py`): its budget, its
+`tcfmp-train` command and its result file.
 
 One run = train with `tcfmp-train` into K evenly spaced checkpoints, evaluate every checkpoint, and write
 one result file with the config, seed, machine, commit and per-checkpoint numbers:
@@ -10,8 +11,6 @@ from __future__ import annotations
 import json
 import logging
 import math
-import os
-import platform
 import shutil
 import socket
 import subprocess
@@ -21,11 +20,11 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.data.atomic import write_json_atomic
 
 logger = logging.getLogger("bench")
 
-REPO_ROOT = Path(__file__).resolve().parents[1]
 RESULT_SCHEMA_VERSION = 1
 # The --quick budget both runners share (a smoke test of the pipeline, never a result); each adds its data
 # size and episode length.
@@ -148,39 +147,6 @@ def policy_flags(
                       f"--policy.num_inference_steps={diffusion_inference_steps}"]
         return flags
     raise ValueError(f"unknown benchmark method {method!r}")
-
-
-def machine_info(device: str) -> dict:
-    import torch
-
-    cpu = platform.processor() or ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                cpu = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    info = {"hostname": socket.gethostname(), "cpu_model": cpu, "cpu_cores": os.cpu_count(),
-            "torch": torch.__version__, "python": platform.python_version(), "device": device}
-    if hasattr(os, "sched_getaffinity"):
-        info["cpu_cores_usable"] = len(os.sched_getaffinity(0))
-    if device.startswith("cuda") and torch.cuda.is_available():
-        info["gpu"] = torch.cuda.get_device_name(0)
-    return info
-
-
-def git_info() -> dict:
-    def _git(*args: str) -> str | None:
-        try:
-            out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, check=True)
-        except (OSError, subprocess.CalledProcessError):
-            return None
-        return out.stdout.strip()
-
-    commit = _git("rev-parse", "HEAD")
-    status = _git("status", "--porcelain", "--untracked-files=no")
-    return {"commit": commit, "dirty": None if status is None else bool(status)}
 
 
 def count_parameters(model_dir: Path) -> int:
