@@ -3,6 +3,8 @@
 Reads `<results>/recipe/`:
 - `main_job/<recipe>/seed<S>.json` (benchmarks/main_job.py): the README's main job per recipe and
   training seed, and the learning curve where it was recorded;
+- `sampler_select/<recipe>/seed<S>.json` (benchmarks/sampler_sweep.py --start-seed 200000): the sampler
+  choice on evaluation seeds disjoint from the reported ones;
 - `sampler/<recipe>/seed<S>.json` (benchmarks/sampler_sweep.py): success against velocity evaluations
   per solver, on that recipe's checkpoints;
 - `heldout/*.json` (tcfmp-train's `loss_curve.json` with `--dataset.eval_split`): train vs held-out loss;
@@ -181,6 +183,27 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
     return lines
 
 
+def selection_section(recipe: str, sweeps: list[dict]) -> list[str]:
+    """The sampler choice made on evaluation seeds disjoint from the reported ones (start seed != 100000)."""
+    lines = [f"## Sampler choice on held-out evaluation seeds (recipe `{recipe}`)", ""]
+    starts = sorted({s["start_seed"] for s in sweeps})
+    seeds = sorted({s["train_seed"] for s in sweeps})
+    lines += [
+        f"The same checkpoints (training seeds {seeds}) on {'/'.join(str(s) for s in sorted({s['episodes'] for s in sweeps}))} "
+        f"episodes from seed {'/'.join(map(str, starts))} on, never used for the tables above, so that the chosen "
+        "sampler is not fitted to the seeds it is reported on (`benchmarks/sampler_sweep.py --start-seed`). "
+        "Cells: success % / avg max reward, mean ± std over the training seeds, best first.", "",
+        "| sampler | evaluations | w | success % | avg max reward | seeds |", "|---|---|---|---|---|---|",
+    ]
+    cells = sampler_cells(sweeps)
+    ranked = sorted(cells.items(), key=lambda kv: -sum(e["pc_success"] for e in kv[1]) / len(kv[1]))
+    for (solver, evaluations, w), es in ranked:
+        lines.append(f"| {SOLVER_LABELS[solver]} | {evaluations} | {w:g} | "
+                     f"{_ms([e['pc_success'] for e in es], 1, mark_single=False)} | "
+                     f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |")
+    return lines + [""]
+
+
 def _plot_sampler(cells, plot: Path) -> None:
     import matplotlib
 
@@ -327,6 +350,8 @@ def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None =
     lines += main_job_section(by_recipe, default_recipe(by_recipe, config_path))
     for recipe, sweeps in _load_recipes(recipe_dir / "sampler").items():
         lines += sampler_section(recipe, sweeps, recipe_dir / f"sampler_{recipe}.png", md_dir)
+    for recipe, sweeps in _load_recipes(recipe_dir / "sampler_select").items():
+        lines += selection_section(recipe, sweeps)
     curves = [r for runs in by_recipe.values() for r in runs]
     lines += learning_curve_section(curves, recipe_dir / "learning_curve.png", md_dir)
     lines += heldout_section(_load_dir(recipe_dir / "heldout"))
