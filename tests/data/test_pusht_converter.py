@@ -1,30 +1,36 @@
-"""PushT zarr -> LeRobotDataset v3 converter, checked against the shared zarr and gym-pusht itself."""
+"""PushT zarr -> LeRobotDataset v3 converter, checked against the shared zarr and gym-pusht itself; its CLI;
+and its faults: interrupted writes (SIGINT, SIGTERM, errors), stale partial roots, NaN source frames, and
+`--verify`, the completeness check the main job runs on an existing dataset."""
 
-import gym_pusht  # noqa: F401  (registers gym_pusht/PushT-v0)
-import gymnasium as gym
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
 import numpy as np
 import pytest
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
+from lerobot_tcfmp.data import pusht_converter
+from lerobot_tcfmp.data.atomic import partial_root
 from lerobot_tcfmp.data.pusht_converter import (
     DEFAULT_INSTRUCTION,
     DEFAULT_REPO_ID,
+    check_converted,
     convert_pusht,
     main,
 )
-from lerobot_tcfmp.data.pusht_keypoints import (
-    keypoints_from_block_pose,
-    keypoints_from_state,
-    set_env_to_state,
-)
+from lerobot_tcfmp.data.pusht_keypoints import keypoints_from_state
 from lerobot_tcfmp.data.pusht_source import (
     MOVED_GOAL_ZARR_NAME,
     PUSHT_DIR_ENV_VAR,
     STANDARD_ZARR_NAME,
     PushTZarr,
     pusht_data_dir,
-    repo_root,
 )
 
 NUM_EPISODES = 3
@@ -45,20 +51,6 @@ def converted(tmp_path_factory, source):
 
 def _column(dataset, key):
     return np.stack([np.asarray(v) for v in dataset.hf_dataset[key]])
-
-
-def test_default_data_dir_is_shared_folder(monkeypatch):
-    monkeypatch.delenv(PUSHT_DIR_ENV_VAR, raising=False)
-    assert pusht_data_dir() == (repo_root().parent / "shared" / "data" / "pusht").resolve()
-    assert (pusht_data_dir() / STANDARD_ZARR_NAME).is_dir()
-
-
-def test_source_reads_the_standard_set(source):
-    assert source.num_episodes == 206
-    assert source.num_frames == 25650
-    assert source.image_shape == (96, 96, 3)
-    lengths = source.episode_lengths
-    assert lengths.min() == 49 and lengths.max() == 246 and lengths.sum() == 25650
 
 
 def test_episode_boundaries(converted, source):
@@ -121,48 +113,6 @@ def test_loads_with_delta_timestamps_for_training(converted, source):
     np.testing.assert_array_equal(item["action_is_pad"].numpy(), np.arange(16) >= 4)
     first = dataset[end]  # first frame of episode 1: the previous observation is padded
     np.testing.assert_array_equal(first["observation.state_is_pad"].numpy(), [True, False])
-
-
-def test_keypoints_equal_gym_pusht_observation_for_random_states():
-    env = gym.make("gym_pusht/PushT-v0", obs_type="environment_state_agent_pos")
-    env.reset(seed=0)
-    rng = np.random.default_rng(0)
-    states = np.column_stack([rng.uniform(0, 512, (100, 4)), rng.uniform(0, 2 * np.pi, 100)])
-    expected = []
-    for state in states:
-        set_env_to_state(env, state)
-        obs = env.unwrapped.get_obs()
-        np.testing.assert_allclose(obs["agent_pos"], state[:2], atol=1e-9)
-        expected.append(obs["environment_state"])
-    np.testing.assert_allclose(keypoints_from_state(states), np.array(expected), atol=1e-4)
-    np.testing.assert_allclose(keypoints_from_block_pose(states[:, 2:]), np.array(expected), atol=1e-9)
-    env.close()
-
-
-def test_keypoints_equal_observation_after_gym_pusht_reset():
-    """Through gym-pusht's own reset path: whatever pose the env ends up in, we reproduce its obs."""
-    env = gym.make("gym_pusht/PushT-v0", obs_type="environment_state_agent_pos")
-    for seed in range(20):
-        obs, info = env.reset(seed=seed)
-        np.testing.assert_allclose(
-            keypoints_from_block_pose(info["block_pose"]), obs["environment_state"], atol=1e-9
-        )
-    env.close()
-
-
-def test_stored_states_set_into_gym_pusht_reproduce_images_and_keypoints(source):
-    """The stored state is the pose gym-pusht draws: re-rendering it matches the stored frame."""
-    env = gym.make("gym_pusht/PushT-v0", obs_type="pixels_agent_pos")
-    env.reset(seed=0)
-    for index in (0, 40, 170, 5000, 25649):
-        state = source.state[index]
-        set_env_to_state(env, state)
-        rendered = env.unwrapped._render().astype(np.float64)  # (96, 96, 3) observation frame
-        stored = source.read_images(index, index + 1)[0]
-        assert np.abs(rendered - stored).mean() < 0.5
-        observed = env.unwrapped.get_keypoints(env.unwrapped._block_shapes).reshape(16)
-        np.testing.assert_allclose(keypoints_from_state(state), observed, atol=1e-4)
-    env.close()
 
 
 def test_cli_episodes_instruction_and_no_images(tmp_path, source):
@@ -229,3 +179,127 @@ def test_moved_goal_store_via_env_var(tmp_path, monkeypatch):
     pixels = np.rint(dataset[end - 1][OBS_IMAGE].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
     np.testing.assert_array_equal(pixels, moved.read_images(end - 1, end)[0])
     assert dataset[0]["task"] == "goal lower right"
+
+
+# ---- faults and --verify --------------------------------------------------------------------------
+SRC = Path(__file__).resolve().parents[2] / "src"
+
+
+STATE_FLAGS = ["--no-images", "--environment-state", "--no-progress"]
+
+
+KILLED_EPISODES = 40  # enough that the conversion is still writing when the signal arrives
+
+
+def _start_conversion(root: Path, log: Path) -> subprocess.Popen:
+    env = dict(os.environ, PYTHONPATH=str(SRC), HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1")
+    cmd = [sys.executable, "-m", "lerobot_tcfmp.data.pusht_converter", "--root", str(root),
+           "--episodes", str(KILLED_EPISODES), *STATE_FLAGS]
+    # A shell that starts jobs in the background (nohup, a queue runner) ignores SIGINT, and an ignored
+    # signal stays ignored across exec; restore the default so the child gets Ctrl-C as a terminal gives it.
+    return subprocess.Popen(cmd, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+
+
+def _wait_for_first_episode(proc: subprocess.Popen, root: Path, log: Path, timeout: float = 120.0) -> None:
+    """Until the partial root holds a data parquet file (the first episode is being written)."""
+    deadline = time.monotonic() + timeout
+    while not list((partial_root(root) / "data").rglob("*.parquet")):
+        if proc.poll() is not None or time.monotonic() > deadline:
+            proc.kill()
+            raise AssertionError(f"the conversion never started writing (rc {proc.poll()}):\n"
+                                 f"{log.read_text()[-3000:]}")
+        time.sleep(0.02)
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["SIGINT", "SIGTERM"])
+def test_conversion_killed_mid_write_leaves_no_root_and_rerun_is_complete(tmp_path, sig):
+    root, log = tmp_path / "data", tmp_path / "convert.log"
+    proc = _start_conversion(root, log)
+    _wait_for_first_episode(proc, root, log)
+    proc.send_signal(sig)
+    proc.wait(timeout=120)
+    assert proc.returncode != 0, f"the conversion finished before the signal arrived:\n{log.read_text()[-2000:]}"
+    # Nothing a rerun or the main job would accept: no root, no half-written sibling left behind.
+    assert not root.exists(), sorted(p.name for p in tmp_path.iterdir())
+    assert not partial_root(root).exists()
+    assert check_converted(root, num_episodes=KILLED_EPISODES, images=False, environment_state=True)
+    # The rerun (same command) does not trip over leftovers and writes the full dataset.
+    assert main(["--root", str(root), "--episodes", str(KILLED_EPISODES), *STATE_FLAGS]) == 0
+    assert check_converted(root, num_episodes=KILLED_EPISODES, images=False, environment_state=True) == []
+    dataset = LeRobotDataset("local/pusht", root=root)
+    assert dataset.meta.total_episodes == KILLED_EPISODES
+    assert dataset.meta.total_frames == PushTZarr().episode_ends[KILLED_EPISODES - 1]
+
+
+def test_stale_partial_root_of_a_killed_run_is_replaced(tmp_path):
+    root = tmp_path / "data"
+    stale = partial_root(root)
+    (stale / "data").mkdir(parents=True)
+    (stale / "data" / "file-000.parquet").write_bytes(b"PAR1 no footer")
+    convert_pusht(root, num_episodes=2, images=False, progress=False)
+    assert not stale.exists()
+    assert check_converted(root, num_episodes=2, images=False) == []
+
+
+def test_error_mid_write_leaves_no_root(tmp_path, monkeypatch):
+    calls = []
+
+    def failing_write(dataset, episode, instruction, environment_state):
+        calls.append(episode.index)
+        if len(calls) == 2:
+            raise OSError("disk full")
+        real_write(dataset, episode, instruction, environment_state)
+
+    real_write = pusht_converter._write_episode
+    monkeypatch.setattr(pusht_converter, "_write_episode", failing_write)
+    root = tmp_path / "data"
+    with pytest.raises(OSError, match="disk full"):
+        convert_pusht(root, num_episodes=3, images=False, progress=False)
+    assert not root.exists() and not partial_root(root).exists()
+
+
+def test_nan_source_frame_is_refused_with_episode_and_frame(tmp_path, monkeypatch):
+    class NaNAction(PushTZarr):
+        def __init__(self, *args, **kwargs):
+            super().__init__(*args, **kwargs)
+            self.action = self.action.copy()
+            self.action[self.episode_bounds(2)[0] + 7, 1] = np.nan
+
+    monkeypatch.setattr(pusht_converter, "PushTZarr", NaNAction)
+    root = tmp_path / "data"
+    with pytest.raises(ValueError, match=r"episode 2, frame 7: `data/action` is not finite"):
+        convert_pusht(root, num_episodes=3, images=False, progress=False)
+    assert not root.exists() and not partial_root(root).exists()
+    convert_pusht(root, num_episodes=2, images=False, progress=False)  # episodes before it are fine
+
+
+def test_verify_accepts_only_a_complete_conversion_with_these_settings(tmp_path):
+    root = tmp_path / "data"
+    assert main(["--root", str(root), "--episodes", "3", *STATE_FLAGS]) == 0
+    assert main(["--verify", "--root", str(root), "--episodes", "3", *STATE_FLAGS]) == 0
+    # Other settings than the ones it was written with: fewer episodes than asked, other features.
+    assert main(["--verify", "--root", str(root), "--episodes", "4", *STATE_FLAGS]) == 1
+    assert main(["--verify", "--root", str(root), "--episodes", "3", "--no-images"]) == 1
+    assert main(["--verify", "--root", str(tmp_path / "nothing"), "--episodes", "3", *STATE_FLAGS]) == 1
+    # What an interrupted in-place write (before this fix) left: a truncated parquet file.
+    data_file = next((root / "data").rglob("*.parquet"))
+    data_file.write_bytes(data_file.read_bytes()[:-100])
+    problems = check_converted(root, num_episodes=3, images=False, environment_state=True)
+    assert problems and "unreadable" in problems[0]
+    assert main(["--verify", "--root", str(root), "--episodes", "3", *STATE_FLAGS]) == 1
+
+
+def test_verify_rejects_a_dataset_that_claims_fewer_episodes(tmp_path):
+    """`finalize()` in a `finally` used to leave a valid-looking root with the episodes done so far."""
+    root = tmp_path / "data"
+    convert_pusht(root, num_episodes=2, images=False, environment_state=True, progress=False)
+    problems = check_converted(root, num_episodes=5, images=False, environment_state=True)
+    assert problems and "expected the first 5" in problems[0]
+
+
+def test_main_job_rebuilds_an_incomplete_dataset(repo_root):
+    script = (repo_root / "examples" / "pusht_main.sh").read_text()
+    check = script.index('tcfmp-convert-pusht --verify --root "$DATA"')
+    assert check < script.index('rm -rf "$DATA"') < script.index('tcfmp-convert-pusht --root "$DATA"')
+    assert "meta/info.json" not in script  # the old, insufficient completeness test

@@ -6,13 +6,12 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
-from lerobot_tcfmp.nn.text import CachedTextEncoder
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 
-from .helpers import TEXT_DIM, CountingEncode
+from policy_helpers import TEXT_DIM, with_fake_text
 
 STATE_DIM, ACTION_DIM = 36, 18
 TASK = "Insert the dynamic adapter into the stationary adapter."
@@ -33,14 +32,6 @@ def make_policy(method: str):
     text = dict(text_embed_dim=TEXT_DIM) if method == "tcfmp" else dict(use_text=False, cfg_drop_prob=0.0)
     policy = TCFMPPolicy(TCFMPConfig(down_dims=(16, 32), n_groups=4, time_embed_dim=16, **text, **common))
     return with_fake_text(policy)
-
-
-def with_fake_text(policy):
-    """The deterministic fake sentence encoder of tests/policy/helpers.py (no model loading)."""
-    if getattr(policy, "text_encoder", None) is not None:
-        encode = CountingEncode(policy.config.text_embed_dim)
-        policy.text_encoder = CachedTextEncoder(lambda: encode, policy.config.text_embed_dim)
-    return policy
 
 
 def perturb(policy) -> None:

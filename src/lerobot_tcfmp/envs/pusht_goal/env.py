@@ -5,7 +5,7 @@
 `goal_pose` to the configured pose. Everything else is gym-pusht's code: physics, observations,
 reward `clip(coverage / 0.95, 0, 1)`, success and termination at coverage > 0.95, and rendering,
 which draws the green target at `goal_pose`. With `goal="centre"` the env is gym-pusht's PushT-v0
-exactly (tests/envs/test_pusht_goal.py compares them step by step).
+exactly (tests/envs/pusht_goal/test_env.py compares them step by step).
 
 It adds the attributes LeRobot's rollout reads: `task` (the gym id's name) and `task_description`
 (the instruction: the named goal's, `goals.INSTRUCTIONS`, unless one is given).

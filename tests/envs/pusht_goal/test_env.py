@@ -1,5 +1,5 @@
-"""Two-goal PushT env (`lerobot_tcfmp/PushTGoal-v0`, LeRobot env type `pusht_goal`) against gym-pusht itself
-and the moved-goal demonstrations."""
+"""Two-goal PushT env (`lerobot_tcfmp/PushTGoal-v0`) against gym-pusht itself and the moved-goal
+demonstrations: the standard goal reproduces gym-pusht exactly, success, rendering and coverage at each goal."""
 
 import math
 
@@ -12,9 +12,8 @@ import lerobot_tcfmp  # noqa: F401  (registers lerobot_tcfmp/PushTGoal-v0 and pu
 from lerobot_tcfmp.data.pusht_keypoints import keypoints_from_block_pose, keypoints_from_state, set_env_to_state
 from lerobot_tcfmp.data.pusht_source import MOVED_GOAL_ZARR_NAME, PushTZarr
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
-from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
 from lerobot_tcfmp.envs.pusht_goal.env import block_coverage
-from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_POSES, INSTRUCTIONS, resolve_goal
+from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_POSES, resolve_goal
 
 LIGHT_GREEN = np.array([144, 238, 144])  # pygame's "LightGreen", gym-pusht's target colour
 
@@ -150,43 +149,3 @@ def test_block_coverage_equals_the_env_coverage():
         assert block_coverage(info["block_pose"], GOAL_POSES["centre"]) < 0.05
     assert len(set(np.round(seen, 4))) > 5 and 0.2 < max(seen) < 1.0, seen  # the block moved over the goal
     env.close()
-
-
-@pytest.mark.parametrize(
-    "goal,match",
-    [("upper_left", "must be one of \\['centre', 'lower_right'\\]"), ((356, 356), "3 numbers"),
-     ("356,356", "3 numbers"), ((1, 2, 3, 4), "3 numbers"), ((900, 10, 0), "\\[0, 512\\]"),
-     ((float("nan"), 10, 0), "finite")],
-)
-def test_bad_goal_is_a_clear_error(goal, match):
-    with pytest.raises(ValueError, match=match):
-        gym.make(PUSHT_GOAL_ID, goal=goal)
-    if isinstance(goal, str):
-        with pytest.raises(ValueError, match="env.goal"):
-            PushTGoalEnvConfig(goal=goal)
-
-
-def test_env_config_reaches_the_env_through_lerobot_make_env():
-    """`--env.type=pusht_goal --env.goal=lower_right`: lerobot builds our env; the instruction it passes to
-    the policy (`task_description`) names the goal, or is the one given."""
-    from lerobot.envs import close_envs, make_env
-
-    cfg = PushTGoalEnvConfig(goal="lower_right", obs_type="environment_state_agent_pos")
-    assert cfg.type == "pusht_goal" and cfg.gym_id == PUSHT_GOAL_ID
-    assert set(cfg.features) == {"action", "agent_pos", "environment_state"}
-    envs = make_env(cfg, n_envs=2, use_async_envs=False)
-    vec = envs["pusht_goal"][0]
-    try:
-        assert list(vec.call("task_description")) == [INSTRUCTIONS["lower_right"]] * 2
-        obs, info = vec.reset(seed=[100000, 100001])
-        assert obs["environment_state"].shape == (2, 16) and obs["agent_pos"].shape == (2, 2)
-        np.testing.assert_array_equal(info["goal_pose"][0], GOAL_POSES["lower_right"])
-        assert vec.call("_max_episode_steps")[0] == 300
-    finally:
-        close_envs(envs)
-    swapped = PushTGoalEnvConfig(goal="lower_right", instruction=INSTRUCTIONS["centre"])
-    assert swapped.gym_kwargs["instruction"] == INSTRUCTIONS["centre"]
-    assert PushTGoalEnvConfig(instruction="").task_description == ""
-    assert PushTGoalEnvConfig().features["pixels"].shape == (96, 96, 3)
-    with pytest.raises(ValueError, match="obs_type"):
-        PushTGoalEnvConfig(obs_type="state")

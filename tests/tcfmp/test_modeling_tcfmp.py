@@ -1,18 +1,17 @@
+"""TCFMPPolicy / TCFMPModel: the flow-matching loss, CFG dropout, the text cache, select_action's chunks and
+batched guidance, input errors, EMA, and the save_pretrained / from_pretrained round trip in a fresh process."""
+
+import json
+import subprocess
+import sys
+
 import pytest
 import torch
+from safetensors.torch import load_file
 
 from lerobot_tcfmp.flow import guidance
-from lerobot_tcfmp.nn.unet1d import ConditionalUnet1D
 
-from .helpers import step_observation, tiny_config, tiny_policy, training_batch
-
-
-@pytest.mark.parametrize("horizon", [8, 16, 32])
-@pytest.mark.parametrize("down_dims", [(16,), (16, 32), (16, 32, 64)])
-def test_unet_output_shape(horizon, down_dims):
-    net = ConditionalUnet1D(action_dim=3, cond_dim=10, down_dims=down_dims, kernel_size=5, n_groups=4)
-    out = net(torch.randn(2, horizon, 3), torch.randn(2, 10))
-    assert out.shape == (2, horizon, 3)
+from policy_helpers import step_observation, tiny_policy, training_batch
 
 
 @pytest.mark.parametrize("image", [False, True])
@@ -237,3 +236,54 @@ def test_instructions_are_read_only_when_replanning():
     for _ in range(2 * policy.config.n_action_steps):
         policy.select_action(obs)
     assert len(reads) == 2  # one per chunk, not one per control step
+
+
+# ---- save_pretrained / from_pretrained ------------------------------------------------------------
+CHILD = r"""
+import json, sys, torch
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
+policy = TCFMPPolicy.from_pretrained(sys.argv[1])
+policy.eval()
+obs = torch.load(sys.argv[2])
+torch.manual_seed(123)
+actions = [policy.select_action(obs) for _ in range(10)]
+torch.save({"state_dict": policy.state_dict(), "actions": torch.stack(actions)}, sys.argv[3])
+"""
+
+
+@pytest.mark.parametrize("use_ema", [False, True])
+def test_round_trip_in_fresh_process(tmp_path, use_ema):
+    policy = tiny_policy(fake_text=False, text_embed_dim=384, use_ema=use_ema)
+    with torch.no_grad():  # make every parameter, including the null text embedding, non-default
+        for p in policy.parameters():
+            p.add_(torch.randn_like(p) * 0.01)
+    policy.update()
+    policy.save_pretrained(tmp_path / "ckpt")
+    policy.eval()
+    obs = step_observation(policy.config, batch_size=2)
+    torch.save(obs, tmp_path / "obs.pt")
+    torch.manual_seed(123)
+    expected = torch.stack([policy.select_action(obs) for _ in range(10)])
+
+    out = tmp_path / "child.pt"
+    subprocess.run(
+        [sys.executable, "-c", CHILD, str(tmp_path / "ckpt"), str(tmp_path / "obs.pt"), str(out)],
+        check=True,
+        capture_output=True,
+    )
+    child = torch.load(out)
+    ref = policy.state_dict()
+    assert set(child["state_dict"]) == set(ref)
+    for k, v in ref.items():
+        assert torch.equal(child["state_dict"][k], v), k
+    assert torch.equal(child["actions"], expected)
+
+    saved = load_file(tmp_path / "ckpt" / "model.safetensors")
+    assert set(saved) == set(ref)  # nothing silently missing (LeRobot loads with strict=False)
+    cfg = json.loads((tmp_path / "ckpt" / "config.json").read_text())
+    assert cfg["type"] == "tcfmp" and cfg["use_ema"] is use_ema
+
+
+def test_text_encoder_is_not_in_the_checkpoint(tmp_path):
+    policy = tiny_policy()
+    assert not any("text_encoder" in k or "sentence" in k for k in policy.state_dict())

@@ -1,3 +1,6 @@
+"""TCFMPConfig: registration, the paper's defaults, invalid combinations and every numeric field's range,
+each error naming the field."""
+
 import pytest
 
 from lerobot.configs.policies import PreTrainedConfig
@@ -5,7 +8,7 @@ from lerobot.configs.types import FeatureType, PolicyFeature
 
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
-from .helpers import tiny_config
+from policy_helpers import tiny_config
 
 
 def test_registered_and_paper_defaults():
@@ -58,3 +61,24 @@ def test_validate_features():
     with pytest.raises(ValueError, match="crop_shape"):
         tiny_config(image=True, crop_shape=(40, 40)).validate_features()
     tiny_config(image=True).validate_features()
+
+
+NAN, INF = float("nan"), float("inf")
+
+
+@pytest.mark.parametrize(
+    "field,value",
+    [("guidance_scale", NAN), ("guidance_scale", INF), ("guidance_scale", -1.0), ("optimizer_lr", 0.0),
+     ("optimizer_lr", NAN), ("optimizer_lr", -1e-3), ("n_groups", 0), ("kernel_size", -1), ("down_dims", (0, 16)),
+     ("down_dims", ()), ("spatial_softmax_num_keypoints", 0), ("drop_n_last_frames", -1),
+     ("scheduler_warmup_steps", -5), ("optimizer_eps", 0.0), ("optimizer_weight_decay", NAN),
+     ("optimizer_grad_clip_norm", INF), ("horizon", 0), ("text_embed_dim", 0)],
+)
+def test_tcfmp_config_ranges_name_the_field(field, value):
+    with pytest.raises(ValueError, match=field):
+        TCFMPConfig(**{field: value})
+
+
+def test_valid_edge_values_are_accepted():
+    TCFMPConfig(guidance_scale=0.0)  # w = 0: unconditional sampling
+    TCFMPConfig(drop_n_last_frames=0, scheduler_warmup_steps=0, optimizer_weight_decay=0.0)

@@ -6,7 +6,8 @@ from lerobot.optim.optimizers import OptimizerConfig
 
 from lerobot_tcfmp.optim import FusedAdamWConfig
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
-from .helpers import tiny_config
+
+from policy_helpers import tiny_config
 
 
 def _params(seed: int = 0) -> list[torch.nn.Parameter]:

@@ -1,13 +1,16 @@
-"""Tiny TC-FMP configs and batches for fast CPU tests."""
+"""Tiny TC-FMP and SFP configs, policies and batches for fast CPU tests (shared by tests/tcfmp, tests/sfp,
+tests/receding_horizon, tests/policy and the top-level module tests)."""
 
 import numpy as np
 import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
+from lerobot_tcfmp.nn.text import CachedTextEncoder
+from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
+from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
-from lerobot_tcfmp.nn.text import CachedTextEncoder
 
 TEXT_DIM = 8
 
@@ -49,14 +52,20 @@ class CountingEncode:
         return np.stack(out)
 
 
-def tiny_policy(fake_text: bool = True, **config_overrides) -> TCFMPPolicy:
-    torch.manual_seed(0)
-    policy = TCFMPPolicy(tiny_config(**config_overrides))
-    if fake_text and policy.text_encoder is not None:
+def with_fake_text(policy):
+    """`policy` with its sentence encoder (if any) replaced by a `CountingEncode` (`policy.fake_encode`):
+    no model loading."""
+    if getattr(policy, "text_encoder", None) is not None:
         encode = CountingEncode(policy.config.text_embed_dim)
         policy.text_encoder = CachedTextEncoder(lambda: encode, policy.config.text_embed_dim)
         policy.fake_encode = encode
     return policy
+
+
+def tiny_policy(fake_text: bool = True, **config_overrides) -> TCFMPPolicy:
+    torch.manual_seed(0)
+    policy = TCFMPPolicy(tiny_config(**config_overrides))
+    return with_fake_text(policy) if fake_text else policy
 
 
 def step_observation(config: TCFMPConfig, batch_size: int = 1, task: str | None = "Push the block to goal zone."):
@@ -83,3 +92,31 @@ def training_batch(config: TCFMPConfig, batch_size: int = 4, tasks: list[str] | 
     if "observation.image" in config.input_features:
         batch["observation.image"] = torch.rand(batch_size, s, 3, 32, 32)
     return batch
+
+
+def tiny_sfp_config(image: bool = False, **overrides) -> SFPConfig:
+    """An SFP config at test widths: state + a 32 x 32 camera (`image`) or the 16-D environment state."""
+    inputs = {"observation.state": PolicyFeature(FeatureType.STATE, (2,))}
+    if image:
+        inputs["observation.image"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
+    else:
+        inputs["observation.environment_state"] = PolicyFeature(FeatureType.ENV, (16,))
+    kwargs = dict(input_features=inputs, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+                  hidden_dims=(32, 32), time_embed_dim=16, crop_shape=(28, 28) if image else None,
+                  device="cpu", push_to_hub=False)
+    kwargs.update(overrides)
+    return SFPConfig(**kwargs)
+
+
+def tiny_sfp(**overrides) -> SFPPolicy:
+    """A seeded state + environment-state SFP policy (hidden widths 16), fed by `step_observation(tiny_config())`."""
+    torch.manual_seed(0)
+    return SFPPolicy(tiny_sfp_config(**{"hidden_dims": (16, 16), **overrides}))
+
+
+# Both policies, for tests of what they share (receding_horizon, step_inputs).
+TINY_POLICIES = {"tcfmp": lambda: tiny_policy(), "sfp": tiny_sfp}
+
+
+def queue_lengths(policy) -> dict[str, int]:
+    return {k: len(q) for k, q in policy._queues.items()}

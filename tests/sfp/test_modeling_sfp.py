@@ -1,4 +1,5 @@
-"""Streaming Flow Policy baseline: the conditional flow, the policy's streaming, save/load, errors."""
+"""Streaming Flow Policy baseline (SFPPolicy / SFPModel): loss, the state-to-action map, streaming,
+errors, the image variant and an exact save/load round trip. The flow itself: tests/flow/test_streaming.py."""
 
 import subprocess
 import sys
@@ -8,23 +9,9 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.flow import streaming
-from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 
-
-def sfp_config(image: bool = False, **overrides) -> SFPConfig:
-    inputs = {"observation.state": PolicyFeature(FeatureType.STATE, (2,))}
-    if image:
-        inputs["observation.image"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
-    else:
-        inputs["observation.environment_state"] = PolicyFeature(FeatureType.ENV, (16,))
-    kwargs = dict(input_features=inputs, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
-                  hidden_dims=(32, 32), time_embed_dim=16, crop_shape=(28, 28) if image else None,
-                  device="cpu", push_to_hub=False)
-    kwargs.update(overrides)
-    return SFPConfig(**kwargs)
-
+from policy_helpers import tiny_sfp_config
 
 STATS = {
     "observation.state": {"min": torch.tensor([0.0, 20.0]), "max": torch.tensor([500.0, 520.0])},
@@ -42,40 +29,8 @@ def _batch(b: int = 3, image: bool = False) -> dict:
     return batch
 
 
-def test_piecewise_linear_hits_knots_and_slopes():
-    knots = torch.tensor([[[0.0, 0.0], [1.0, 2.0], [1.0, 4.0]]])  # K = 2 segments
-    for tau, pos, vel in [(0.0, [0, 0], [2, 4]), (0.25, [0.5, 1], [2, 4]), (0.5, [1, 2], [0, 4]),
-                          (0.75, [1, 3], [0, 4]), (1.0, [1, 4], [0, 4])]:
-        xi, xi_dot = streaming.piecewise_linear(knots, torch.tensor([tau]))
-        assert torch.allclose(xi, torch.tensor([pos], dtype=torch.float32)), tau
-        assert torch.allclose(xi_dot, torch.tensor([vel], dtype=torch.float32)), tau
-
-
-def test_conditional_velocity_generates_the_conditional_path():
-    """d/dtau [xi + sigma0 e^{-k tau} eps] = xi' - k (a - xi): finite differences inside a segment, and
-    Euler integration of the target field from a(0) lands on the closed-form a(1)."""
-    torch.manual_seed(0)
-    knots = torch.randn(4, 5, 3)
-    eps = torch.randn(4, 3)
-    sigma0, k = 0.3, 2.0
-    tau = torch.full((4,), 0.37)
-    h = 1e-3
-    a = lambda t: streaming.sample_conditional(streaming.piecewise_linear(knots, t)[0], t, sigma0, k, eps)
-    fd = (a(tau + h) - a(tau - h)) / (2 * h)
-    xi, xi_dot = streaming.piecewise_linear(knots, tau)
-    assert torch.allclose(fd, streaming.target_velocity(a(tau), xi, xi_dot, k), atol=1e-2)
-
-    n = 4000
-    x = a(torch.zeros(4))
-    for i in range(n):
-        t = torch.full((4,), i / n)
-        xi, xi_dot = streaming.piecewise_linear(knots, t)
-        x = x + streaming.target_velocity(x, xi, xi_dot, k) / n
-    assert torch.allclose(x, a(torch.ones(4)), atol=5e-3)
-
-
 def test_loss_shapes_and_gradients():
-    policy = SFPPolicy(sfp_config())
+    policy = SFPPolicy(tiny_sfp_config())
     loss, info = policy.forward(_batch())
     assert loss.ndim == 0 and info["sfp_loss"] > 0
     loss.backward()
@@ -87,7 +42,7 @@ def test_loss_shapes_and_gradients():
 
 
 def test_state_to_action_map_matches_min_max_normalisation():
-    policy = SFPPolicy(sfp_config(), dataset_stats=STATS)
+    policy = SFPPolicy(tiny_sfp_config(), dataset_stats=STATS)
     raw = torch.tensor([[130.0, 260.0]])  # one position, in both state and action units
     s_n = 2 * (raw - STATS["observation.state"]["min"]) / (STATS["observation.state"]["max"]
                                                           - STATS["observation.state"]["min"]) - 1
@@ -97,7 +52,7 @@ def test_state_to_action_map_matches_min_max_normalisation():
 
 
 def test_streaming_is_euler_on_the_velocity_and_carries_over():
-    policy = SFPPolicy(sfp_config(n_action_steps=4, integration_steps_per_action=2), dataset_stats=STATS)
+    policy = SFPPolicy(tiny_sfp_config(n_action_steps=4, integration_steps_per_action=2), dataset_stats=STATS)
     calls = []
 
     def constant_velocity(a, tau, obs_cond):
@@ -120,7 +75,7 @@ def test_streaming_is_euler_on_the_velocity_and_carries_over():
 
 
 def test_select_action_errors_name_the_fix():
-    policy = SFPPolicy(sfp_config())
+    policy = SFPPolicy(tiny_sfp_config())
     with pytest.raises(ValueError, match="observation.environment_state"):
         policy.select_action({"observation.state": torch.zeros(1, 2)})
     policy.select_action({"observation.state": torch.zeros(1, 2), "observation.environment_state": torch.zeros(1, 16)})
@@ -128,14 +83,14 @@ def test_select_action_errors_name_the_fix():
         policy.select_action({"observation.state": torch.zeros(2, 2),
                               "observation.environment_state": torch.zeros(2, 16)})
     with pytest.raises(ValueError, match="start_from_state"):
-        sfp_config(output_features={"action": PolicyFeature(FeatureType.ACTION, (3,))}).validate_features()
+        tiny_sfp_config(output_features={"action": PolicyFeature(FeatureType.ACTION, (3,))}).validate_features()
     with pytest.raises(ValueError, match="n_action_steps"):
-        sfp_config(n_action_steps=15)
+        tiny_sfp_config(n_action_steps=15)
 
 
 def test_image_variant_and_exact_save_load_round_trip(tmp_path):
     torch.manual_seed(0)
-    policy = SFPPolicy(sfp_config(image=True), dataset_stats=STATS)
+    policy = SFPPolicy(tiny_sfp_config(image=True), dataset_stats=STATS)
     policy.forward(_batch(image=True))[0].backward()
     policy.save_pretrained(tmp_path / "ckpt")
     # A fresh process: nothing can leak from this one's module state.
