@@ -146,17 +146,21 @@ def make_env_config(noise: str, method: str, episode_length: int):
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--task", default="insertion", choices=["insertion"], help="the task (only insertion here)")
     p.add_argument("--method", required=True, choices=METHODS)
     p.add_argument("--noise", required=True, choices=NOISES)
     p.add_argument("--seed", required=True, type=int, help="training seed (eval seeds are fixed)")
     p.add_argument("--steps", type=int, default=None, help="training steps (default: the config's)")
-    p.add_argument("--checkpoints", type=int, default=None, help=f"evenly spaced checkpoints (default {DEFAULT_CHECKPOINTS})")
-    p.add_argument("--episodes", type=int, default=None, help=f"eval episodes per checkpoint (default {DEFAULT_EVAL_EPISODES})")
+    p.add_argument("--checkpoints", type=int, default=None,
+                   help=f"evenly spaced checkpoints (default {DEFAULT_CHECKPOINTS})")
+    p.add_argument("--episodes", type=int, default=None,
+                   help=f"eval episodes per checkpoint (default {DEFAULT_EVAL_EPISODES})")
     p.add_argument("--batch-size", type=int, default=None, help="training batch (default: the config's)")
     p.add_argument("--down-dims", type=int, nargs="+", default=None, help="U-Net widths for every method")
-    p.add_argument("--data-episodes", type=int, default=None, help=f"demonstrations to record (default {DATA_EPISODES})")
+    p.add_argument("--data-episodes", type=int, default=None,
+                   help=f"demonstrations to record (default {DATA_EPISODES})")
     p.add_argument("--diffusion-inference-steps", type=int, default=None,
                    help="diffusion only: sample with DDIM in N steps instead of DDPM-100")
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together (default 10)")

@@ -29,11 +29,10 @@ from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
 from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PROMPTS, SFP_HIDDEN_DIMS
-
-from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
 
 PROMPT = PROMPTS["tcfmp_p4"]
 OURS = (72, 144, 288)  # TCFMPConfig's default widths

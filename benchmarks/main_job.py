@@ -1,14 +1,15 @@
 """Run the README's main job (`examples/pusht_main.sh`) for one training seed and record its result.
 
 Writes `<out>/main_job/<recipe>/seed<S>.json` atomically (`--recipe` names the run's recipe; `--train-flags`
-passes extra tcfmp-train flags through the job's TRAIN_FLAGS, for ablations of the default): the printed success rate and average max reward
-(lerobot-eval's eval_info.json), the wall time of the whole job, the policy config and the git
-commit; skips a seed whose file exists (resumable). With `--curve`, every intermediate checkpoint
-is also rolled out (same episodes and seeds, the saved sampler) for a learning curve, with the
-training time at which it was saved.
+passes extra tcfmp-train flags through the job's TRAIN_FLAGS, for ablations of the default): the printed
+success rate and average max reward (lerobot-eval's eval_info.json), the wall time of the whole job,
+the policy config and the git commit; skips a seed whose file exists (resumable). With `--curve`,
+every intermediate checkpoint is also rolled out (same episodes and seeds, the saved sampler) for a
+learning curve, with the training time at which it was saved.
 
     python benchmarks/main_job.py --seed 0 --recipe w32_20k --out benchmarks/results/recipe
-    python benchmarks/main_job.py --seed 0 --recipe w64_12k --train-flags "--policy.down_dims=[64,128,256] --steps=12000 --save_freq=3000"
+    python benchmarks/main_job.py --seed 0 --recipe w64_12k \
+        --train-flags "--policy.down_dims=[64,128,256] --steps=12000 --save_freq=3000"
     python benchmarks/main_job.py --seed 0 --adopt outputs/pusht_main_state_seed0 --log run.log  # record a finished run
 """
 
@@ -78,7 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recipe", required=True, help="name of the recipe (the result folder)")
     p.add_argument("--train-flags", default="", help="extra tcfmp-train flags (the job's TRAIN_FLAGS)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results/recipe")
-    p.add_argument("--run-dir", type=Path, default=None, help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
+    p.add_argument("--run-dir", type=Path, default=None,
+                   help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
     p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
     p.add_argument("--log", type=Path, default=None, help="with --adopt: the job's stdout/stderr")
     p.add_argument("--commit", default=None, help="with --adopt: the git commit the run was made with")
@@ -119,7 +121,8 @@ def main(argv: list[str] | None = None) -> int:
         first_info = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
         first_eval = {"printed": printed[-1] if printed else None, "pc_success": float(first_info["pc_success"]),
                       "avg_max_reward": float(first_info["avg_max_reward"]),
-                      "policy_config": json.loads((run_dir / "train/checkpoints/last/pretrained_model/config.json").read_text())}
+                      "policy_config": json.loads(
+                          (run_dir / "train/checkpoints/last/pretrained_model/config.json").read_text())}
         reeval_text = args.reeval_log.read_text()
         candidates = sorted(run_dir.glob("eval_*T*Z"))
         if not candidates:

@@ -90,7 +90,8 @@ def action_pairing(source, env, episodes: int, shifts=(-2, -1, 0, 1, 2)) -> dict
                 bucket["agent"].append(agent)
                 bucket["block"].append(block)
     summary = {
-        str(k): {"median_agent_error_px": float(np.median(v["agent"])), "mean_agent_error_px": float(np.mean(v["agent"])),
+        str(k): {"median_agent_error_px": float(np.median(v["agent"])),
+                 "mean_agent_error_px": float(np.mean(v["agent"])),
                  "median_block_error_px": float(np.median(v["block"]))}
         for k, v in errors.items()
     }
@@ -129,16 +130,18 @@ def start_coverage(data: dict, env, n_seeds: int, start_seed: int) -> dict:
         "eval_share_outside_unit_box": float((np.abs(ev) > 1).mean()),
         "eval_share_starts_with_any_value_outside": float((np.abs(ev) > 1).any(axis=1).mean()),
         "eval_max_abs_normalised": float(np.abs(ev).max()),
-        "nn_dist_eval_start_to_demo_start": {"median": float(np.median(d_eval)), "p90": float(np.quantile(d_eval, 0.9))},
+        "nn_dist_eval_start_to_demo_start": {"median": float(np.median(d_eval)),
+                                             "p90": float(np.quantile(d_eval, 0.9))},
         "nn_dist_demo_start_to_other_demo_start": {"median": float(np.median(d_demo)),
                                                    "p90": float(np.quantile(d_demo, 0.9))},
-        "nn_dist_eval_start_to_any_demo_frame": {"median": float(np.median(d_any)), "p90": float(np.quantile(d_any, 0.9))},
+        "nn_dist_eval_start_to_any_demo_frame": {"median": float(np.median(d_any)),
+                                                 "p90": float(np.quantile(d_any, 0.9))},
     }
 
 
 def main(argv=None) -> int:
-    import gymnasium as gym
     import gym_pusht  # noqa: F401  (registers gym_pusht/PushT-v0)
+    import gymnasium as gym
 
     from lerobot_tcfmp.data.pusht_source import PushTZarr
 

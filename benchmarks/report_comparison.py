@@ -257,7 +257,8 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
             "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows,
             "", "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
             "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
-            "not in it); 'not recorded' only where no result file of the row has the count (added after the first runs)."]
+            "not in it); 'not recorded' only where no result file of the row has the count (added after the "
+            "first runs)."]
 
 
 def _settings(run: dict) -> tuple[str, ...]:
@@ -341,5 +342,6 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
     plot_returns(cells, plot)
     lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
-              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.", ""]
+              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion "
+              "Policy.", ""]
     return lines

@@ -112,7 +112,8 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
             + " | ".join(_fmt(c[f"{m}_{k}"]) for m in METRICS for k in ("top5", "best"))
             + f" | {_fmt(c['rollout_s'], 2)} |")
     if reference is None:
-        lines += ["", f"Normalised return not measured: run `python benchmarks/insertion_reference.py --noise {noise}`."]
+        lines += ["", "Normalised return not measured: run "
+                  f"`python benchmarks/insertion_reference.py --noise {noise}`."]
     else:
         lines += ["", f"References on seeds {reference['seeds'][0]}-{reference['seeds'][-1]}: do-nothing mean return "
                   f"{reference['do_nothing']['mean_return']:.1f}, expert {reference['expert']['mean_return']:.1f} "
@@ -148,7 +149,8 @@ def paper_table() -> list[str]:
     if not PAPER_TABLE_II:
         return [*lines, "Not recorded in this repository: `PAPER_TABLE_II` in `benchmarks/report_insertion.py` "
                 "is empty until the paper's numbers are copied in.", ""]
-    lines += ["| Method (paper) | low avg | low max | high avg | high max | rollout time |", "|---|---|---|---|---|---|"]
+    lines += ["| Method (paper) | low avg | low max | high avg | high max | rollout time |",
+              "|---|---|---|---|---|---|"]
     lines += [f"| {m} | " + " | ".join(v) + " |" for m, v in PAPER_TABLE_II.items()]
     return [*lines, ""]
 
@@ -202,6 +204,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += [f"![normalised return by method]({os.path.relpath(plot, out.parent)})", "",
               "Reproduce:", "", "```bash",
               "TASK=insertion bash benchmarks/sweep.sh   # all methods x noise low, high x seeds 0 1 2, resumable",
-              "python benchmarks/insertion_reference.py --noise low && python benchmarks/insertion_reference.py --noise high",
+              "python benchmarks/insertion_reference.py --noise low && "
+              "python benchmarks/insertion_reference.py --noise high",
               f"python benchmarks/report.py --results {results_dir.as_posix()}", "```", ""]
     return lines

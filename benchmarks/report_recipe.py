@@ -93,7 +93,8 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
     for r in reevaluated:
         fe = r["first_eval"]
         pc = fe["policy_config"]
-        lines += ["", f"\\* Seed {r['seed']} of `{r['recipe']}`: trained and first evaluated in one run of the main job "
+        lines += ["", f"\\* Seed {r['seed']} of `{r['recipe']}`: trained and first evaluated in one run of the "
+                  "main job "
                   f"({r['wall_s'] / 60:.1f} min) with the sampler then in the config ({pc['solver']}-"
                   f"{pc['num_inference_steps']}, w = {pc['guidance_scale']:g}: {fe['pc_success']:.1f} % success, "
                   f"{fe['avg_max_reward']:.3f}); its checkpoint was then evaluated again, unchanged, with the current "
@@ -130,7 +131,8 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
     seeds = sorted({s["train_seed"] for s in sweeps})
     episodes = sorted({s["episodes"] for s in sweeps})
     lines += [
-        f"Evaluation only: the last checkpoints of the `{recipe}` main jobs (training seeds {seeds}), each rolled out on "
+        f"Evaluation only: the last checkpoints of the `{recipe}` main jobs (training seeds {seeds}), each "
+        "rolled out on "
         f"{'/'.join(map(str, episodes))} episodes (seeds 100000...) per sampler, the saved config with only "
         "`solver`, `num_inference_steps` and `guidance_scale` replaced (`benchmarks/sampler_sweep.py`). "
         "Cost = velocity evaluations per 8-action chunk (= network passes; with CFG w != 1 each pass has "
@@ -189,7 +191,8 @@ def selection_section(recipe: str, sweeps: list[dict]) -> list[str]:
     starts = sorted({s["start_seed"] for s in sweeps})
     seeds = sorted({s["train_seed"] for s in sweeps})
     lines += [
-        f"The same checkpoints (training seeds {seeds}) on {'/'.join(str(s) for s in sorted({s['episodes'] for s in sweeps}))} "
+        f"The same checkpoints (training seeds {seeds}) on "
+        f"{'/'.join(str(s) for s in sorted({s['episodes'] for s in sweeps}))} "
         f"episodes from seed {'/'.join(map(str, starts))} on, never used for the tables above, so that the chosen "
         "sampler is not fitted to the seeds it is reported on (`benchmarks/sampler_sweep.py --start-seed`). "
         "Cells: success % / avg max reward, mean ± std over the training seeds, best first.", "",
@@ -254,7 +257,8 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
               "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
               "per step. Rolled out in-process (`lerobot_tcfmp.benchmarking.pusht`, 50 envs at a time), so the last "
               "checkpoint's numbers differ from the main job's lerobot-eval run (10 envs at a time) by the "
-              "sampling noise alone.", "", "| recipe | training seed | step | training min | success % | avg max reward |",
+              "sampling noise alone.", "",
+              "| recipe | training seed | step | training min | success % | avg max reward |",
               "|---|---|---|---|---|---|"]
     for r in curves:
         for pt in r["learning_curve"]:
@@ -305,11 +309,13 @@ def data_check_section(path: Path) -> list[str]:
     lines += [
         "`python benchmarks/pusht_data_check.py` (`benchmarks/results/pusht_data_check.json`):", "",
         f"- Converted dataset vs gym-pusht's own observation in the stored state, {cv['frames']} frames: largest "
-        f"difference {cv['max_abs_diff_agent_pos_px']:.2g} px (agent position), {cv['max_abs_diff_keypoints_px']:.2g} px "
+        f"difference {cv['max_abs_diff_agent_pos_px']:.2g} px (agent position), "
+        f"{cv['max_abs_diff_keypoints_px']:.2g} px "
         f"(16 keypoints), actions {cv['max_abs_diff_action_px']:.2g} px against the zarr.",
         f"- Action pairing, {ap['transitions']} transitions of {ap['episodes']} episodes: gym-pusht stepped from "
         "stored state t with action t + k, agent-position error against stored state t + 1 (median px): "
-        + ", ".join(f"k = {k}: {v['median_agent_error_px']:.2f}" for k, v in ap["by_shift"].items() if k != "hold_position")
+        + ", ".join(f"k = {k}: {v['median_agent_error_px']:.2f}"
+                    for k, v in ap["by_shift"].items() if k != "hold_position")
         + f"; holding position {ap['by_shift']['hold_position']['median_agent_error_px']:.2f}. Best k = "
         f"{ap['best_shift']}: action t is the command given at observation t, as in `lerobot/pusht`.",
         f"- Start states of evaluation seeds {sc['eval_seeds'][0]}-{sc['eval_seeds'][1]} after MIN_MAX normalisation "
@@ -336,7 +342,8 @@ def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str |
     keys = ("down_dims", "optimizer_lr", "solver", "num_inference_steps", "guidance_scale", "n_action_steps", "use_ema")
     for recipe, runs in by_recipe.items():
         r = runs[0]
-        if all(r["policy_config"].get(k) == cfg["policy"].get(k) for k in keys) and r["train_config"]["steps"] == cfg["steps"]:
+        same_policy = all(r["policy_config"].get(k) == cfg["policy"].get(k) for k in keys)
+        if same_policy and r["train_config"]["steps"] == cfg["steps"]:
             return recipe
     return None
 

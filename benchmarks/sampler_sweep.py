@@ -8,7 +8,8 @@ counts per solver: `DEFAULT_STEPS` (costs 1 to 40), or `--steps` for every solve
 One result file per checkpoint, rewritten atomically after every sampler, and resumable: an entry
 already in the file is skipped.
 
-    python benchmarks/sampler_sweep.py --checkpoint outputs/pusht_main_state_seed0/train/checkpoints/last/pretrained_model \
+    python benchmarks/sampler_sweep.py \
+        --checkpoint outputs/pusht_main_state_seed0/train/checkpoints/last/pretrained_model \
         --train-seed 0 --out benchmarks/results/recipe/sampler/seed0.json
 """
 

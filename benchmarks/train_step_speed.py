@@ -21,13 +21,11 @@ import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
 
-from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPModel
-
-from lerobot_tcfmp.data.atomic import write_json_atomic
-
 from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS
+from lerobot_tcfmp.data.atomic import write_json_atomic
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPModel
 
 MAIN_JOB_CONFIG = MODE_CONFIGS["state"]
 
@@ -102,7 +100,8 @@ def main(argv=None) -> int:
     rows = {}
     for name, blocks in time_variants(args.batch_size, args.steps, args.repeats, args.warmup).items():
         fused, foreach = VARIANTS[name]
-        rows[name] = {"fused_adamw": fused, "clip_foreach": bool(foreach), "ms_per_step_median": statistics.median(blocks),
+        rows[name] = {"fused_adamw": fused, "clip_foreach": bool(foreach),
+                      "ms_per_step_median": statistics.median(blocks),
                       "ms_per_step_blocks": blocks,
                       "samples_per_s": args.batch_size * 1000 / statistics.median(blocks)}
         print(f"{name}: {rows[name]['ms_per_step_median']:.1f} ms/step", flush=True)

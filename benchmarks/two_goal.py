@@ -145,7 +145,8 @@ def eval_cells(method: str, guidance: list[float], n_paraphrases: int | None = N
             cells.append({"goal": goal, "kind": "matching", "instruction": INSTRUCTIONS[goal],
                           "named_goal": goal, "w": None})
             continue
-        prompts = [("matching", INSTRUCTIONS[goal], goal), ("swapped", INSTRUCTIONS[other_goal(goal)], other_goal(goal))]
+        prompts = [("matching", INSTRUCTIONS[goal], goal),
+                   ("swapped", INSTRUCTIONS[other_goal(goal)], other_goal(goal))]
         prompts += [(f"paraphrase{i}", text, goal) for i, text in enumerate(PARAPHRASES[goal][:n_paraphrases])]
         for kind, text, named in prompts:
             cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in guidance]
@@ -306,7 +307,8 @@ def run(args: argparse.Namespace) -> Path:
         train_s = time.perf_counter() - t0
         checkpoints = list_checkpoints(train_dir)
     if len(checkpoints) != args.checkpoints:
-        raise RuntimeError(f"expected {args.checkpoints} checkpoints in {train_dir}, found {[s for s, _ in checkpoints]}")
+        raise RuntimeError(
+            f"expected {args.checkpoints} checkpoints in {train_dir}, found {[s for s, _ in checkpoints]}")
 
     result = json.loads(partial_path.read_text()) if partial_path.is_file() else {
         "schema_version": RESULT_SCHEMA_VERSION,

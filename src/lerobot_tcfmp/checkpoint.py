@@ -100,6 +100,7 @@ def _differing_fields(config, saved_config_file: Path) -> str:
 def read_policy_config(pretrained_name_or_path, hub_kwargs: dict):
     """LeRobot's `PreTrainedConfig.from_pretrained`, with unreadable or invalid config.json named."""
     from draccus.utils import ParsingError
+
     from lerobot.configs.policies import PreTrainedConfig
 
     where = (

@@ -169,7 +169,8 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     assert "DDIM-2" in rows["Diffusion Policy (LeRobot `diffusion`)"]
     assert "fewer than 5 checkpoints" in state
     settings = state.split("Training settings")[1].split("Paper reference")[0]
-    assert re.search(r"\| Diffusion Policy \(LeRobot `diffusion`\) \| \[16, 32\] \| [0-9.]+ M \| 8 \| adam \|", settings)
+    diffusion_row = r"\| Diffusion Policy \(LeRobot `diffusion`\) \| \[16, 32\] \| [0-9.]+ M \| 8 \| adam \|"
+    assert re.search(diffusion_row, settings)
     assert re.search(r"\| TC-FMP, P1 \| \[16, 32\] \| [0-9.]+ M \| 8 \| tcfmp_adamw \|", settings)  # fused AdamW
     # Paper reference rows, with the caveats.
     assert "| Diffusion Policy | 91.8 | 96.0 | 7 s |" in text

@@ -90,7 +90,8 @@ def test_run_cells_resumes_from_the_partial_file(tmp_path):
     saved = json.loads(partial.read_text())
     assert list(saved["checkpoints"][0]["cells"]) == calls[:2]
     calls.clear()
-    result = two_goal.run_cells(saved, checkpoints, cells, lambda m, c: calls.append(two_goal.cell_key(c)) or {}, partial)
+    result = two_goal.run_cells(saved, checkpoints, cells, lambda m, c: calls.append(two_goal.cell_key(c)) or {},
+                                partial)
     assert calls == [two_goal.cell_key(c) for c in cells][2:]  # only the missing cells
     assert list(result["checkpoints"][0]["cells"]) == [two_goal.cell_key(c) for c in cells]
 

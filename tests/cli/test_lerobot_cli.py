@@ -49,7 +49,8 @@ IMAGE = ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_
 )
 def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flags, eval_flags, extra):
     data = tmp_path / "data"
-    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags], tmp_path)
+    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags],
+         tmp_path)
     train_dir = tmp_path / "train"
     _run(
         [

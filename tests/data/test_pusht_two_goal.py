@@ -4,6 +4,7 @@ and the two-goal env's own observations."""
 import gymnasium as gym
 import numpy as np
 import pytest
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 

@@ -6,6 +6,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 REPO = Path(__file__).resolve().parents[2]

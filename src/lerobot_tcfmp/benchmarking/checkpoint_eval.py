@@ -45,6 +45,7 @@ def evaluate_in_env(
     does for lerobot-eval.
     """
     import torch
+
     from lerobot.configs.policies import PreTrainedConfig
     from lerobot.envs import close_envs, make_env, make_env_pre_post_processors
     from lerobot.policies import make_policy, make_pre_post_processors

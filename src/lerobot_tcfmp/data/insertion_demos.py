@@ -108,8 +108,9 @@ def generate(
     """
     os.environ.setdefault("HF_HUB_OFFLINE", "1")
     import datasets
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     datasets.disable_progress_bars()  # one "Map" bar per saved episode otherwise
 

@@ -124,8 +124,9 @@ def convert_pusht(
         ConversionArgumentError: `num_episodes` or `instruction` is out of range.
         ValueError: A source frame holds NaN/inf (nothing is written).
     """
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
     from tqdm import tqdm
+
+    from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
     root = Path(root).expanduser().resolve() if root is not None else default_root(repo_id)
     if root.exists():
@@ -270,7 +271,9 @@ def build_parser() -> argparse.ArgumentParser:
         help="output directory, must not exist (default: $HF_LEROBOT_HOME/<repo-id>)",
     )
     parser.add_argument(
-        "--repo-id", default=None, help=f"dataset repo id (default: {DEFAULT_REPO_ID}; local/pusht_two_goal with --two-goal)"
+        "--repo-id",
+        default=None,
+        help=f"dataset repo id (default: {DEFAULT_REPO_ID}; local/pusht_two_goal with --two-goal)",
     )
     parser.add_argument(
         "--instruction",

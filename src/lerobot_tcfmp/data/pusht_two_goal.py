@@ -4,7 +4,7 @@ the instruction that names its goal.
 | episodes | source | goal | task of every frame |
 |---|---|---|---|
 | 0 .. n_c - 1 | `pusht_cchi_v7_replay.zarr` | centre (256, 256, pi/4) | `INSTRUCTIONS["centre"]` |
-| n_c .. n_c + n_l - 1 | `pusht_keypoint_x356_y356.zarr` | lower right (356, 356, pi/4) | `INSTRUCTIONS["lower_right"]` |
+| n_c .. n_c+n_l-1 | `pusht_keypoint_x356_y356.zarr` | lower right (356, 356, pi/4) | `INSTRUCTIONS["lower_right"]` |
 
 Each set is converted by `convert_pusht` (same features; `observation.environment_state` is the block's
 gym-pusht keypoints, which do not depend on the goal) into a scratch folder, and the two are merged
@@ -145,5 +145,7 @@ def check_two_goal(
     files = sorted((Path(root).expanduser().resolve() / "meta" / "episodes").rglob("*.parquet"))
     saved = [list(t) for p in files for t in pq.read_table(p, columns=["tasks"])["tasks"].to_pylist()]
     if saved != [[t] for t in tasks]:
-        problems.append(f"episode tasks {saved[:2]}..., expected each episode's goal instruction {list(INSTRUCTIONS.values())}")
+        problems.append(
+            f"episode tasks {saved[:2]}..., expected each episode's goal instruction {list(INSTRUCTIONS.values())}"
+        )
     return problems

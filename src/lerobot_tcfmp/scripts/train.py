@@ -49,7 +49,7 @@ def train(cfg: TrainPipelineConfig) -> Path:
         raise ValueError("tcfmp-train does not resume runs: use lerobot-train --resume=true on its checkpoints.")
     if cfg.seed is not None:
         set_seed(cfg.seed)
-    device = torch.device(cfg.policy.device or "cpu")
+    torch.device(cfg.policy.device or "cpu")  # an unknown --policy.device fails here, before any data is read
 
     # LeRobot's loader with the policy's delta timestamps; eval_dataset holds out episodes (eval_split)
     dataset, eval_dataset = make_train_eval_datasets(cfg)
@@ -93,7 +93,8 @@ def train(cfg: TrainPipelineConfig) -> Path:
             foreach=True,
         )
         if not torch.isfinite(grad_norm):
-            raise FloatingPointError(_non_finite_message("gradient norm", grad_norm.item(), step, windows, indices, raw))
+            raise FloatingPointError(
+                _non_finite_message("gradient norm", grad_norm.item(), step, windows, indices, raw))
         optimizer.step()
         optimizer.zero_grad()
         if scheduler is not None:

@@ -134,9 +134,9 @@ class SFPModel(nn.Module):
         """Observations (B, S, ...) -> (the H_a actions (B, H_a, A), the flow's end point (B, A))."""
         obs_cond = self.obs_encoder(obs)
         a = self.start_point(obs, carry)
-        if tuple(a.shape) != (obs_cond.shape[0], self.state_to_action_scale.shape[0]):
-            raise ValueError(f"The flow start must be (B, A) = {(obs_cond.shape[0], self.state_to_action_scale.shape[0])}, "
-                             f"got {tuple(a.shape)}.")
+        expected = (obs_cond.shape[0], self.state_to_action_scale.shape[0])
+        if tuple(a.shape) != expected:
+            raise ValueError(f"The flow start must be (B, A) = {expected}, got {tuple(a.shape)}.")
         def velocity(x: Tensor, tau: Tensor) -> Tensor:  # solvers.VelocityFn: tau is 0-d
             return self.velocity(x, tau.expand(x.shape[0]), obs_cond)
 

@@ -10,8 +10,7 @@ import mujoco
 import numpy as np
 from gymnasium import spaces
 
-from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
-from lerobot_tcfmp.envs.bimanual_insertion import task as T
+from lerobot_tcfmp.envs.bimanual_insertion import geometry as g, task as T
 from lerobot_tcfmp.envs.bimanual_insertion.constants import (
     ACTION_DIM_PER_ARM,
     CAMERAS,
