@@ -3,9 +3,10 @@
 tests/fixtures/checkpoints/ holds a tiny TC-FMP and a tiny SFP checkpoint (weights, config.json and
 processors) with the outputs they gave when `tests/fixtures/make_tiny_checkpoints.py` wrote them.
 Everything here goes through LeRobot's registry, as `--policy.path=...` does: the policy class by
-`config.json`'s `type`, the processors from the checkpoint's files. Outputs must match to 1e-6
-(absolute, normalised units) or 1e-6 of their size (raw actions in pixels): the same code gives the
-same numbers; a different thread count may only change the rounding of a sum.
+`config.json`'s `type`, the processors from the checkpoint's files. Outputs must match to
+1e-5 of their largest magnitude (normalised units or raw actions in pixels): a different thread count
+changes the rounding of sums (measured: up to 1.8e-4 pixels on actions of a few hundred pixels with one
+thread instead of two), while a changed weight, layer or ordering moves them by orders of magnitude more.
 """
 
 import importlib.util
@@ -82,5 +83,7 @@ def test_old_checkpoint_gives_the_same_outputs(policy_type):
     outputs = fixture.compute_outputs(policy, preprocessor, postprocessor, inputs)
     assert set(outputs) == {k.removeprefix("out.") for k in io if k.startswith("out.")}
     for name, value in outputs.items():
-        torch.testing.assert_close(value, io[f"out.{name}"], rtol=1e-6, atol=1e-6,
+        expected = io[f"out.{name}"]
+        scale = expected.abs().max().item() if expected.is_floating_point() and expected.numel() else 1.0
+        torch.testing.assert_close(value, expected, rtol=1e-5, atol=1e-5 * max(scale, 1.0),
                                    msg=lambda m, n=name: f"{n}: {m}")
