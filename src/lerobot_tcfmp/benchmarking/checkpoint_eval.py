@@ -5,13 +5,15 @@ make_pre_post_processors with the device / rename overrides -> make_env_pre_post
 `eval_policy_all` under `torch.no_grad()`), minus videos and the output directory: no episode is
 rendered. The envs are a SyncVectorEnv (`use_async_envs=False`) and rollouts are seeded
 `start_seed, start_seed + 1, ...` (`EVAL_START_SEED` in every benchmark), so every checkpoint of every
-method starts from the same states. LeRobot's rollout shows its per-step tqdm bars on stderr, as
-lerobot-eval does. Used by `pusht.py` (gym-pusht, two-goal PushT) and `benchmarks/insertion_comparison.py`
+method starts from the same states. LeRobot's per-step tqdm bars are hidden (`quiet_progress_bars`):
+a benchmark logs one line per checkpoint instead of thousands of bar updates. Used by `pusht.py`
+(gym-pusht, two-goal PushT) and `benchmarks/insertion_comparison.py`
 (bimanual insertion).
 """
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from pathlib import Path
@@ -20,6 +22,30 @@ logger = logging.getLogger(__name__)
 
 EVAL_START_SEED = 100_000  # the first evaluation seed of every benchmark
 EVAL_BATCH_SIZE = 10  # envs stepped together
+
+
+@contextlib.contextmanager
+def quiet_progress_bars():
+    """Within the block, `lerobot_eval`'s tqdm bars are disabled; restored on exit.
+
+    Why a wrapper: lerobot_eval calls `trange(..., disable=inside_slurm())`, an explicit argument, so
+    TQDM_DISABLE cannot turn them off, and in a log file each bar update is a line (about 10 000 per
+    evaluation). Display only: `trange` yields the same range.
+    """
+    import tqdm
+
+    from lerobot.scripts import lerobot_eval
+
+    original = lerobot_eval.trange
+
+    def quiet_trange(*args, **kwargs):
+        return tqdm.trange(*args, **{**kwargs, "disable": True})
+
+    lerobot_eval.trange = quiet_trange
+    try:
+        yield
+    finally:
+        lerobot_eval.trange = original
 
 
 def evaluate_in_env(
@@ -86,7 +112,7 @@ def evaluate_in_env(
             env_cfg=env_cfg, policy_cfg=policy_cfg
         )
         load_s = time.perf_counter() - t_load
-        with torch.no_grad():
+        with torch.no_grad(), quiet_progress_bars():
             info = eval_policy_all(
                 envs=envs,
                 policy=policy,
