@@ -28,7 +28,7 @@ _spec.loader.exec_module(fixture)
 
 # Config fields added since the fixtures were written: absent from their config.json, so they load
 # with their defaults.
-ADDED_FIELDS: dict[str, set[str]] = {"tcfmp": set(), "sfp": {"freeze_backbone"}}
+ADDED_FIELDS: dict[str, set[str]] = {"tcfmp": {"noise_temperature"}, "sfp": {"freeze_backbone"}}
 POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
 
 

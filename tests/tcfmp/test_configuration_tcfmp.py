@@ -68,7 +68,8 @@ NAN, INF = float("nan"), float("inf")
 
 @pytest.mark.parametrize(
     "field,value",
-    [("guidance_scale", NAN), ("guidance_scale", INF), ("guidance_scale", -1.0), ("optimizer_lr", 0.0),
+    [("guidance_scale", NAN), ("guidance_scale", INF), ("guidance_scale", -1.0), ("noise_temperature", -0.1),
+     ("noise_temperature", NAN), ("optimizer_lr", 0.0),
      ("optimizer_lr", NAN), ("optimizer_lr", -1e-3), ("n_groups", 0), ("kernel_size", -1), ("down_dims", (0, 16)),
      ("down_dims", ()), ("spatial_softmax_num_keypoints", 0), ("drop_n_last_frames", -1),
      ("scheduler_warmup_steps", -5), ("optimizer_eps", 0.0), ("optimizer_weight_decay", NAN),

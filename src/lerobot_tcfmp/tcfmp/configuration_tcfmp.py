@@ -49,6 +49,8 @@ class TCFMPConfig(RecedingHorizonConfig):
             paper's; 2 passes per step, the last evaluated at t = 1), "heun_final_euler" (Heun with an
             Euler last step, 2 n - 1 passes) or "midpoint" (2 passes per step).
         num_inference_steps: integration steps from noise (t = 0) to actions (t = 1).
+        noise_temperature: standard deviation of the initial noise at inference (1 = the trained
+            Gaussian; 0 = integrate from the origin, a deterministic policy). Evaluation only.
         do_mask_loss_for_padding: exclude copy-padded actions past the episode end from the loss.
         use_ema: keep an exponential moving average of the weights, used for inference and saved.
         ema_decay: EMA decay per optimiser step.
@@ -76,6 +78,9 @@ class TCFMPConfig(RecedingHorizonConfig):
     # Heun-3 and 60-70 % with Euler-5/10 (BENCHMARKS.md, "Sampler"); "heun" stays available by name.
     solver: str = "euler"
     num_inference_steps: int = 10
+    # 1.0: on PushT 0.5 was worse on 3 checkpoints; on the insertion task 0 raised one checkpoint from
+    # 0 % to 34 % success (README, Status). Set per task with --policy.noise_temperature.
+    noise_temperature: float = 1.0
 
     # Training.
     do_mask_loss_for_padding: bool = True
@@ -90,6 +95,7 @@ class TCFMPConfig(RecedingHorizonConfig):
         check_number("kernel_size", self.kernel_size, low=1, integer=True)
         check_number("text_embed_dim", self.text_embed_dim, low=1, integer=True)
         check_number("guidance_scale", self.guidance_scale, low=0)
+        check_number("noise_temperature", self.noise_temperature, low=0)
         if self.n_action_steps < 1 or self.n_action_steps > self.horizon - self.n_obs_steps + 1:
             raise ValueError(
                 f"`n_action_steps` must be in [1, horizon - n_obs_steps + 1] = "

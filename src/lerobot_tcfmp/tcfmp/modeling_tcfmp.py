@@ -226,11 +226,12 @@ class TCFMPModel(nn.Module):
     def sample_chunk(
         self, obs_cond: Tensor, text_emb: Tensor | None, noise: Tensor | None = None, has_text: Tensor | None = None
     ) -> Tensor:
-        """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1)."""
+        """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1); drawn here, the noise is scaled by
+        `noise_temperature`, an explicit `noise` is used as given."""
         batch_size = obs_cond.shape[0]
         shape = (batch_size, self.config.horizon, self.config.action_feature.shape[0])
         if noise is None:
-            noise = torch.randn(shape, device=obs_cond.device, dtype=obs_cond.dtype)
+            noise = torch.randn(shape, device=obs_cond.device, dtype=obs_cond.dtype) * self.config.noise_temperature
         elif tuple(noise.shape) != shape:
             raise ValueError(f"`noise` must have shape {shape}, got {tuple(noise.shape)}.")
         return solvers.integrate(
