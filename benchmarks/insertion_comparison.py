@@ -81,8 +81,12 @@ def task_defaults() -> dict:
     """Widths, batch size, steps and horizons of the TC-FMP config: what every method gets."""
     cfg = json.loads(TASK_CONFIG.read_text())
     policy = cfg["policy"]
-    return {"down_dims": list(policy["down_dims"]), "batch_size": int(cfg["batch_size"]), "steps": int(cfg["steps"]),
-            "horizons": {k: int(policy[k]) for k in ("n_obs_steps", "horizon", "n_action_steps")}}
+    return {
+        "down_dims": list(policy["down_dims"]),
+        "batch_size": int(cfg["batch_size"]),
+        "steps": int(cfg["steps"]),
+        "horizons": {k: int(policy[k]) for k in ("n_obs_steps", "horizon", "n_action_steps")},
+    }
 
 
 def dataset_variant(method: str) -> str:
@@ -108,11 +112,15 @@ def ensure_datasets(data_root: Path, noise: str, episodes: int) -> dict:
     if not record_path.is_file():
         shutil.rmtree(base, ignore_errors=True)
         logger.info("Recording %d expert demonstrations (noise %s) -> %s", episodes, noise, base)
-        summary = generate(base, f"local/{name}", episodes=episodes, noise=noise, instruction="P1",
-                           seed=DATA_SEED, progress=False)
-        record = {"command": f"tcfmp-generate-insertion --root {base} --episodes {episodes} --noise {noise} "
-                             f"--instruction P1 --seed {DATA_SEED}",
-                  "seeds": [DATA_SEED, DATA_SEED + summary["attempts"] - 1], **summary}
+        summary = generate(
+            base, f"local/{name}", episodes=episodes, noise=noise, instruction="P1", seed=DATA_SEED, progress=False
+        )
+        record = {
+            "command": f"tcfmp-generate-insertion --root {base} --episodes {episodes} --noise {noise} "
+            f"--instruction P1 --seed {DATA_SEED}",
+            "seeds": [DATA_SEED, DATA_SEED + summary["attempts"] - 1],
+            **summary,
+        }
         write_json_atomic(record_path, record)
     record = json.loads(record_path.read_text())
     roots = {"base": base}
@@ -131,8 +139,10 @@ def check_seeds_disjoint(generation_seeds: list[int], eval_seeds: list[int]) -> 
     first, last = generation_seeds
     used = [s for s in eval_seeds if first <= s <= last]
     if used:
-        raise RuntimeError(f"evaluation seeds {used[:5]}... were used to record the demonstrations "
-                           f"(seeds {first}-{last}): pick --eval-start-seed above {last}")
+        raise RuntimeError(
+            f"evaluation seeds {used[:5]}... were used to record the demonstrations "
+            f"(seeds {first}-{last}): pick --eval-start-seed above {last}"
+        )
 
 
 def make_env_config(noise: str, method: str, episode_length: int):
@@ -140,36 +150,50 @@ def make_env_config(noise: str, method: str, episode_length: int):
     from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
 
     return BimanualInsertionEnvConfig(
-        noise=noise, obs_type="environment_state_agent_pos" if method == "diffusion" else "state",
-        instruction=PROMPTS.get(method, "P1"), episode_length=episode_length,
+        noise=noise,
+        obs_type="environment_state_agent_pos" if method == "diffusion" else "state",
+        instruction=PROMPTS.get(method, "P1"),
+        episode_length=episode_length,
     )
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--task", default="insertion", choices=["insertion"], help="the task (only insertion here)")
     p.add_argument("--method", required=True, choices=METHODS)
     p.add_argument("--noise", required=True, choices=NOISES)
     p.add_argument("--seed", required=True, type=int, help="training seed (eval seeds are fixed)")
     p.add_argument("--steps", type=int, default=None, help="training steps (default: the config's)")
-    p.add_argument("--checkpoints", type=int, default=None,
-                   help=f"evenly spaced checkpoints (default {DEFAULT_CHECKPOINTS})")
-    p.add_argument("--episodes", type=int, default=None,
-                   help=f"eval episodes per checkpoint (default {DEFAULT_EVAL_EPISODES})")
+    p.add_argument(
+        "--checkpoints", type=int, default=None, help=f"evenly spaced checkpoints (default {DEFAULT_CHECKPOINTS})"
+    )
+    p.add_argument(
+        "--episodes", type=int, default=None, help=f"eval episodes per checkpoint (default {DEFAULT_EVAL_EPISODES})"
+    )
     p.add_argument("--batch-size", type=int, default=None, help="training batch (default: the config's)")
     p.add_argument("--down-dims", type=int, nargs="+", default=None, help="U-Net widths for every method")
-    p.add_argument("--data-episodes", type=int, default=None,
-                   help=f"demonstrations to record (default {DATA_EPISODES})")
-    p.add_argument("--diffusion-inference-steps", type=int, default=None,
-                   help="diffusion only: sample with DDIM in N steps instead of DDPM-100")
+    p.add_argument(
+        "--data-episodes", type=int, default=None, help=f"demonstrations to record (default {DATA_EPISODES})"
+    )
+    p.add_argument(
+        "--diffusion-inference-steps",
+        type=int,
+        default=None,
+        help="diffusion only: sample with DDIM in N steps instead of DDPM-100",
+    )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together (default 10)")
     p.add_argument("--eval-start-seed", type=int, default=EVAL_START_SEED)
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
     p.add_argument("--data-root", type=Path, default=REPO_ROOT / "outputs/bench_data")
-    p.add_argument("--work-dir", type=Path, default=None,
-                   help="training runs go here (default outputs/bench_runs; with --quick <out>/_work)")
+    p.add_argument(
+        "--work-dir",
+        type=Path,
+        default=None,
+        help="training runs go here (default outputs/bench_runs; with --quick <out>/_work)",
+    )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     p.add_argument("--delete-checkpoints", action="store_true", help="delete the checkpoints once evaluated")
     return p
@@ -193,12 +217,24 @@ def run(args: argparse.Namespace) -> Path:
     result_path = args.out / "insertion" / args.noise / args.method / f"{name}.json"
     work_dir = args.work_dir or (args.out / "_work" if quick else REPO_ROOT / "outputs/bench_runs")
     train_dir = (work_dir / "insertion" / args.noise / args.method / name).resolve()
-    flags = policy_flags(args.method, TASK_CONFIG, down_dims, defaults["horizons"], diff_steps, sfp_hidden,
-                         crop_shape=None, instruction=None, sfp_start_from_state=False)
+    flags = policy_flags(
+        args.method,
+        TASK_CONFIG,
+        down_dims,
+        defaults["horizons"],
+        diff_steps,
+        sfp_hidden,
+        crop_shape=None,
+        instruction=None,
+        sfp_start_from_state=False,
+    )
     train_cmd = [
-        *tcfmp_train_command(), *flags,
-        f"--dataset.repo_id={data['repo_id']}", f"--dataset.root={dataset_root}",
-        f"--output_dir={train_dir}", f"--job_name={args.method}_insertion_{args.noise}_seed{args.seed}",
+        *tcfmp_train_command(),
+        *flags,
+        f"--dataset.repo_id={data['repo_id']}",
+        f"--dataset.root={dataset_root}",
+        f"--output_dir={train_dir}",
+        f"--job_name={args.method}_insertion_{args.noise}_seed{args.seed}",
         *budget_flags(budget, args.seed, args.device),
     ]
     env_cfg = make_env_config(args.noise, args.method, episode_length)
@@ -219,8 +255,13 @@ def run(args: argparse.Namespace) -> Path:
         },
         "eval": {
             "env": "lerobot_tcfmp/BimanualInsertion-v0 via lerobot.envs (SyncVectorEnv)",
-            "env_config": {"type": "bimanual_insertion", "noise": args.noise, "obs_type": env_cfg.obs_type,
-                           "instruction": env_cfg.task_description, "episode_length": episode_length},
+            "env_config": {
+                "type": "bimanual_insertion",
+                "noise": args.noise,
+                "obs_type": env_cfg.obs_type,
+                "instruction": env_cfg.task_description,
+                "episode_length": episode_length,
+            },
             "episodes_per_checkpoint": episodes,
             "batch_size": min(args.eval_batch_size, episodes),
             "start_seed": args.eval_start_seed,
@@ -232,8 +273,14 @@ def run(args: argparse.Namespace) -> Path:
     }
 
     def evaluate(model_dir: Path) -> dict:
-        return evaluate_in_env(model_dir, env_cfg, n_episodes=episodes, batch_size=args.eval_batch_size,
-                               start_seed=args.eval_start_seed, device=args.device)
+        return evaluate_in_env(
+            model_dir,
+            env_cfg,
+            n_episodes=episodes,
+            batch_size=args.eval_batch_size,
+            start_seed=args.eval_start_seed,
+            device=args.device,
+        )
 
     return train_and_evaluate(train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints)
 

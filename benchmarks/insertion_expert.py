@@ -126,8 +126,7 @@ def main() -> None:
         "| episodes kept | images | discarded | frames | wall time (s) |",
         "|---|---|---|---|---|",
         *(
-            f"| {n} | {'3 cameras 96x96 PNG' if im else 'no'} | {s['discarded']} | {s['frames']} | "
-            f"{s['seconds']:.1f} |"
+            f"| {n} | {'3 cameras 96x96 PNG' if im else 'no'} | {s['discarded']} | {s['frames']} | {s['seconds']:.1f} |"
             for n, im, s in gens
         ),
         "",

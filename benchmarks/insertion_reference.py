@@ -63,9 +63,14 @@ def rollout_returns(noise: str, seeds: list[int], episode_length: int, policy: s
         successes.append(bool(info.get("is_success", False)))
         lengths.append(n)
     env.close()
-    return {"returns": returns, "successes": successes, "lengths": lengths,
-            "mean_return": statistics.fmean(returns), "pc_success": 100.0 * sum(successes) / len(seeds),
-            "wall_s": time.perf_counter() - t0}
+    return {
+        "returns": returns,
+        "successes": successes,
+        "lengths": lengths,
+        "mean_return": statistics.fmean(returns),
+        "pc_success": 100.0 * sum(successes) / len(seeds),
+        "wall_s": time.perf_counter() - t0,
+    }
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -82,13 +87,26 @@ def main(argv: list[str] | None = None) -> int:
     episodes = args.episodes or (QUICK["episodes"] if args.quick else DEFAULT_EPISODES)
     length = args.episode_length or (QUICK["episode_length"] if args.quick else EPISODE_LENGTH)
     seeds = list(range(args.start_seed, args.start_seed + episodes))
-    reference = {"noise": args.noise, "quick": args.quick, "seeds": seeds, "episode_length": length,
-                 "command": ["python", "benchmarks/insertion_reference.py", *argv],
-                 "machine": machine_info("cpu"), "git": git_info()}
+    reference = {
+        "noise": args.noise,
+        "quick": args.quick,
+        "seeds": seeds,
+        "episode_length": length,
+        "command": ["python", "benchmarks/insertion_reference.py", *argv],
+        "machine": machine_info("cpu"),
+        "git": git_info(),
+    }
     for policy, key in (("zero", "do_nothing"), ("expert", "expert")):
         reference[key] = rollout_returns(args.noise, seeds, length, policy)
-        logger.info("%s, noise %s: mean return %.2f, success %.0f%% over %d seeds (%.1f s)", key, args.noise,
-                    reference[key]["mean_return"], reference[key]["pc_success"], episodes, reference[key]["wall_s"])
+        logger.info(
+            "%s, noise %s: mean return %.2f, success %.0f%% over %d seeds (%.1f s)",
+            key,
+            args.noise,
+            reference[key]["mean_return"],
+            reference[key]["pc_success"],
+            episodes,
+            reference[key]["wall_s"],
+        )
     path = args.out / "insertion" / f"reference_{args.noise}.json"
     write_json_atomic(path, reference)
     logger.info("Wrote %s", path)

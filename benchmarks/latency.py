@@ -51,10 +51,20 @@ def features(image_hw: int):
 def make_diffusion(down_dims, scheduler: str, steps: int, image_hw: int, crop: int) -> DiffusionPolicy:
     inputs, outputs = features(image_hw)
     cfg = DiffusionConfig(
-        input_features=inputs, output_features=outputs, device="cpu", push_to_hub=False,
-        horizon=16, n_action_steps=8, n_obs_steps=2, crop_shape=(crop, crop),
-        pretrained_backbone_weights=None, use_group_norm=True, use_separate_rgb_encoder_per_camera=False,
-        down_dims=tuple(down_dims), noise_scheduler_type=scheduler, num_inference_steps=steps,
+        input_features=inputs,
+        output_features=outputs,
+        device="cpu",
+        push_to_hub=False,
+        horizon=16,
+        n_action_steps=8,
+        n_obs_steps=2,
+        crop_shape=(crop, crop),
+        pretrained_backbone_weights=None,
+        use_group_norm=True,
+        use_separate_rgb_encoder_per_camera=False,
+        down_dims=tuple(down_dims),
+        noise_scheduler_type=scheduler,
+        num_inference_steps=steps,
     )
     return DiffusionPolicy(cfg)
 
@@ -62,16 +72,27 @@ def make_diffusion(down_dims, scheduler: str, steps: int, image_hw: int, crop: i
 def make_tcfmp(down_dims, image_hw: int, crop: int, **overrides) -> TCFMPPolicy:
     inputs, outputs = features(image_hw)
     cfg = TCFMPConfig(
-        input_features=inputs, output_features=outputs, device="cpu", push_to_hub=False,
-        down_dims=tuple(down_dims), crop_shape=(crop, crop), **overrides,
+        input_features=inputs,
+        output_features=outputs,
+        device="cpu",
+        push_to_hub=False,
+        down_dims=tuple(down_dims),
+        crop_shape=(crop, crop),
+        **overrides,
     )
     return TCFMPPolicy(cfg)
 
 
 def make_sfp(hidden_dims, image_hw: int, crop: int) -> SFPPolicy:
     inputs, outputs = features(image_hw)
-    cfg = SFPConfig(input_features=inputs, output_features=outputs, device="cpu", push_to_hub=False,
-                    hidden_dims=tuple(hidden_dims), crop_shape=(crop, crop))
+    cfg = SFPConfig(
+        input_features=inputs,
+        output_features=outputs,
+        device="cpu",
+        push_to_hub=False,
+        hidden_dims=tuple(hidden_dims),
+        crop_shape=(crop, crop),
+    )
     return SFPPolicy(cfg)
 
 
@@ -136,18 +157,25 @@ def run_default(args) -> dict:
     hw, crop = 96, 84
     policy = make_tcfmp(OURS, hw, crop)
     cfg = policy.config
-    obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
-           "task": [PROMPT]}
+    obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2), "task": [PROMPT]}
     torch.manual_seed(0)
     r = time_chunks(policy, policy.model.velocity_net, obs, args.chunks, args.warmup)
-    r.update(name=f"TC-FMP defaults ({cfg.solver}-{cfg.num_inference_steps}, w={cfg.guidance_scale}, "
-                  f"batched CFG={cfg.batched_cfg})", size="ours", down_dims=list(OURS),
-             params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
-             velocity_net_params_M=round(sum(p.numel() for p in policy.model.velocity_net.parameters()) / 1e6, 2))
+    r.update(
+        name=f"TC-FMP defaults ({cfg.solver}-{cfg.num_inference_steps}, w={cfg.guidance_scale}, "
+        f"batched CFG={cfg.batched_cfg})",
+        size="ours",
+        down_dims=list(OURS),
+        params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+        velocity_net_params_M=round(sum(p.numel() for p in policy.model.velocity_net.parameters()) / 1e6, 2),
+    )
     sps = training_throughput(make_tcfmp(OURS, hw, crop), args.train_batch, hw, steps=args.train_steps)
-    return {"machine": machine(), "git": git_info(), "row": r,
-            "training": {"batch_size": args.train_batch, "samples_per_s": sps, "step_s": args.train_batch / sps},
-            "command": "python benchmarks/latency.py --default-only"}
+    return {
+        "machine": machine(),
+        "git": git_info(),
+        "row": r,
+        "training": {"batch_size": args.train_batch, "samples_per_s": sps, "step_s": args.train_batch / sps},
+        "command": "python benchmarks/latency.py --default-only",
+    }
 
 
 def run(args) -> dict:
@@ -156,8 +184,7 @@ def run(args) -> dict:
     # 3: the paper's Heun-3; 10: TCFMPConfig's default Euler-10
     steps_by_size = {"tiny": [1, 2], "ours": [1, 2, 3, 5, 10], "lerobot": [1, 2, 5, 10]}
     n, warmup = (2, 1) if args.quick else (args.chunks, args.warmup)
-    obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2),
-           "task": [PROMPT]}
+    obs = {"observation.image": torch.rand(1, 2, 3, hw, hw), "observation.state": torch.rand(1, 2, 2), "task": [PROMPT]}
     rows = []
 
     def add(name, method, size, solver, steps, policy, net, n_chunks=None, widths=None):
@@ -165,12 +192,25 @@ def run(args) -> dict:
             n_chunks = args.lerobot_chunks if size == "lerobot" and not args.quick else n
         torch.manual_seed(0)
         r = time_chunks(policy, net, obs, n_chunks, warmup)
-        r.update(name=name, method=method, size=size, down_dims=list(widths or sizes[size]), solver=solver,
-                 steps=steps,
-                 params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2))
+        r.update(
+            name=name,
+            method=method,
+            size=size,
+            down_dims=list(widths or sizes[size]),
+            solver=solver,
+            steps=steps,
+            params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+        )
         rows.append(r)
-        logging.info("%-34s %-7s %6.1f ms median, %6.1f ms p90, %5.1f passes (batch %d)", name, size,
-                     r["median_ms"], r["p90_ms"], r["passes_per_chunk"], r["batch_per_pass"])
+        logging.info(
+            "%-34s %-7s %6.1f ms median, %6.1f ms p90, %5.1f passes (batch %d)",
+            name,
+            size,
+            r["median_ms"],
+            r["p90_ms"],
+            r["passes_per_chunk"],
+            r["batch_per_pass"],
+        )
 
     for size, dims in sizes.items():
         steps_list = steps_by_size[size]
@@ -179,22 +219,38 @@ def run(args) -> dict:
             slow = args.slow_chunks if (steps == 100 and size == "lerobot") else None
             add(f"Diffusion Policy {sched}-{steps}", "diffusion", size, sched, steps, dp, dp.diffusion.unet, slow)
         for steps in steps_list:
-            fmp = make_tcfmp(dims, hw, crop, use_text=False, cfg_drop_prob=0.0, solver="euler",
-                             num_inference_steps=steps)
+            fmp = make_tcfmp(
+                dims, hw, crop, use_text=False, cfg_drop_prob=0.0, solver="euler", num_inference_steps=steps
+            )
             add(f"FMP Euler-{steps}", "fmp", size, "euler", steps, fmp, fmp.model.velocity_net)
         for steps in steps_list:
             for batched in (True, False):
                 tc = make_tcfmp(dims, hw, crop, solver="heun", num_inference_steps=steps, batched_cfg=batched)
-                add(f"TC-FMP Heun-{steps} CFG {'batched' if batched else 'two-pass'}", "tcfmp", size, "heun",
-                    steps, tc, tc.model.velocity_net)
+                add(
+                    f"TC-FMP Heun-{steps} CFG {'batched' if batched else 'two-pass'}",
+                    "tcfmp",
+                    size,
+                    "heun",
+                    steps,
+                    tc,
+                    tc.model.velocity_net,
+                )
         for steps in steps_list:  # the default sampler family (Euler with batched CFG) at every step count
             tc = make_tcfmp(dims, hw, crop, solver="euler", num_inference_steps=steps)
             add(f"TC-FMP Euler-{steps} CFG batched", "tcfmp", size, "euler", steps, tc, tc.model.velocity_net)
         if size != "lerobot":
             hidden = (16, 16) if args.quick else SFP_HIDDEN
             sfp = make_sfp(hidden, hw, crop)
-            add(f"SFP Euler-{sfp.config.n_action_steps} (1 pass per streamed action)", "sfp", size, "euler",
-                sfp.config.n_action_steps, sfp, sfp.model.velocity_net, widths=hidden)
+            add(
+                f"SFP Euler-{sfp.config.n_action_steps} (1 pass per streamed action)",
+                "sfp",
+                size,
+                "euler",
+                sfp.config.n_action_steps,
+                sfp,
+                sfp.model.velocity_net,
+                widths=hidden,
+            )
         ref = next(r for r in rows if r["size"] == size and r["name"] == "Diffusion Policy DDPM-100")
         for r in rows:
             if r["size"] == size:
@@ -208,29 +264,50 @@ def run(args) -> dict:
         ("diffusion", make_diffusion(train_dims, "DDPM", 100, hw, crop)),
     ):
         sps = training_throughput(policy, bs, hw, steps=2 if args.quick else args.train_steps)
-        train_rows.append({"method": method, "down_dims": list(train_dims), "batch_size": bs,
-                           "samples_per_s": sps, "step_s": bs / sps})
+        train_rows.append(
+            {
+                "method": method,
+                "down_dims": list(train_dims),
+                "batch_size": bs,
+                "samples_per_s": sps,
+                "step_s": bs / sps,
+            }
+        )
         logging.info("train %-9s %s batch %d: %.1f samples/s (%.2f s/step)", method, train_dims, bs, sps, bs / sps)
-    return {"machine": machine(), "git": git_info(), "quick": args.quick, "image_hw": hw, "crop": crop,
-            "rows": rows, "training": train_rows,
-            "command": "python benchmarks/latency.py" + (" --quick" if args.quick else "")}
+    return {
+        "machine": machine(),
+        "git": git_info(),
+        "quick": args.quick,
+        "image_hw": hw,
+        "crop": crop,
+        "rows": rows,
+        "training": train_rows,
+        "command": "python benchmarks/latency.py" + (" --quick" if args.quick else ""),
+    }
 
 
 def to_markdown(result: dict) -> str:
     m = result["machine"]
-    lines = [f"Machine: {m['cpu_model']}, {m['cpu_cores']} cores, torch {m['torch']} "
-             f"({m['torch_threads']} threads), commit {str(result['git']['commit'])[:10]}. "
-             f"Command: `{result['command']}`.", "",
-             "| policy | size | params (M) | passes/chunk | batch/pass | median ms | p90 ms | chunks | x DDPM-100 |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        f"Machine: {m['cpu_model']}, {m['cpu_cores']} cores, torch {m['torch']} "
+        f"({m['torch_threads']} threads), commit {str(result['git']['commit'])[:10]}. "
+        f"Command: `{result['command']}`.",
+        "",
+        "| policy | size | params (M) | passes/chunk | batch/pass | median ms | p90 ms | chunks | x DDPM-100 |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for r in result["rows"]:
-        lines.append(f"| {r['name']} | {r['size']} {tuple(r['down_dims'])} | {r['params_M']} | "
-                     f"{r['passes_per_chunk']:g} | {r['batch_per_pass']} | {r['median_ms']:.1f} | "
-                     f"{r['p90_ms']:.1f} | {r['chunks']} | {r['ratio_to_ddpm100']:.4f} |")
+        lines.append(
+            f"| {r['name']} | {r['size']} {tuple(r['down_dims'])} | {r['params_M']} | "
+            f"{r['passes_per_chunk']:g} | {r['batch_per_pass']} | {r['median_ms']:.1f} | "
+            f"{r['p90_ms']:.1f} | {r['chunks']} | {r['ratio_to_ddpm100']:.4f} |"
+        )
     lines += ["", "| training | U-Net widths | batch | samples/s | s/step |", "|---|---|---|---|---|"]
     for t in result["training"]:
-        lines.append(f"| {t['method']} | {tuple(t['down_dims'])} | {t['batch_size']} | {t['samples_per_s']:.1f} | "
-                     f"{t['step_s']:.2f} |")
+        lines.append(
+            f"| {t['method']} | {tuple(t['down_dims'])} | {t['batch_size']} | {t['samples_per_s']:.1f} | "
+            f"{t['step_s']:.2f} |"
+        )
     return "\n".join(lines) + "\n"
 
 
@@ -239,15 +316,21 @@ def main(argv=None):
     parser.add_argument("--out", type=Path, default=Path(__file__).resolve().parent / "results")
     parser.add_argument("--quick", action="store_true", help="tiny sizes and counts (for the tests)")
     parser.add_argument("--chunks", type=int, default=50, help="timed chunks per configuration")
-    parser.add_argument("--slow-chunks", type=int, default=50,
-                        help="timed chunks for DDPM-100 at LeRobot's size (8-9 s a chunk on 2 CPU cores)")
-    parser.add_argument("--lerobot-chunks", type=int, default=50,
-                        help="timed chunks for the other configurations at LeRobot's size")
+    parser.add_argument(
+        "--slow-chunks",
+        type=int,
+        default=50,
+        help="timed chunks for DDPM-100 at LeRobot's size (8-9 s a chunk on 2 CPU cores)",
+    )
+    parser.add_argument(
+        "--lerobot-chunks", type=int, default=50, help="timed chunks for the other configurations at LeRobot's size"
+    )
     parser.add_argument("--warmup", type=int, default=3)
     parser.add_argument("--train-batch", type=int, default=64)
     parser.add_argument("--train-steps", type=int, default=5)
-    parser.add_argument("--default-only", action="store_true",
-                        help="only TC-FMP at its default config -> latency_default.json")
+    parser.add_argument(
+        "--default-only", action="store_true", help="only TC-FMP at its default config -> latency_default.json"
+    )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", force=True)
     os.environ.setdefault("HF_HUB_OFFLINE", "1")

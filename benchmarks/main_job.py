@@ -79,14 +79,19 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--recipe", required=True, help="name of the recipe (the result folder)")
     p.add_argument("--train-flags", default="", help="extra tcfmp-train flags (the job's TRAIN_FLAGS)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results/recipe")
-    p.add_argument("--run-dir", type=Path, default=None,
-                   help="OUT of the main job (default outputs/pusht_main_state_seed<S>)")
+    p.add_argument(
+        "--run-dir", type=Path, default=None, help="OUT of the main job (default outputs/pusht_main_state_seed<S>)"
+    )
     p.add_argument("--adopt", type=Path, default=None, help="record a finished main-job directory instead of running")
     p.add_argument("--log", type=Path, default=None, help="with --adopt: the job's stdout/stderr")
     p.add_argument("--commit", default=None, help="with --adopt: the git commit the run was made with")
-    p.add_argument("--reeval-log", type=Path, default=None,
-                   help="with --adopt: log of an `EVAL_ONLY=1` rerun of the job's evaluation with the current "
-                        "sampler; its eval_<time> folder replaces eval/, the first evaluation is kept as first_eval")
+    p.add_argument(
+        "--reeval-log",
+        type=Path,
+        default=None,
+        help="with --adopt: log of an `EVAL_ONLY=1` rerun of the job's evaluation with the current "
+        "sampler; its eval_<time> folder replaces eval/, the first evaluation is kept as first_eval",
+    )
     p.add_argument("--curve", action="store_true", help="also roll out every intermediate checkpoint")
     p.add_argument("--episodes", type=int, default=100)
     argv = sys.argv[1:] if argv is None else list(argv)
@@ -98,11 +103,13 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_state_{args.recipe}_seed{args.seed}"
     if args.adopt is None:
-        env = dict(os.environ, SEED=str(args.seed), OUT=str(run_dir), EPISODES=str(args.episodes),
-                   TRAIN_FLAGS=args.train_flags)
+        env = dict(
+            os.environ, SEED=str(args.seed), OUT=str(run_dir), EPISODES=str(args.episodes), TRAIN_FLAGS=args.train_flags
+        )
         t0 = time.perf_counter()
-        proc = subprocess.run(["bash", str(REPO_ROOT / "examples/pusht_main.sh")], env=env, cwd=REPO_ROOT,
-                              capture_output=True, text=True)
+        proc = subprocess.run(
+            ["bash", str(REPO_ROOT / "examples/pusht_main.sh")], env=env, cwd=REPO_ROOT, capture_output=True, text=True
+        )
         wall_s = time.perf_counter() - t0
         log_text = proc.stdout + proc.stderr
         (run_dir / "main_job.log").parent.mkdir(parents=True, exist_ok=True)
@@ -119,10 +126,12 @@ def main(argv: list[str] | None = None) -> int:
     first_eval = None
     if args.reeval_log is not None:
         first_info = json.loads((eval_dir / "eval_info.json").read_text())["overall"]
-        first_eval = {"printed": printed[-1] if printed else None, "pc_success": float(first_info["pc_success"]),
-                      "avg_max_reward": float(first_info["avg_max_reward"]),
-                      "policy_config": json.loads(
-                          (run_dir / "train/checkpoints/last/pretrained_model/config.json").read_text())}
+        first_eval = {
+            "printed": printed[-1] if printed else None,
+            "pc_success": float(first_info["pc_success"]),
+            "avg_max_reward": float(first_info["avg_max_reward"]),
+            "policy_config": json.loads((run_dir / "train/checkpoints/last/pretrained_model/config.json").read_text()),
+        }
         reeval_text = args.reeval_log.read_text()
         candidates = sorted(run_dir.glob("eval_*T*Z"))
         if not candidates:
@@ -135,7 +144,8 @@ def main(argv: list[str] | None = None) -> int:
         "benchmark": "main_job",
         "seed": args.seed,
         "recipe": args.recipe,
-        "command": f"SEED={args.seed}" + (f" TRAIN_FLAGS='{args.train_flags}'" if args.train_flags else "")
+        "command": f"SEED={args.seed}"
+        + (f" TRAIN_FLAGS='{args.train_flags}'" if args.train_flags else "")
         + " bash examples/pusht_main.sh",
         "wall_s": wall_s,
         "printed": printed[-1] if printed else None,
@@ -147,8 +157,11 @@ def main(argv: list[str] | None = None) -> int:
         "policy_config": _evaluated_config(json.loads((last / "config.json").read_text()), args.reeval_log is not None),
         "eval_dir": eval_dir.name,
         "first_eval": first_eval,
-        "train_config": {k: v for k, v in json.loads((last / "train_config.json").read_text()).items()
-                         if k in ("steps", "batch_size", "seed", "save_freq", "optimizer", "scheduler")},
+        "train_config": {
+            k: v
+            for k, v in json.loads((last / "train_config.json").read_text()).items()
+            if k in ("steps", "batch_size", "seed", "save_freq", "optimizer", "scheduler")
+        },
         "machine": machine_info("cpu"),
         "git": {"commit": args.commit, "dirty": False} if args.adopt and args.commit else git_info(),
         "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
@@ -159,8 +172,16 @@ def main(argv: list[str] | None = None) -> int:
         for step, model_dir in list_checkpoints(run_dir / "train"):
             logger.info("Learning curve: checkpoint at step %d", step)
             numbers = evaluate_checkpoint(model_dir, "state", n_episodes=args.episodes, batch_size=50)
-            curve.append({"step": step, "train_s": times.get(step), **{k: numbers[k] for k in (
-                "n_episodes", "pc_success", "avg_max_reward", "eval_ep_s", "successes", "max_rewards")}})
+            curve.append(
+                {
+                    "step": step,
+                    "train_s": times.get(step),
+                    **{
+                        k: numbers[k]
+                        for k in ("n_episodes", "pc_success", "avg_max_reward", "eval_ep_s", "successes", "max_rewards")
+                    },
+                }
+            )
         result["learning_curve"] = curve
     if "learning_curve" not in result and result_path.is_file():  # a re-evaluation keeps the recorded curve
         previous = json.loads(result_path.read_text())

@@ -86,8 +86,15 @@ def ensure_dataset(data_root: Path, mode: str, episodes: int | None, zarr: Path 
     root.parent.mkdir(parents=True, exist_ok=True)
     tmp = root.parent / f".{name}.tmp{os.getpid()}"
     shutil.rmtree(tmp, ignore_errors=True)
-    cmd = [sys.executable, "-m", "lerobot_tcfmp.data.pusht_converter", "--root", str(tmp), "--no-progress",
-           *CONVERT_FLAGS[mode]]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot_tcfmp.data.pusht_converter",
+        "--root",
+        str(tmp),
+        "--no-progress",
+        *CONVERT_FLAGS[mode],
+    ]
     if episodes is not None:
         cmd += ["--episodes", str(episodes)]
     if zarr is not None:
@@ -104,8 +111,9 @@ def ensure_dataset(data_root: Path, mode: str, episodes: int | None, zarr: Path 
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--method", required=True, choices=METHODS)
     p.add_argument("--mode", required=True, choices=sorted(OBS_TYPES))
     p.add_argument("--seed", required=True, type=int, help="training seed (eval seeds are fixed)")
@@ -113,21 +121,41 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoints", type=int, default=None, help="evenly spaced checkpoints (default 10)")
     p.add_argument("--episodes", type=int, default=None, help="eval episodes per checkpoint (default 50)")
     p.add_argument("--batch-size", type=int, default=None, help="training batch (default: the mode's config)")
-    p.add_argument("--down-dims", type=int, nargs="+", default=None,
-                   help="U-Net widths for every method (default: the mode's TC-FMP config)")
-    p.add_argument("--diffusion-inference-steps", type=int, default=None,
-                   help="diffusion only: sample with DDIM in N steps instead of DDPM-100")
+    p.add_argument(
+        "--down-dims",
+        type=int,
+        nargs="+",
+        default=None,
+        help="U-Net widths for every method (default: the mode's TC-FMP config)",
+    )
+    p.add_argument(
+        "--diffusion-inference-steps",
+        type=int,
+        default=None,
+        help="diffusion only: sample with DDIM in N steps instead of DDPM-100",
+    )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="parallel envs (default 10)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
-    p.add_argument("--data-root", type=Path, default=REPO_ROOT / "outputs/bench_data",
-                   help="cache of converted datasets, one folder per mode (default outputs/bench_data)")
+    p.add_argument(
+        "--data-root",
+        type=Path,
+        default=REPO_ROOT / "outputs/bench_data",
+        help="cache of converted datasets, one folder per mode (default outputs/bench_data)",
+    )
     p.add_argument("--zarr", type=Path, default=None, help="PushT zarr store (default: the shared copy)")
-    p.add_argument("--work-dir", type=Path, default=None,
-                   help="training runs go here (default outputs/bench_runs; with --quick <out>/_work)")
+    p.add_argument(
+        "--work-dir",
+        type=Path,
+        default=None,
+        help="training runs go here (default outputs/bench_runs; with --quick <out>/_work)",
+    )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
-    p.add_argument("--delete-checkpoints", action="store_true",
-                   help="delete the run's checkpoints once they are evaluated (kept by default)")
+    p.add_argument(
+        "--delete-checkpoints",
+        action="store_true",
+        help="delete the run's checkpoints once they are evaluated (kept by default)",
+    )
     return p
 
 
@@ -149,10 +177,13 @@ def run(args: argparse.Namespace) -> Path:
 
     train_cmd = [
         *tcfmp_train_command(),
-        *method_flags(args.method, args.mode, down_dims, diff_steps,
-                      QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS),
-        "--dataset.repo_id=local/pusht", f"--dataset.root={dataset_root}",
-        f"--output_dir={train_dir}", f"--job_name={args.method}_{args.mode}_seed{args.seed}",
+        *method_flags(
+            args.method, args.mode, down_dims, diff_steps, QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS
+        ),
+        "--dataset.repo_id=local/pusht",
+        f"--dataset.root={dataset_root}",
+        f"--output_dir={train_dir}",
+        f"--job_name={args.method}_{args.mode}_seed{args.seed}",
         *budget_flags(budget, args.seed, args.device),
     ]
     result = {
@@ -183,11 +214,16 @@ def run(args: argparse.Namespace) -> Path:
     }
 
     def evaluate(model_dir: Path) -> dict:
-        return evaluate_checkpoint(model_dir, args.mode, n_episodes=episodes, batch_size=args.eval_batch_size,
-                                   device=args.device, episode_length=max_episode_steps)
+        return evaluate_checkpoint(
+            model_dir,
+            args.mode,
+            n_episodes=episodes,
+            batch_size=args.eval_batch_size,
+            device=args.device,
+            episode_length=max_episode_steps,
+        )
 
-    return train_and_evaluate(train_cmd, train_dir, n_ckpt, result, result_path, evaluate,
-                              args.delete_checkpoints)
+    return train_and_evaluate(train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints)
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -39,8 +39,7 @@ def _load_converted(root: Path) -> dict[str, np.ndarray]:
 
     tables = [pq.read_table(p) for p in sorted((root / "data").rglob("*.parquet"))]
     cols = {}
-    for key in ("observation.state", "observation.environment_state", "action", "episode_index",
-                "frame_index"):
+    for key in ("observation.state", "observation.environment_state", "action", "episode_index", "frame_index"):
         cols[key] = np.concatenate([np.stack(t.column(key).to_numpy(zero_copy_only=False)) for t in tables])
     stats = json.loads((root / "meta" / "stats.json").read_text())
     cols["stats"] = stats
@@ -63,8 +62,12 @@ def converter_vs_env(data: dict, source, env, max_frames: int | None) -> dict:
         max_agent = max(max_agent, float(np.abs(obs["agent_pos"] - data["observation.state"][i]).max()))
         max_kp = max(max_kp, float(np.abs(obs["environment_state"] - data["observation.environment_state"][i]).max()))
     action_diff = float(np.abs(data["action"][:n] - source.action[:n]).max())
-    return {"frames": n, "max_abs_diff_agent_pos_px": max_agent, "max_abs_diff_keypoints_px": max_kp,
-            "max_abs_diff_action_px": action_diff}
+    return {
+        "frames": n,
+        "max_abs_diff_agent_pos_px": max_agent,
+        "max_abs_diff_keypoints_px": max_kp,
+        "max_abs_diff_action_px": action_diff,
+    }
 
 
 def action_pairing(source, env, episodes: int, shifts=(-2, -1, 0, 1, 2)) -> dict:
@@ -90,14 +93,18 @@ def action_pairing(source, env, episodes: int, shifts=(-2, -1, 0, 1, 2)) -> dict
                 bucket["agent"].append(agent)
                 bucket["block"].append(block)
     summary = {
-        str(k): {"median_agent_error_px": float(np.median(v["agent"])),
-                 "mean_agent_error_px": float(np.mean(v["agent"])),
-                 "median_block_error_px": float(np.median(v["block"]))}
+        str(k): {
+            "median_agent_error_px": float(np.median(v["agent"])),
+            "mean_agent_error_px": float(np.mean(v["agent"])),
+            "median_block_error_px": float(np.median(v["block"])),
+        }
         for k, v in errors.items()
     }
-    summary["hold_position"] = {"median_agent_error_px": float(np.median(hold["agent"])),
-                                "mean_agent_error_px": float(np.mean(hold["agent"])),
-                                "median_block_error_px": float(np.median(hold["block"]))}
+    summary["hold_position"] = {
+        "median_agent_error_px": float(np.median(hold["agent"])),
+        "mean_agent_error_px": float(np.mean(hold["agent"])),
+        "median_block_error_px": float(np.median(hold["block"])),
+    }
     best = min(shifts, key=lambda k: summary[str(k)]["mean_agent_error_px"])
     return {"episodes": episodes, "transitions": len(hold["agent"]), "by_shift": summary, "best_shift": best}
 
@@ -107,11 +114,18 @@ def start_coverage(data: dict, env, n_seeds: int, start_seed: int) -> dict:
     first = data["frame_index"] == 0
 
     def features(state, env_state):
-        return np.concatenate([_normalise(state, stats, "observation.state"),
-                               _normalise(env_state, stats, "observation.environment_state")], axis=-1)
+        return np.concatenate(
+            [
+                _normalise(state, stats, "observation.state"),
+                _normalise(env_state, stats, "observation.environment_state"),
+            ],
+            axis=-1,
+        )
 
-    demo = features(data["observation.state"][first].astype(np.float64),
-                    data["observation.environment_state"][first].astype(np.float64))
+    demo = features(
+        data["observation.state"][first].astype(np.float64),
+        data["observation.environment_state"][first].astype(np.float64),
+    )
     eval_obs = []
     for s in range(start_seed, start_seed + n_seeds):
         obs, _ = env.reset(seed=s)
@@ -121,8 +135,9 @@ def start_coverage(data: dict, env, n_seeds: int, start_seed: int) -> dict:
     d_demo = np.linalg.norm(demo[:, None] - demo[None], axis=-1)
     np.fill_diagonal(d_demo, np.inf)
     d_demo = d_demo.min(axis=1)
-    all_frames = features(data["observation.state"].astype(np.float64),
-                          data["observation.environment_state"].astype(np.float64))
+    all_frames = features(
+        data["observation.state"].astype(np.float64), data["observation.environment_state"].astype(np.float64)
+    )
     d_any = np.linalg.norm(ev[:, None] - all_frames[None], axis=-1).min(axis=1)
     return {
         "eval_seeds": [start_seed, start_seed + n_seeds - 1],
@@ -130,12 +145,18 @@ def start_coverage(data: dict, env, n_seeds: int, start_seed: int) -> dict:
         "eval_share_outside_unit_box": float((np.abs(ev) > 1).mean()),
         "eval_share_starts_with_any_value_outside": float((np.abs(ev) > 1).any(axis=1).mean()),
         "eval_max_abs_normalised": float(np.abs(ev).max()),
-        "nn_dist_eval_start_to_demo_start": {"median": float(np.median(d_eval)),
-                                             "p90": float(np.quantile(d_eval, 0.9))},
-        "nn_dist_demo_start_to_other_demo_start": {"median": float(np.median(d_demo)),
-                                                   "p90": float(np.quantile(d_demo, 0.9))},
-        "nn_dist_eval_start_to_any_demo_frame": {"median": float(np.median(d_any)),
-                                                 "p90": float(np.quantile(d_any, 0.9))},
+        "nn_dist_eval_start_to_demo_start": {
+            "median": float(np.median(d_eval)),
+            "p90": float(np.quantile(d_eval, 0.9)),
+        },
+        "nn_dist_demo_start_to_other_demo_start": {
+            "median": float(np.median(d_demo)),
+            "p90": float(np.quantile(d_demo, 0.9)),
+        },
+        "nn_dist_eval_start_to_any_demo_frame": {
+            "median": float(np.median(d_any)),
+            "p90": float(np.quantile(d_any, 0.9)),
+        },
     }
 
 

@@ -49,8 +49,14 @@ PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp", "sfp")
 PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP", "sfp": "SFP"}
 # Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
 COMPARISONS = (
-    ("tcfmp_p2", "tcfmp_p1"), ("tcfmp_p3", "tcfmp_p1"), ("tcfmp_p4", "tcfmp_p1"),
-    ("tcfmp_p1", "fmp"), ("tcfmp_p4", "fmp"), ("tcfmp_p4", "sfp"), ("fmp", "diffusion"), ("tcfmp_p4", "diffusion"),
+    ("tcfmp_p2", "tcfmp_p1"),
+    ("tcfmp_p3", "tcfmp_p1"),
+    ("tcfmp_p4", "tcfmp_p1"),
+    ("tcfmp_p1", "fmp"),
+    ("tcfmp_p4", "fmp"),
+    ("tcfmp_p4", "sfp"),
+    ("fmp", "diffusion"),
+    ("tcfmp_p4", "diffusion"),
 )
 
 
@@ -79,8 +85,10 @@ def summarize_run(run: dict) -> dict:
 def aggregate(runs: list[dict]) -> dict:
     """Numbers of one (mode, method) cell across its runs (one per seed)."""
     per_run = [summarize_run(r) for r in runs]
-    out = {key: spread([s[key] for s in per_run]) for key in
-           ("reward_top5", "reward_best", "success_top5", "success_best", "rollout_s")}
+    out = {
+        key: spread([s[key] for s in per_run])
+        for key in ("reward_top5", "reward_best", "success_top5", "success_best", "rollout_s")
+    }
     out["seeds"] = sorted({r["seed"] for r in runs})
     out["n_runs"] = len(runs)
     out["steps"] = sorted({r["steps"] for r in runs})
@@ -101,8 +109,10 @@ def sampler_description(run: dict) -> str:
         steps = cfg.get("num_inference_steps") or cfg.get("num_train_timesteps")
         return f"{scheduler}-{steps}"
     if cfg.get("type") == "sfp":
-        return (f"Euler, {cfg.get('n_action_steps')} x {cfg.get('integration_steps_per_action')} steps "
-                f"(1 per streamed action), sigma0={cfg.get('sigma0')}, k={cfg.get('stabilization_gain')}")
+        return (
+            f"Euler, {cfg.get('n_action_steps')} x {cfg.get('integration_steps_per_action')} steps "
+            f"(1 per streamed action), sigma0={cfg.get('sigma0')}, k={cfg.get('stabilization_gain')}"
+        )
     if cfg.get("type") == "tcfmp":
         text = f"CFG w={cfg.get('guidance_scale')}" if cfg.get("use_text") else "no text"
         return f"{cfg.get('solver')} {cfg.get('num_inference_steps')} steps, {text}"
@@ -121,15 +131,22 @@ def comparison_table(cells: dict[str, dict]) -> list[str]:
         se = "" if r["se"] is None else f"{r['se']:.1f}"
         sse = "" if sc["se"] is None else f" ± {sc['se']:.1f}"
         bse = "" if rb["se"] is None else f" ± {rb['se']:.1f}"
-        rows.append(f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
-                    f"{verdict(r)} | {rb['diff']:+.1f}{bse} ({verdict(rb)}) | {sc['diff']:+.1f}{sse} |")
+        rows.append(
+            f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
+            f"{verdict(r)} | {rb['diff']:+.1f}{bse} ({verdict(rb)}) | {sc['diff']:+.1f}{sse} |"
+        )
     if not rows:
         return []
-    return ["", "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
-            "error of the difference of the two seed means; 'within the spread' = less than 2 SE):", "",
-            "| comparison | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
-            "success % ± SE |", "|---|---|---|---|---|---|",
-            *rows]
+    return [
+        "",
+        "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
+        "error of the difference of the two seed means; 'within the spread' = less than 2 SE):",
+        "",
+        "| comparison | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
+        "success % ± SE |",
+        "|---|---|---|---|---|---|",
+        *rows,
+    ]
 
 
 def episode_note(cell: dict) -> str:
@@ -150,7 +167,7 @@ def reproduce_command(runs: list[dict]) -> str:
 
 
 def _quote(token: str) -> str:
-    return f"'{token}'" if any(c in token for c in " []\"") else token
+    return f"'{token}'" if any(c in token for c in ' []"') else token
 
 
 def by_budget(by_method: dict[str, list[dict]]) -> dict[int, dict[str, list[dict]]]:
@@ -201,36 +218,53 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, ti
         "episodes (10 envs stepped together, on the machine recorded in each result file).",
     ]
     if few_checkpoints:
-        lines += ["", f"Some runs have fewer than {TOP_K} checkpoints: their 'mean of 5 best' is the mean of "
-                  "all their checkpoints."]
+        lines += [
+            "",
+            f"Some runs have fewer than {TOP_K} checkpoints: their 'mean of 5 best' is the mean of "
+            "all their checkpoints.",
+        ]
     data = sorted({e for c in cells.values() for e in c["data_episodes"]})
     if data:
-        lines += ["", "Training data: the PushT human demonstrations (pusht_cchi_v7_replay), "
-                  f"{fmt_set(data)} episodes (206 = all of them, as LeRobot trains; the Diffusion Policy "
-                  "paper used the first 90)."]
+        lines += [
+            "",
+            "Training data: the PushT human demonstrations (pusht_cchi_v7_replay), "
+            f"{fmt_set(data)} episodes (206 = all of them, as LeRobot trains; the Diffusion Policy "
+            "paper used the first 90).",
+        ]
     lines += comparison_table(cells)
     lines += settings_table(by_method, methods)
-    lines += ["", "Paper reference, TC-FMP paper Table I (image-based PushT; 1 seed x 10 rollouts per "
-              "checkpoint, mean of the 5 best of 10 checkpoints):", "",
-              "| Method (paper) | avg return x100, mean of 5 best | best | rollout time |",
-              "|---|---|---|---|"]
+    lines += [
+        "",
+        "Paper reference, TC-FMP paper Table I (image-based PushT; 1 seed x 10 rollouts per "
+        "checkpoint, mean of the 5 best of 10 checkpoints):",
+        "",
+        "| Method (paper) | avg return x100, mean of 5 best | best | rollout time |",
+        "|---|---|---|---|",
+    ]
     lines += [f"| {name} | {avg} | {best} | {t} |" for name, avg, best, t in PAPER_ROWS]
-    lines += ["", "Only the numbers the paper states are quoted (for TC-FMP the lowest and highest prompt). "
-              "The paper's P2 and P3 rows give a mean of the 5 best above the best checkpoint, which cannot "
-              "happen for one set of checkpoints; its rollout times are quoted as printed."]
+    lines += [
+        "",
+        "Only the numbers the paper states are quoted (for TC-FMP the lowest and highest prompt). "
+        "The paper's P2 and P3 rows give a mean of the 5 best above the best checkpoint, which cannot "
+        "happen for one set of checkpoints; its rollout times are quoted as printed.",
+    ]
     lines += ["", "Reproduce:", "", "```bash"]
     if mode == "state":
-        budget = {key: sorted({v for c in cells.values() for v in c[field]})
-                  for key, field in (("STEPS", "steps"), ("CHECKPOINTS", "n_checkpoints"), ("EPISODES", "episodes"))}
+        budget = {
+            key: sorted({v for c in cells.values() for v in c[field]})
+            for key, field in (("STEPS", "steps"), ("CHECKPOINTS", "n_checkpoints"), ("EPISODES", "episodes"))
+        }
         prefix = "".join(f"{k}={v[0]} " for k, v in budget.items() if len(v) == 1)
         lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
     for method in methods:
         if method in by_method:
-            lines.append(f"{reproduce_command(by_method[method])}   # S = "
-                         f"{', '.join(str(s) for s in cells[method]['seeds'])}")
+            lines.append(
+                f"{reproduce_command(by_method[method])}   # S = {', '.join(str(s) for s in cells[method]['seeds'])}"
+            )
         elif method not in NOT_IMPLEMENTED:
-            lines.append(f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S"
-                         "   # not run yet")
+            lines.append(
+                f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S   # not run yet"
+            )
     lines.append(f"python benchmarks/report.py --results {results_arg}")
     lines += ["```", ""]
     return lines
@@ -247,18 +281,25 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
                 recorded.add(int(r["params"]))
         for settings, params in sorted(groups.items()):
             count = "/".join(f"{n / 1e6:.2f} M" for n in sorted(params)) if params else "not recorded"
-            rows.append(f"| {METHOD_LABELS.get(method, method)} | {settings[0]} | {count} | "
-                        + " | ".join(settings[1:]) + " |")
+            rows.append(
+                f"| {METHOD_LABELS.get(method, method)} | {settings[0]} | {count} | " + " | ".join(settings[1:]) + " |"
+            )
     if not rows:
         return []
-    return ["", "Training settings (from the checkpoints' config.json / train_config.json):", "",
-            "| Method | network widths | parameters | batch | optimiser | lr | betas | weight decay | grad clip | "
-            "scheduler | EMA | train data episodes |",
-            "|---|---|---|---|---|---|---|---|---|---|---|---|", *rows,
-            "", "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
-            "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
-            "not in it); 'not recorded' only where no result file of the row has the count (added after the "
-            "first runs)."]
+    return [
+        "",
+        "Training settings (from the checkpoints' config.json / train_config.json):",
+        "",
+        "| Method | network widths | parameters | batch | optimiser | lr | betas | weight decay | grad clip | "
+        "scheduler | EMA | train data episodes |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+        "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
+        "(SFP). Parameters: weights in the checkpoint's model.safetensors (the frozen text encoder is "
+        "not in it); 'not recorded' only where no result file of the row has the count (added after the "
+        "first runs).",
+    ]
 
 
 def _settings(run: dict) -> tuple[str, ...]:
@@ -268,9 +309,16 @@ def _settings(run: dict) -> tuple[str, ...]:
     scheduler = f"{sch.get('name') or sch.get('type', '?')}, {sch.get('num_warmup_steps', '?')} warm-up"
     widths = cfg.get("hidden_dims") if cfg.get("type") == "sfp" else cfg.get("down_dims")
     return (
-        str(widths), str(run.get("batch_size")), str(opt.get("type")), str(opt.get("lr")),
-        str(opt.get("betas")), str(opt.get("weight_decay")), str(opt.get("grad_clip_norm")), scheduler,
-        "yes" if cfg.get("use_ema") else "no", str(run.get("data", {}).get("episodes")),
+        str(widths),
+        str(run.get("batch_size")),
+        str(opt.get("type")),
+        str(opt.get("lr")),
+        str(opt.get("betas")),
+        str(opt.get("weight_decay")),
+        str(opt.get("grad_clip_norm")),
+        scheduler,
+        "yes" if cfg.get("use_ema") else "no",
+        str(run.get("data", {}).get("episodes")),
     )
 
 
@@ -287,8 +335,7 @@ def plot_returns(cells: dict[str, dict[str, dict]], path: Path) -> None:
         mode_cells = cells.get(mode, {})
         xs = range(len(PLOT_METHODS))
         means = [mode_cells[m]["reward_top5"]["mean"] if m in mode_cells else 0.0 for m in PLOT_METHODS]
-        stds = [(mode_cells[m]["reward_top5"]["std"] or 0.0) if m in mode_cells else 0.0
-                for m in PLOT_METHODS]
+        stds = [(mode_cells[m]["reward_top5"]["std"] or 0.0) if m in mode_cells else 0.0 for m in PLOT_METHODS]
         colors = ["tab:blue"] * 4 + ["tab:orange", "tab:purple"]
         ax.bar(xs, means, yerr=stds, capsize=4, color=colors)
         for x, m in zip(xs, PLOT_METHODS):  # one dot per training seed
@@ -301,8 +348,7 @@ def plot_returns(cells: dict[str, dict[str, dict]], path: Path) -> None:
         if "diffusion" in mode_cells:
             dp = mode_cells["diffusion"]["reward_top5"]["mean"]
             ax.axhline(dp, color="tab:green", linestyle="-", label=f"DP, ours ({dp:.1f})")
-        ax.axhline(PAPER_DP_RETURN, color="tab:gray", linestyle="--",
-                   label=f"DP, paper image ({PAPER_DP_RETURN})")
+        ax.axhline(PAPER_DP_RETURN, color="tab:gray", linestyle="--", label=f"DP, paper image ({PAPER_DP_RETURN})")
         ax.set_xticks(list(xs), [PLOT_LABELS[m] for m in PLOT_METHODS])
         ax.set_ylim(0, 105)
         ax.set_ylabel("avg max reward x100, mean of 5 best checkpoints")
@@ -324,11 +370,16 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
     grouped: dict[str, dict[str, list[dict]]] = {}
     for run in runs:
         grouped.setdefault(run["mode"], {}).setdefault(run["method"], []).append(run)
-    lines = ["# PushT comparison (TC-FMP paper, Table I)", "",
-             "Each method trains on the same data with the same steps, batch size and seeds; every "
-             "checkpoint is evaluated in gym-pusht through LeRobot's eval code "
-             "(`benchmarks/pusht_comparison.py`). Prompts: "
-             + "; ".join(f"{METHOD_LABELS[m].split(', ')[1]} \"{p}\"" for m, p in PROMPTS.items()) + ".", ""]
+    lines = [
+        "# PushT comparison (TC-FMP paper, Table I)",
+        "",
+        "Each method trains on the same data with the same steps, batch size and seeds; every "
+        "checkpoint is evaluated in gym-pusht through LeRobot's eval code "
+        "(`benchmarks/pusht_comparison.py`). Prompts: "
+        + "; ".join(f'{METHOD_LABELS[m].split(", ")[1]} "{p}"' for m, p in PROMPTS.items())
+        + ".",
+        "",
+    ]
     plotted: dict[str, dict[str, list[dict]]] = {}
     for mode in MODES:
         budgets = by_budget(grouped.get(mode, {}))
@@ -341,7 +392,12 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
             plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
     plot_returns(cells, plot)
-    lines += ["## Return by prompt", "", f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
-              "", "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion "
-              "Policy.", ""]
+    lines += [
+        "## Return by prompt",
+        "",
+        f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
+        "",
+        "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.",
+        "",
+    ]
     return lines

@@ -65,8 +65,11 @@ def summarize_run(run: dict, reference: dict | None) -> dict:
         "return": [float(c["avg_sum_reward"]) for c in run["checkpoints"]],
         "normalised": [checkpoint_normalised(c, length, reference) for c in run["checkpoints"]],
     }
-    out = {"rollout_s": statistics.fmean(c["eval_ep_s"] for c in run["checkpoints"]),
-           "n_checkpoints": len(run["checkpoints"]), "episodes": run["checkpoints"][0]["n_episodes"]}
+    out = {
+        "rollout_s": statistics.fmean(c["eval_ep_s"] for c in run["checkpoints"]),
+        "n_checkpoints": len(run["checkpoints"]),
+        "episodes": run["checkpoints"][0]["n_episodes"],
+    }
     for metric, vals in values.items():
         if any(v is None for v in vals):
             out[f"{metric}_top5"] = out[f"{metric}_best"] = None
@@ -77,10 +80,14 @@ def summarize_run(run: dict, reference: dict | None) -> dict:
 
 def aggregate(runs: list[dict], reference: dict | None) -> dict:
     per_run = [summarize_run(r, reference) for r in runs]
-    cell = {"seeds": sorted(r["seed"] for r in runs), "steps": sorted({r["steps"] for r in runs}),
-            "n_checkpoints": sorted({s["n_checkpoints"] for s in per_run}),
-            "episodes": sorted({s["episodes"] for s in per_run}),
-            "quick": any(r.get("quick") for r in runs), "rollout_s": spread([s["rollout_s"] for s in per_run])}
+    cell = {
+        "seeds": sorted(r["seed"] for r in runs),
+        "steps": sorted({r["steps"] for r in runs}),
+        "n_checkpoints": sorted({s["n_checkpoints"] for s in per_run}),
+        "episodes": sorted({s["episodes"] for s in per_run}),
+        "quick": any(r.get("quick") for r in runs),
+        "rollout_s": spread([s["rollout_s"] for s in per_run]),
+    }
     for metric in METRICS:
         for kind in ("top5", "best"):
             vals = [s[f"{metric}_{kind}"] for s in per_run]
@@ -97,9 +104,12 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
     lines = [f"### Noise {noise}", ""]
     if any(c["quick"] for c in cells.values()):
         lines += ["**Includes `--quick` smoke-test results (a few training steps): not a benchmark.**", ""]
-    lines += ["| Method | seeds | steps | checkpoints x rollouts | success %, mean of 5 best | success %, best | "
-              "normalised return, mean of 5 best | normalised return, best | return [31], mean of 5 best | "
-              "return [31], best | rollout s / episode |", "|---|---|---|---|---|---|---|---|---|---|---|"]
+    lines += [
+        "| Method | seeds | steps | checkpoints x rollouts | success %, mean of 5 best | success %, best | "
+        "normalised return, mean of 5 best | normalised return, best | return [31], mean of 5 best | "
+        "return [31], best | rollout s / episode |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
     for method in METHOD_ORDER:
         label = METHOD_LABELS[method]
         if method not in cells:
@@ -110,14 +120,20 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
             f"| {label} | {len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | {fmt_set(c['steps'])} | "
             f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | "
             + " | ".join(_fmt(c[f"{m}_{k}"]) for m in METRICS for k in ("top5", "best"))
-            + f" | {_fmt(c['rollout_s'], 2)} |")
+            + f" | {_fmt(c['rollout_s'], 2)} |"
+        )
     if reference is None:
-        lines += ["", "Normalised return not measured: run "
-                  f"`python benchmarks/insertion_reference.py --noise {noise}`."]
+        lines += [
+            "",
+            f"Normalised return not measured: run `python benchmarks/insertion_reference.py --noise {noise}`.",
+        ]
     else:
-        lines += ["", f"References on seeds {reference['seeds'][0]}-{reference['seeds'][-1]}: do-nothing mean return "
-                  f"{reference['do_nothing']['mean_return']:.1f}, expert {reference['expert']['mean_return']:.1f} "
-                  f"(success {reference['expert']['pc_success']:.0f} %)."]
+        lines += [
+            "",
+            f"References on seeds {reference['seeds'][0]}-{reference['seeds'][-1]}: do-nothing mean return "
+            f"{reference['do_nothing']['mean_return']:.1f}, expert {reference['expert']['mean_return']:.1f} "
+            f"(success {reference['expert']['pc_success']:.0f} %).",
+        ]
     lines += differences_table(cells)
     return lines
 
@@ -138,19 +154,34 @@ def differences_table(cells: dict[str, dict]) -> list[str]:
             se = "" if d["se"] is None else f" ± {d['se']:.1f}"
             parts.append(f"{d['diff']:+.1f}{se} ({verdict(d)})")
         rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | " + " | ".join(parts) + " |")
-    return ["", "Differences (first minus second, mean of 5 best, means over seeds ± standard error of the "
-            "difference; 'within the spread' = less than 2 SE):", "",
-            "| comparison | success % | normalised return | return [31] |", "|---|---|---|---|", *rows]
+    return [
+        "",
+        "Differences (first minus second, mean of 5 best, means over seeds ± standard error of the "
+        "difference; 'within the spread' = less than 2 SE):",
+        "",
+        "| comparison | success % | normalised return | return [31] |",
+        "|---|---|---|---|",
+        *rows,
+    ]
 
 
 def paper_table() -> list[str]:
-    lines = ["Paper reference, TC-FMP paper Table II (Avg / Max return on [31]'s UR5 setup; not on our "
-             "scale, so only the ranking is comparable):", ""]
+    lines = [
+        "Paper reference, TC-FMP paper Table II (Avg / Max return on [31]'s UR5 setup; not on our "
+        "scale, so only the ranking is comparable):",
+        "",
+    ]
     if not PAPER_TABLE_II:
-        return [*lines, "Not recorded in this repository: `PAPER_TABLE_II` in `benchmarks/report_insertion.py` "
-                "is empty until the paper's numbers are copied in.", ""]
-    lines += ["| Method (paper) | low avg | low max | high avg | high max | rollout time |",
-              "|---|---|---|---|---|---|"]
+        return [
+            *lines,
+            "Not recorded in this repository: `PAPER_TABLE_II` in `benchmarks/report_insertion.py` "
+            "is empty until the paper's numbers are copied in.",
+            "",
+        ]
+    lines += [
+        "| Method (paper) | low avg | low max | high avg | high max | rollout time |",
+        "|---|---|---|---|---|---|",
+    ]
     lines += [f"| {m} | " + " | ".join(v) + " |" for m, v in PAPER_TABLE_II.items()]
     return [*lines, ""]
 
@@ -169,8 +200,15 @@ def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
         for x, method in zip(xs, METHOD_ORDER):
             s = noise_cells.get(method, {}).get("normalised_top5")
             if s is None:
-                ax.text(x, 2, "not run" if method not in noise_cells else "not measured",
-                        ha="center", va="bottom", rotation=90, fontsize=8)
+                ax.text(
+                    x,
+                    2,
+                    "not run" if method not in noise_cells else "not measured",
+                    ha="center",
+                    va="bottom",
+                    rotation=90,
+                    fontsize=8,
+                )
                 continue
             ax.bar(x, s["mean"], yerr=s["std"] or 0.0, capsize=4, color="tab:blue" if "tcfmp" in method else "tab:gray")
             ax.scatter([x] * len(s["values"]), s["values"], color="black", s=12, zorder=3)
@@ -188,12 +226,16 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     """Markdown lines of the Table II section, and the plot."""
     grouped = load_runs(results_dir, include_quick)
     references = {noise: load_reference(results_dir, noise) for noise in NOISES}
-    lines = ["# Bimanual insertion comparison (TC-FMP paper, Table II)", "",
-             "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level, every checkpoint "
-             "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
-             "(`benchmarks/insertion_comparison.py`). Normalised return = 100 x (return - do-nothing) / "
-             "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
-             "seeds ± sample std (min-max).", ""]
+    lines = [
+        "# Bimanual insertion comparison (TC-FMP paper, Table II)",
+        "",
+        "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level, every checkpoint "
+        "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
+        "(`benchmarks/insertion_comparison.py`). Normalised return = 100 x (return - do-nothing) / "
+        "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
+        "seeds ± sample std (min-max).",
+        "",
+    ]
     for noise in NOISES:
         lines += noise_table(noise, grouped.get(noise, {}), references[noise])
         lines.append("")
@@ -201,10 +243,16 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     plot = results_dir / "insertion" / "table2.png"
     cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in grouped.items()}
     plot_normalised(cells, plot)
-    lines += [f"![normalised return by method]({os.path.relpath(plot, out.parent)})", "",
-              "Reproduce:", "", "```bash",
-              "TASK=insertion bash benchmarks/sweep.sh   # all methods x noise low, high x seeds 0 1 2, resumable",
-              "python benchmarks/insertion_reference.py --noise low && "
-              "python benchmarks/insertion_reference.py --noise high",
-              f"python benchmarks/report.py --results {results_dir.as_posix()}", "```", ""]
+    lines += [
+        f"![normalised return by method]({os.path.relpath(plot, out.parent)})",
+        "",
+        "Reproduce:",
+        "",
+        "```bash",
+        "TASK=insertion bash benchmarks/sweep.sh   # all methods x noise low, high x seeds 0 1 2, resumable",
+        "python benchmarks/insertion_reference.py --noise low && python benchmarks/insertion_reference.py --noise high",
+        f"python benchmarks/report.py --results {results_dir.as_posix()}",
+        "```",
+        "",
+    ]
     return lines

@@ -6,8 +6,17 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-LATENCY_COLUMNS = ("name", "method", "size", "solver", "steps", "passes_per_chunk", "median_ms", "p90_ms",
-                   "ratio_to_ddpm100")
+LATENCY_COLUMNS = (
+    "name",
+    "method",
+    "size",
+    "solver",
+    "steps",
+    "passes_per_chunk",
+    "median_ms",
+    "p90_ms",
+    "ratio_to_ddpm100",
+)
 
 
 def latency_table(path: Path) -> list[str]:
@@ -42,12 +51,18 @@ def latency_table(path: Path) -> list[str]:
     lines += latency_ratios(rows)
     training = data.get("training") if isinstance(data, dict) else None
     if training:
-        lines += ["Training throughput (same run, image config, random batch already in memory; median of the timed "
-                  "forward + backward + AdamW steps after one warm-up step):",
-                  "", "| method | down_dims | batch | s / step | samples / s |", "|---|---|---|---|---|"]
-        lines += [f"| {t.get('method')} | {t.get('down_dims')} | {t.get('batch_size')} | "
-                  f"{t.get('step_s', float('nan')):.2f} | {t.get('samples_per_s', float('nan')):.1f} |"
-                  for t in training]
+        lines += [
+            "Training throughput (same run, image config, random batch already in memory; median of the timed "
+            "forward + backward + AdamW steps after one warm-up step):",
+            "",
+            "| method | down_dims | batch | s / step | samples / s |",
+            "|---|---|---|---|---|",
+        ]
+        lines += [
+            f"| {t.get('method')} | {t.get('down_dims')} | {t.get('batch_size')} | "
+            f"{t.get('step_s', float('nan')):.2f} | {t.get('samples_per_s', float('nan')):.1f} |"
+            for t in training
+        ]
         lines.append("")
     return lines
 
@@ -65,12 +80,23 @@ def latency_ratios(rows: list[dict]) -> list[str]:
             ref = fmp.get(r.get("steps"))
             out.append(
                 f"| {size} | {r['name']} | {r['median_ms']:.1f} | "
-                + (f"{r['median_ms'] / ddpm['median_ms']:.3f}" if ddpm else "not measured") + " | "
-                + (f"{ref['median_ms']:.1f} | {r['median_ms'] / ref['median_ms']:.2f}" if ref
-                   else "not measured | not measured") + " |")
+                + (f"{r['median_ms'] / ddpm['median_ms']:.3f}" if ddpm else "not measured")
+                + " | "
+                + (
+                    f"{ref['median_ms']:.1f} | {r['median_ms'] / ref['median_ms']:.2f}"
+                    if ref
+                    else "not measured | not measured"
+                )
+                + " |"
+            )
     if not out:
         return []
-    return ["TC-FMP per-chunk median against Diffusion Policy DDPM-100 and FMP Euler with the same number "
-            "of steps, same size, same run:", "",
-            "| size | TC-FMP | median ms | x DDPM-100 | FMP Euler, same steps, ms | x FMP |",
-            "|---|---|---|---|---|---|", *out, ""]
+    return [
+        "TC-FMP per-chunk median against Diffusion Policy DDPM-100 and FMP Euler with the same number "
+        "of steps, same size, same run:",
+        "",
+        "| size | TC-FMP | median ms | x DDPM-100 | FMP Euler, same steps, ms | x FMP |",
+        "|---|---|---|---|---|---|",
+        *out,
+        "",
+    ]

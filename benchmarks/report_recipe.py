@@ -26,8 +26,12 @@ from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS
 
 logger = logging.getLogger(__name__)
 
-SOLVER_LABELS = {"euler": "Euler", "heun": "Heun (paper)", "heun_final_euler": "Heun, final step Euler",
-                 "midpoint": "midpoint"}
+SOLVER_LABELS = {
+    "euler": "Euler",
+    "heun": "Heun (paper)",
+    "heun_final_euler": "Heun, final step Euler",
+    "midpoint": "midpoint",
+}
 
 
 def _load_dir(path: Path) -> list[dict]:
@@ -56,10 +60,12 @@ def _ms(values: list[float], digits: int = 1, scale: float = 1.0, mark_single: b
 
 def _recipe_line(run: dict) -> str:
     cfg, tc = run["policy_config"], run["train_config"]
-    return (f"U-Net widths {cfg['down_dims']}, {tc['steps']} steps at batch {tc['batch_size']}, AdamW lr "
-            f"{cfg['optimizer_lr']:g} ({cfg['scheduler_warmup_steps']} warm-up steps, then cosine decay to 0), EMA "
-            f"{'on' if cfg.get('use_ema') else 'off'}, sampling {cfg['solver']}-{cfg['num_inference_steps']}, "
-            f"w = {cfg['guidance_scale']:g}, H_a = {cfg['n_action_steps']}")
+    return (
+        f"U-Net widths {cfg['down_dims']}, {tc['steps']} steps at batch {tc['batch_size']}, AdamW lr "
+        f"{cfg['optimizer_lr']:g} ({cfg['scheduler_warmup_steps']} warm-up steps, then cosine decay to 0), EMA "
+        f"{'on' if cfg.get('use_ema') else 'off'}, sampling {cfg['solver']}-{cfg['num_inference_steps']}, "
+        f"w = {cfg['guidance_scale']:g}, H_a = {cfg['n_action_steps']}"
+    )
 
 
 def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | None) -> list[str]:
@@ -69,10 +75,11 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
     any_run = next(iter(by_recipe.values()))[0]
     lines += [
         f"Each row: one run of the main job (`configs/pusht_state_cpu.json`, instruction "
-        f"\"{any_run['policy_config'].get('instruction')}\", the recipe's flags through TRAIN_FLAGS), evaluated "
+        f'"{any_run["policy_config"].get("instruction")}", the recipe\'s flags through TRAIN_FLAGS), evaluated '
         f"by lerobot-eval on {any_run['n_episodes']} episodes seeded {any_run['eval_start_seed']}...; recorded by "
         "`python benchmarks/main_job.py --recipe R --seed S [--train-flags ...]`. Wall time: the whole job "
-        "(conversion, training, evaluation) on the 2 cores.", "",
+        "(conversion, training, evaluation) on the 2 cores.",
+        "",
         "| recipe | training seed | success % | avg max reward | wall time (min) | eval s/episode | commit |",
         "|---|---|---|---|---|---|---|",
     ]
@@ -82,23 +89,30 @@ def main_job_section(by_recipe: dict[str, list[dict]], default_recipe: str | Non
             wall += " †" if r.get("wall_time_note") else ""
             commit = (r.get("git") or {}).get("commit") or "?"
             seed = f"{r['seed']} (re-evaluated*)" if r.get("first_eval") else str(r["seed"])
-            lines.append(f"| {recipe} | {seed} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
-                         f"{r['eval_ep_s']:.2f} | {commit[:7]} |")
+            lines.append(
+                f"| {recipe} | {seed} | {r['pc_success']:.1f} | {r['avg_max_reward']:.3f} | {wall} | "
+                f"{r['eval_ep_s']:.2f} | {commit[:7]} |"
+            )
         walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s") and not r.get("wall_time_note")]  # † excluded
-        lines.append(f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
-                     f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |")
+        lines.append(
+            f"| **{recipe}**, mean ± std | {len(runs)} seeds | {_ms([r['pc_success'] for r in runs])} | "
+            f"{_ms([r['avg_max_reward'] for r in runs], 3)} | {_ms(walls)} | | |"
+        )
     for r in (r for runs in by_recipe.values() for r in runs if r.get("wall_time_note")):
         lines += ["", f"† Seed {r['seed']} of `{r['recipe']}`, wall time: {r['wall_time_note']}"]
     reevaluated = [r for runs in by_recipe.values() for r in runs if r.get("first_eval")]
     for r in reevaluated:
         fe = r["first_eval"]
         pc = fe["policy_config"]
-        lines += ["", f"\\* Seed {r['seed']} of `{r['recipe']}`: trained and first evaluated in one run of the "
-                  "main job "
-                  f"({r['wall_s'] / 60:.1f} min) with the sampler then in the config ({pc['solver']}-"
-                  f"{pc['num_inference_steps']}, w = {pc['guidance_scale']:g}: {fe['pc_success']:.1f} % success, "
-                  f"{fe['avg_max_reward']:.3f}); its checkpoint was then evaluated again, unchanged, with the current "
-                  f"sampler by `EVAL_ONLY=1 bash examples/pusht_main.sh` (the sampler does not enter training)."]
+        lines += [
+            "",
+            f"\\* Seed {r['seed']} of `{r['recipe']}`: trained and first evaluated in one run of the "
+            "main job "
+            f"({r['wall_s'] / 60:.1f} min) with the sampler then in the config ({pc['solver']}-"
+            f"{pc['num_inference_steps']}, w = {pc['guidance_scale']:g}: {fe['pc_success']:.1f} % success, "
+            f"{fe['avg_max_reward']:.3f}); its checkpoint was then evaluated again, unchanged, with the current "
+            f"sampler by `EVAL_ONLY=1 bash examples/pusht_main.sh` (the sampler does not enter training).",
+        ]
     lines += ["", "Recipes:"]
     for recipe, runs in sorted(by_recipe.items()):
         mark = " (**the default** of `configs/pusht_state_cpu.json`)" if recipe == default_recipe else ""
@@ -119,7 +133,8 @@ def sampler_cells(sweeps: list[dict], other_action_steps: bool = False) -> dict[
                 continue
             key = (e["solver"], e["velocity_evaluations"], e["guidance_scale"])
             cells.setdefault((*key, ha) if other_action_steps else key, []).append(
-                {**e, "train_seed": sweep["train_seed"]})
+                {**e, "train_seed": sweep["train_seed"]}
+            )
     return cells
 
 
@@ -136,25 +151,33 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
         f"{'/'.join(map(str, episodes))} episodes (seeds 100000...) per sampler, the saved config with only "
         "`solver`, `num_inference_steps` and `guidance_scale` replaced (`benchmarks/sampler_sweep.py`). "
         "Cost = velocity evaluations per 8-action chunk (= network passes; with CFG w != 1 each pass has "
-        "batch 2B). Cells: success % / avg max reward, mean ± std over the training seeds.", "",
+        "batch 2B). Cells: success % / avg max reward, mean ± std over the training seeds.",
+        "",
     ]
+
     def cell(es: list[dict]) -> str:
         extra = f", {len(es)} seed{'s' if len(es) > 1 else ''}" if len(es) != len(seeds) else ""
-        return (f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} / "
-                f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)}{extra}")
+        return (
+            f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} / "
+            f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)}{extra}"
+        )
 
     for w in sorted({k[2] for k in cells}):
         solvers = [s for s in SOLVER_LABELS if any(k[0] == s and k[2] == w for k in cells)]
         if len(solvers) < 2:
             continue  # a single solver at this w is shown in the guidance table below
         costs = sorted({k[1] for k in cells if k[2] == w})
-        lines += [f"Solvers at w = {w:g} (cell: success % / avg max reward; steps = evaluations for Euler, "
-                  "evaluations / 2 for Heun and midpoint, (evaluations + 1) / 2 for Heun with a final Euler step):",
-                  "", "| evaluations | " + " | ".join(SOLVER_LABELS[s] for s in solvers) + " |",
-                  "|---|" + "---|" * len(solvers)]
+        lines += [
+            f"Solvers at w = {w:g} (cell: success % / avg max reward; steps = evaluations for Euler, "
+            "evaluations / 2 for Heun and midpoint, (evaluations + 1) / 2 for Heun with a final Euler step):",
+            "",
+            "| evaluations | " + " | ".join(SOLVER_LABELS[s] for s in solvers) + " |",
+            "|---|" + "---|" * len(solvers),
+        ]
         for c in costs:
-            lines.append(f"| {c} | " + " | ".join(cell(cells[(s, c, w)]) if (s, c, w) in cells else ""
-                                                   for s in solvers) + " |")
+            lines.append(
+                f"| {c} | " + " | ".join(cell(cells[(s, c, w)]) if (s, c, w) in cells else "" for s in solvers) + " |"
+            )
         lines.append("")
     by_sampler: dict[tuple[str, int], dict[float, list[dict]]] = {}
     for (s, c, w), es in cells.items():
@@ -162,22 +185,32 @@ def sampler_section(recipe: str, sweeps: list[dict], plot: Path | None, md_dir: 
     guided = {k: v for k, v in by_sampler.items() if len(v) >= 2}
     if guided:
         ws = sorted({w for v in guided.values() for w in v})
-        lines += ["Guidance scale w (the same checkpoints; w = 1 is no guidance, one pass of batch B per "
-                  "evaluation; w != 1 one batched pass of 2B):", "",
-                  "| sampler | " + " | ".join(f"w = {w:g}" for w in ws) + " |", "|---|" + "---|" * len(ws)]
+        lines += [
+            "Guidance scale w (the same checkpoints; w = 1 is no guidance, one pass of batch B per "
+            "evaluation; w != 1 one batched pass of 2B):",
+            "",
+            "| sampler | " + " | ".join(f"w = {w:g}" for w in ws) + " |",
+            "|---|" + "---|" * len(ws),
+        ]
         for (s, c), per_w in sorted(guided.items()):
             label = f"{SOLVER_LABELS[s]}, {c} evaluations"
             lines.append(f"| {label} | " + " | ".join(cell(per_w[w]) if w in per_w else "" for w in ws) + " |")
         lines.append("")
     other = sampler_cells(sweeps, other_action_steps=True)
     if other:
-        lines += ["Executed actions per chunk H_a (evaluation only; the chunk is the same, fewer of its actions "
-                  "run before re-planning):", "", "| solver | evaluations | w | H_a | success % | avg max reward | "
-                  "seeds |", "|---|---|---|---|---|---|---|"]
+        lines += [
+            "Executed actions per chunk H_a (evaluation only; the chunk is the same, fewer of its actions "
+            "run before re-planning):",
+            "",
+            "| solver | evaluations | w | H_a | success % | avg max reward | seeds |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for (s, c, w, ha), es in sorted(other.items()):
-            lines.append(f"| {SOLVER_LABELS[s]} | {c} | {w:g} | {ha} | "
-                         f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} | "
-                         f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |")
+            lines.append(
+                f"| {SOLVER_LABELS[s]} | {c} | {w:g} | {ha} | "
+                f"{_ms([e['pc_success'] for e in es], 0, mark_single=False)} | "
+                f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |"
+            )
         lines.append("")
     if plot is not None:
         _plot_sampler(cells, plot)
@@ -195,15 +228,19 @@ def selection_section(recipe: str, sweeps: list[dict]) -> list[str]:
         f"{'/'.join(str(s) for s in sorted({s['episodes'] for s in sweeps}))} "
         f"episodes from seed {'/'.join(map(str, starts))} on, never used for the tables above, so that the chosen "
         "sampler is not fitted to the seeds it is reported on (`benchmarks/sampler_sweep.py --start-seed`). "
-        "Cells: success % / avg max reward, mean ± std over the training seeds, best first.", "",
-        "| sampler | evaluations | w | success % | avg max reward | seeds |", "|---|---|---|---|---|---|",
+        "Cells: success % / avg max reward, mean ± std over the training seeds, best first.",
+        "",
+        "| sampler | evaluations | w | success % | avg max reward | seeds |",
+        "|---|---|---|---|---|---|",
     ]
     cells = sampler_cells(sweeps)
     ranked = sorted(cells.items(), key=lambda kv: -sum(e["pc_success"] for e in kv[1]) / len(kv[1]))
     for (solver, evaluations, w), es in ranked:
-        lines.append(f"| {SOLVER_LABELS[solver]} | {evaluations} | {w:g} | "
-                     f"{_ms([e['pc_success'] for e in es], 1, mark_single=False)} | "
-                     f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |")
+        lines.append(
+            f"| {SOLVER_LABELS[solver]} | {evaluations} | {w:g} | "
+            f"{_ms([e['pc_success'] for e in es], 1, mark_single=False)} | "
+            f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |"
+        )
     return lines + [""]
 
 
@@ -224,8 +261,14 @@ def _plot_sampler(cells, plot: Path) -> None:
             for ax, key, scale in ((axes[0], "pc_success", 1), (axes[1], "avg_max_reward", 1)):
                 means = [statistics.mean(e[key] * scale for e in es) for _, es in pts]
                 errs = [statistics.stdev([e[key] * scale for e in es]) if len(es) > 1 else 0 for _, es in pts]
-                ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3,
-                            label=f"{SOLVER_LABELS[s]}" + (f", w={w:g}" if len({k[2] for k in cells}) > 1 else ""))
+                ax.errorbar(
+                    xs,
+                    means,
+                    yerr=errs,
+                    marker="o",
+                    capsize=3,
+                    label=f"{SOLVER_LABELS[s]}" + (f", w={w:g}" if len({k[2] for k in cells}) > 1 else ""),
+                )
     for ax in axes:
         ax.set_xscale("log")
         ax.set_xticks([1, 2, 3, 5, 10, 20, 40])
@@ -253,18 +296,23 @@ def learning_curve_section(runs: list[dict], plot: Path | None, md_dir: Path) ->
     lines = ["## Learning curve (main job)", ""]
     if not curves:
         return lines + ["Not run yet.", ""]
-    lines += ["Every saved checkpoint of the main job rolled out with the saved sampler (one cosine schedule, so an "
-              "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
-              "per step. Rolled out in-process (`lerobot_tcfmp.benchmarking.pusht`, 50 envs at a time), so the last "
-              "checkpoint's numbers differ from the main job's lerobot-eval run (10 envs at a time) by the "
-              "sampling noise alone.", "",
-              "| recipe | training seed | step | training min | success % | avg max reward |",
-              "|---|---|---|---|---|---|"]
+    lines += [
+        "Every saved checkpoint of the main job rolled out with the saved sampler (one cosine schedule, so an "
+        "early checkpoint is not a shorter run's result). Training time: steps x the run's measured seconds "
+        "per step. Rolled out in-process (`lerobot_tcfmp.benchmarking.pusht`, 50 envs at a time), so the last "
+        "checkpoint's numbers differ from the main job's lerobot-eval run (10 envs at a time) by the "
+        "sampling noise alone.",
+        "",
+        "| recipe | training seed | step | training min | success % | avg max reward |",
+        "|---|---|---|---|---|---|",
+    ]
     for r in curves:
         for pt in r["learning_curve"]:
             t = f"{pt['train_s'] / 60:.1f}" if pt.get("train_s") else "not measured"
-            lines.append(f"| {r.get('recipe', '')} | {r['seed']} | {pt['step']} | {t} | {pt['pc_success']:.0f} | "
-                         f"{pt['avg_max_reward']:.3f} |")
+            lines.append(
+                f"| {r.get('recipe', '')} | {r['seed']} | {pt['step']} | {t} | {pt['pc_success']:.0f} | "
+                f"{pt['avg_max_reward']:.3f} |"
+            )
     lines.append("")
     if plot is not None:
         import matplotlib
@@ -289,13 +337,19 @@ def heldout_section(curves: list[dict]) -> list[str]:
     if not curves:
         return lines + ["Not run yet.", ""]
     for c in curves:
-        lines += [f"`{Path(c['_path']).name}`: {c.get('label', '')} {c['train_episodes']} training episodes, "
-                  f"{c['eval_episodes']} held out (LeRobot's `--dataset.eval_split`: the last episodes), "
-                  f"{c['windows_each']} windows each, same noise and times for both.", "",
-                  "| step | train loss | held-out loss | ratio |", "|---|---|---|---|"]
+        lines += [
+            f"`{Path(c['_path']).name}`: {c.get('label', '')} {c['train_episodes']} training episodes, "
+            f"{c['eval_episodes']} held out (LeRobot's `--dataset.eval_split`: the last episodes), "
+            f"{c['windows_each']} windows each, same noise and times for both.",
+            "",
+            "| step | train loss | held-out loss | ratio |",
+            "|---|---|---|---|",
+        ]
         for p in c["points"]:
-            lines.append(f"| {p['step']} | {p['train_loss']:.4f} | {p['eval_loss']:.4f} | "
-                         f"{p['eval_loss'] / p['train_loss']:.2f} |")
+            lines.append(
+                f"| {p['step']} | {p['train_loss']:.4f} | {p['eval_loss']:.4f} | "
+                f"{p['eval_loss'] / p['train_loss']:.2f} |"
+            )
         lines.append("")
     return lines
 
@@ -307,15 +361,17 @@ def data_check_section(path: Path) -> list[str]:
     d = json.loads(path.read_text())
     cv, ap, sc = d["converter_vs_env"], d["action_pairing"], d["start_coverage"]
     lines += [
-        "`python benchmarks/pusht_data_check.py` (`benchmarks/results/pusht_data_check.json`):", "",
+        "`python benchmarks/pusht_data_check.py` (`benchmarks/results/pusht_data_check.json`):",
+        "",
         f"- Converted dataset vs gym-pusht's own observation in the stored state, {cv['frames']} frames: largest "
         f"difference {cv['max_abs_diff_agent_pos_px']:.2g} px (agent position), "
         f"{cv['max_abs_diff_keypoints_px']:.2g} px "
         f"(16 keypoints), actions {cv['max_abs_diff_action_px']:.2g} px against the zarr.",
         f"- Action pairing, {ap['transitions']} transitions of {ap['episodes']} episodes: gym-pusht stepped from "
         "stored state t with action t + k, agent-position error against stored state t + 1 (median px): "
-        + ", ".join(f"k = {k}: {v['median_agent_error_px']:.2f}"
-                    for k, v in ap["by_shift"].items() if k != "hold_position")
+        + ", ".join(
+            f"k = {k}: {v['median_agent_error_px']:.2f}" for k, v in ap["by_shift"].items() if k != "hold_position"
+        )
         + f"; holding position {ap['by_shift']['hold_position']['median_agent_error_px']:.2f}. Best k = "
         f"{ap['best_shift']}: action t is the command given at observation t, as in `lerobot/pusht`.",
         f"- Start states of evaluation seeds {sc['eval_seeds'][0]}-{sc['eval_seeds'][1]} after MIN_MAX normalisation "
@@ -325,7 +381,8 @@ def data_check_section(path: Path) -> list[str]:
         f"{sc['nn_dist_eval_start_to_demo_start']['p90']:.2f}) against "
         f"{sc['nn_dist_demo_start_to_other_demo_start']['median']:.2f} (p90 "
         f"{sc['nn_dist_demo_start_to_other_demo_start']['p90']:.2f}) between the demonstrations' own starts: the "
-        "evaluation starts are as well covered as the demonstrations cover each other.", "",
+        "evaluation starts are as well covered as the demonstrations cover each other.",
+        "",
     ]
     return lines
 

@@ -36,8 +36,12 @@ from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations  # noqa: E402
 logger = logging.getLogger("sampler_sweep")
 
 # heun_final_euler with 1 step is Euler-1, so it starts at 2 steps.
-DEFAULT_STEPS = {"euler": (1, 2, 3, 5, 10, 20, 40), "heun": (1, 2, 3, 5, 10, 20),
-                 "heun_final_euler": (2, 3, 5, 10, 20), "midpoint": (1, 2, 3, 5, 10, 20)}
+DEFAULT_STEPS = {
+    "euler": (1, 2, 3, 5, 10, 20, 40),
+    "heun": (1, 2, 3, 5, 10, 20),
+    "heun_final_euler": (2, 3, 5, 10, 20),
+    "midpoint": (1, 2, 3, 5, 10, 20),
+}
 SCHEMA_VERSION = 1
 
 
@@ -47,8 +51,7 @@ def entry_key(solver: str, steps: int, guidance_scale: float, n_action_steps: in
 
 def plan(solvers: list[str], steps: list[int] | None, guidance_scales: list[float]) -> list[tuple[str, int, float]]:
     """(solver, steps, w) to evaluate: `steps` for every solver, or each solver's DEFAULT_STEPS."""
-    return [(solver, n, w) for w in guidance_scales for solver in solvers
-            for n in (steps or DEFAULT_STEPS[solver])]
+    return [(solver, n, w) for w in guidance_scales for solver in solvers for n in (steps or DEFAULT_STEPS[solver])]
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -57,9 +60,11 @@ def run(args: argparse.Namespace) -> dict:
     if args.out.is_file():
         result = json.loads(args.out.read_text())
         if result.get("checkpoint") != str(checkpoint) or result.get("start_seed") != args.start_seed:
-            raise SystemExit(f"{args.out} holds a sweep of {result.get('checkpoint')} from seed "
-                             f"{result.get('start_seed')}, not {checkpoint} from seed {args.start_seed}: "
-                             "pass another --out.")
+            raise SystemExit(
+                f"{args.out} holds a sweep of {result.get('checkpoint')} from seed "
+                f"{result.get('start_seed')}, not {checkpoint} from seed {args.start_seed}: "
+                "pass another --out."
+            )
     else:
         result = {
             "schema_version": SCHEMA_VERSION,
@@ -84,22 +89,40 @@ def run(args: argparse.Namespace) -> dict:
             continue
         t0 = time.perf_counter()
         numbers = evaluate_checkpoint(
-            checkpoint, "state", n_episodes=args.episodes, batch_size=args.eval_batch_size, start_seed=args.start_seed,
-            policy_overrides={"solver": solver, "num_inference_steps": steps, "guidance_scale": w,
-                              **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {})},
+            checkpoint,
+            "state",
+            n_episodes=args.episodes,
+            batch_size=args.eval_batch_size,
+            start_seed=args.start_seed,
+            policy_overrides={
+                "solver": solver,
+                "num_inference_steps": steps,
+                "guidance_scale": w,
+                **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {}),
+            },
         )
         evaluations = num_evaluations(solver, steps)
         guided = saved.get("use_text", False) and w != 1.0
         numbers.update(
-            solver=solver, steps=steps, guidance_scale=w, velocity_evaluations=evaluations,
+            solver=solver,
+            steps=steps,
+            guidance_scale=w,
+            velocity_evaluations=evaluations,
             network_calls=evaluations * (2 if guided and not saved.get("batched_cfg", True) else 1),
             cfg_batch_factor=2 if guided else 1,
             n_action_steps=args.n_action_steps or saved["n_action_steps"],
         )
         result["entries"][key] = numbers
         write_json_atomic(args.out, result)
-        logger.info("[%d/%d] %s: success %.0f%%, avg max reward %.3f (%.0f s)", i + 1, len(todo), key,
-                    numbers["pc_success"], numbers["avg_max_reward"], time.perf_counter() - t0)
+        logger.info(
+            "[%d/%d] %s: success %.0f%%, avg max reward %.3f (%.0f s)",
+            i + 1,
+            len(todo),
+            key,
+            numbers["pc_success"],
+            numbers["avg_max_reward"],
+            time.perf_counter() - t0,
+        )
     return result
 
 
@@ -110,16 +133,29 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--train-seed", type=int, required=True, help="recorded with the result")
     p.add_argument("--label", default="", help="free text recorded with the result (the recipe)")
     p.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=SOLVERS)
-    p.add_argument("--steps", nargs="+", type=int, default=None,
-                   help="step counts for every solver (default: DEFAULT_STEPS per solver)")
+    p.add_argument(
+        "--steps",
+        nargs="+",
+        type=int,
+        default=None,
+        help="step counts for every solver (default: DEFAULT_STEPS per solver)",
+    )
     p.add_argument("--guidance", nargs="+", type=float, default=[1.0], help="guidance scales w")
-    p.add_argument("--n-action-steps", type=int, default=None,
-                   help="H_a executed per chunk (default: the saved config's); an evaluation-only change")
+    p.add_argument(
+        "--n-action-steps",
+        type=int,
+        default=None,
+        help="H_a executed per chunk (default: the saved config's); an evaluation-only change",
+    )
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--eval-batch-size", type=int, default=50)
-    p.add_argument("--start-seed", type=int, default=EVAL_START_SEED,
-                   help="first evaluation seed; choose settings on another range (e.g. 200000) than the one "
-                        "the results are reported on (100000), so the choice is not fitted to the report's seeds")
+    p.add_argument(
+        "--start-seed",
+        type=int,
+        default=EVAL_START_SEED,
+        help="first evaluation seed; choose settings on another range (e.g. 200000) than the one "
+        "the results are reported on (100000), so the choice is not fitted to the report's seeds",
+    )
     p.add_argument("--out", type=Path, required=True)
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)

@@ -40,10 +40,13 @@ def main_job_model() -> TCFMPModel:
     """The main job's network: the U-Net sizes of configs/pusht_state_cpu.json, PushT's state shapes."""
     saved = json.loads(MAIN_JOB_CONFIG.read_text())["policy"]
     cfg = TCFMPConfig(
-        input_features={"observation.state": PolicyFeature(FeatureType.STATE, (2,)),
-                        "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))},
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+            "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,)),
+        },
         output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
-        device="cpu", push_to_hub=False,
+        device="cpu",
+        push_to_hub=False,
         **{k: saved[k] for k in ("down_dims", "kernel_size", "n_groups", "time_embed_dim", "horizon", "n_obs_steps")},
     )
     torch.manual_seed(0)
@@ -53,11 +56,16 @@ def main_job_model() -> TCFMPModel:
 def make_step(fused: bool, foreach, batch_size: int):
     """One training step of a fresh main-job model with the given optimiser and clipping variant."""
     model = main_job_model()
-    opt = torch.optim.AdamW(model.parameters(), lr=1e-3, betas=(0.95, 0.999), weight_decay=1e-6,
-                            **({"fused": True} if fused else {}))
+    opt = torch.optim.AdamW(
+        model.parameters(), lr=1e-3, betas=(0.95, 0.999), weight_decay=1e-6, **({"fused": True} if fused else {})
+    )
     b = batch_size
-    batch = {"observation.state": torch.randn(b, 2, 2), "observation.environment_state": torch.randn(b, 2, 16),
-             "action": torch.randn(b, 16, 2), "action_is_pad": torch.zeros(b, 16, dtype=torch.bool)}
+    batch = {
+        "observation.state": torch.randn(b, 2, 2),
+        "observation.environment_state": torch.randn(b, 2, 16),
+        "action": torch.randn(b, 16, 2),
+        "action_is_pad": torch.zeros(b, 16, dtype=torch.bool),
+    }
     text = torch.randn(b, 384)
 
     def step():
@@ -100,15 +108,28 @@ def main(argv=None) -> int:
     rows = {}
     for name, blocks in time_variants(args.batch_size, args.steps, args.repeats, args.warmup).items():
         fused, foreach = VARIANTS[name]
-        rows[name] = {"fused_adamw": fused, "clip_foreach": bool(foreach),
-                      "ms_per_step_median": statistics.median(blocks),
-                      "ms_per_step_blocks": blocks,
-                      "samples_per_s": args.batch_size * 1000 / statistics.median(blocks)}
+        rows[name] = {
+            "fused_adamw": fused,
+            "clip_foreach": bool(foreach),
+            "ms_per_step_median": statistics.median(blocks),
+            "ms_per_step_blocks": blocks,
+            "samples_per_s": args.batch_size * 1000 / statistics.median(blocks),
+        }
         print(f"{name}: {rows[name]['ms_per_step_median']:.1f} ms/step", flush=True)
-    write_json_atomic(args.out, {"benchmark": "train_step_speed", "batch_size": args.batch_size, "steps": args.steps,
-                                 "repeats": args.repeats, "torch_threads": torch.get_num_threads(),
-                                 "machine": machine_info("cpu"), "git": git_info(), "variants": rows,
-                                 "command": ["python", "benchmarks/train_step_speed.py", *(argv or sys.argv[1:])]})
+    write_json_atomic(
+        args.out,
+        {
+            "benchmark": "train_step_speed",
+            "batch_size": args.batch_size,
+            "steps": args.steps,
+            "repeats": args.repeats,
+            "torch_threads": torch.get_num_threads(),
+            "machine": machine_info("cpu"),
+            "git": git_info(),
+            "variants": rows,
+            "command": ["python", "benchmarks/train_step_speed.py", *(argv or sys.argv[1:])],
+        },
+    )
     return 0
 
 

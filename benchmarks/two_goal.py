@@ -74,8 +74,16 @@ SUCCESS_COVERAGE = 0.95  # gym-pusht's success rule, applied to each goal
 RESULT_SCHEMA_VERSION = 1
 DATASET_REPO_ID = "local/pusht_two_goal"
 # --quick: a smoke test of the whole pipeline, never a result.
-QUICK = {"episodes_per_goal": 2, "steps": 4, "batch_size": 8, "down_dims": [16, 32], "eval_episodes": 1,
-         "max_episode_steps": 12, "guidance": [3.0], "paraphrases": 1}
+QUICK = {
+    "episodes_per_goal": 2,
+    "steps": 4,
+    "batch_size": 8,
+    "down_dims": [16, 32],
+    "eval_episodes": 1,
+    "max_episode_steps": 12,
+    "guidance": [3.0],
+    "paraphrases": 1,
+}
 
 
 class GoalCoverageRecorder(gym.Wrapper):
@@ -95,8 +103,12 @@ class GoalCoverageRecorder(gym.Wrapper):
         obs, info = self.env.reset(seed=seed, options=options)
         self._current = None
         if seed is not None:
-            self._current = {"seed": int(seed), "steps": 0, "done": False,
-                             "max_coverage": dict.fromkeys(GOAL_NAMES, 0.0)}
+            self._current = {
+                "seed": int(seed),
+                "steps": 0,
+                "done": False,
+                "max_coverage": dict.fromkeys(GOAL_NAMES, 0.0),
+            }
             self.episodes[int(seed)] = self._current
             self._record(info, after_step=False)  # success counts from the first step on, as in LeRobot
         return obs, info
@@ -142,11 +154,14 @@ def eval_cells(method: str, guidance: list[float], n_paraphrases: int | None = N
     cells = []
     for goal in GOAL_NAMES:
         if method == "fmp":  # no text: the instruction cannot matter
-            cells.append({"goal": goal, "kind": "matching", "instruction": INSTRUCTIONS[goal],
-                          "named_goal": goal, "w": None})
+            cells.append(
+                {"goal": goal, "kind": "matching", "instruction": INSTRUCTIONS[goal], "named_goal": goal, "w": None}
+            )
             continue
-        prompts = [("matching", INSTRUCTIONS[goal], goal),
-                   ("swapped", INSTRUCTIONS[other_goal(goal)], other_goal(goal))]
+        prompts = [
+            ("matching", INSTRUCTIONS[goal], goal),
+            ("swapped", INSTRUCTIONS[other_goal(goal)], other_goal(goal)),
+        ]
         prompts += [(f"paraphrase{i}", text, goal) for i, text in enumerate(PARAPHRASES[goal][:n_paraphrases])]
         for kind, text, named in prompts:
             cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in guidance]
@@ -170,26 +185,35 @@ def goal_metrics(episodes: list[dict], env_goal: str, named_goal: str | None) ->
     any_goal = sum(any(reached[g][i] for g in GOAL_NAMES) for i in range(n))
     if named_goal is not None:
         out["pc_at_named_goal"] = out["pc_reached"][named_goal]
-        out["share_of_successes_at_named_goal"] = (
-            100.0 * sum(reached[named_goal]) / any_goal if any_goal else None
-        )
+        out["share_of_successes_at_named_goal"] = 100.0 * sum(reached[named_goal]) / any_goal if any_goal else None
     return out
 
 
-def evaluate_cell(model_dir: Path, cell: dict, *, method: str, n_episodes: int, batch_size: int, device: str,
-                  episode_length: int) -> dict:
+def evaluate_cell(
+    model_dir: Path, cell: dict, *, method: str, n_episodes: int, batch_size: int, device: str, episode_length: int
+) -> dict:
     """Roll a checkpoint out in one (goal env, instruction, w) cell; LeRobot's numbers plus `goal_metrics`."""
     from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
 
-    env_cfg = PushTGoalEnvConfig(goal=cell["goal"], instruction=cell["instruction"],
-                                 obs_type="environment_state_agent_pos", episode_length=episode_length)
+    env_cfg = PushTGoalEnvConfig(
+        goal=cell["goal"],
+        instruction=cell["instruction"],
+        obs_type="environment_state_agent_pos",
+        episode_length=episode_length,
+    )
     overrides = None
     if method == "tcfmp":  # the env's instruction must reach the policy: no saved override
         overrides = {"instruction": None, **({"guidance_scale": cell["w"]} if cell["w"] is not None else {})}
     recorders: list[GoalCoverageRecorder] = []
     numbers = evaluate_checkpoint(
-        model_dir, "state", n_episodes=n_episodes, batch_size=batch_size, device=device,
-        episode_length=episode_length, policy_overrides=overrides, env_cfg=env_cfg,
+        model_dir,
+        "state",
+        n_episodes=n_episodes,
+        batch_size=batch_size,
+        device=device,
+        episode_length=episode_length,
+        policy_overrides=overrides,
+        env_cfg=env_cfg,
         make_envs=lambda cfg, n_envs: make_recording_envs(cfg, n_envs, recorders=recorders),
     )
     recorded = {seed: rec for r in recorders for seed, rec in r.episodes.items()}
@@ -197,14 +221,23 @@ def evaluate_cell(model_dir: Path, cell: dict, *, method: str, n_episodes: int, 
     for rec, success in zip(episodes, numbers["successes"], strict=True):
         if bool(rec["max_coverage"][cell["goal"]] > SUCCESS_COVERAGE) != success:
             raise RuntimeError(f"seed {rec['seed']}: recorded coverage disagrees with LeRobot's success {success}")
-    return {**cell, **numbers, **goal_metrics(episodes, cell["goal"], cell["named_goal"]),
-            "final_block_poses": [e["final_block_pose"] for e in episodes],
-            "final_coverage": [e["final_coverage"] for e in episodes],
-            "max_coverage": [e["max_coverage"] for e in episodes]}
+    return {
+        **cell,
+        **numbers,
+        **goal_metrics(episodes, cell["goal"], cell["named_goal"]),
+        "final_block_poses": [e["final_block_pose"] for e in episodes],
+        "final_coverage": [e["final_coverage"] for e in episodes],
+        "max_coverage": [e["max_coverage"] for e in episodes],
+    }
 
 
-def run_cells(result: dict, checkpoints: list[tuple[int, Path]], cells: list[dict],
-              evaluate: Callable[[Path, dict], dict], partial_path: Path) -> dict:
+def run_cells(
+    result: dict,
+    checkpoints: list[tuple[int, Path]],
+    cells: list[dict],
+    evaluate: Callable[[Path, dict], dict],
+    partial_path: Path,
+) -> dict:
     """Evaluate every (checkpoint, cell) not yet in `result["checkpoints"]`, writing `partial_path` after each."""
     done = {c["step"]: c for c in result.setdefault("checkpoints", [])}
     result["checkpoints"] = []
@@ -228,8 +261,19 @@ def ensure_two_goal_dataset(data_root: Path, episodes_per_goal: int | None) -> P
     if (root / "meta" / "info.json").is_file():
         logger.info("Using cached dataset %s", root)
         return root
-    cmd = [sys.executable, "-m", "lerobot_tcfmp.data.pusht_converter", "--two-goal", "--root", str(root),
-           "--repo-id", DATASET_REPO_ID, "--no-images", "--environment-state", "--no-progress"]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot_tcfmp.data.pusht_converter",
+        "--two-goal",
+        "--root",
+        str(root),
+        "--repo-id",
+        DATASET_REPO_ID,
+        "--no-images",
+        "--environment-state",
+        "--no-progress",
+    ]
     if episodes_per_goal is not None:
         cmd += ["--episodes", str(episodes_per_goal)]
     logger.info("Converting the two-goal PushT -> %s: %s", root, " ".join(cmd))
@@ -242,14 +286,18 @@ def train_flags(method: str, down_dims: list[int]) -> list[str]:
     if method == "fmp":
         return method_flags("fmp", "state", down_dims, None)
     if method == "tcfmp":
-        return [f"--config_path={MODE_CONFIGS['state']}", f"--policy.down_dims={dims_flag(down_dims)}",
-                "--policy.instruction=null"]
+        return [
+            f"--config_path={MODE_CONFIGS['state']}",
+            f"--policy.down_dims={dims_flag(down_dims)}",
+            "--policy.instruction=null",
+        ]
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
 
 
 def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     p.add_argument("--method", choices=METHODS)
     p.add_argument("--seed", type=int, help="training seed (eval seeds are fixed: 100000...)")
     p.add_argument("--report", action="store_true", help="print the markdown table of every result file in --out")
@@ -261,8 +309,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
     p.add_argument("--data-root", type=Path, default=REPO_ROOT / "outputs/bench_data/two_goal")
-    p.add_argument("--work-dir", type=Path, default=None,
-                   help="training runs (default outputs/bench_runs; with --quick <out>/_work)")
+    p.add_argument(
+        "--work-dir",
+        type=Path,
+        default=None,
+        help="training runs (default outputs/bench_runs; with --quick <out>/_work)",
+    )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     return p
 
@@ -290,11 +342,18 @@ def run(args: argparse.Namespace) -> Path:
     dataset_root = ensure_two_goal_dataset(args.data_root, QUICK["episodes_per_goal"] if quick else None)
 
     train_cmd = [
-        *tcfmp_train_command(), *train_flags(args.method, down_dims),
-        f"--dataset.repo_id={DATASET_REPO_ID}", f"--dataset.root={dataset_root}",
-        f"--output_dir={train_dir}", f"--job_name=two_goal_{args.method}_seed{args.seed}",
-        f"--steps={steps}", f"--save_freq={steps // args.checkpoints}", f"--batch_size={batch_size}",
-        f"--seed={args.seed}", f"--log_freq={max(1, steps // 20)}", f"--policy.device={args.device}",
+        *tcfmp_train_command(),
+        *train_flags(args.method, down_dims),
+        f"--dataset.repo_id={DATASET_REPO_ID}",
+        f"--dataset.root={dataset_root}",
+        f"--output_dir={train_dir}",
+        f"--job_name=two_goal_{args.method}_seed{args.seed}",
+        f"--steps={steps}",
+        f"--save_freq={steps // args.checkpoints}",
+        f"--batch_size={batch_size}",
+        f"--seed={args.seed}",
+        f"--log_freq={max(1, steps // 20)}",
+        f"--policy.device={args.device}",
         "--wandb.enable=false",
     ]
     checkpoints = list_checkpoints(train_dir) if (train_dir / "checkpoints").is_dir() else []
@@ -308,41 +367,60 @@ def run(args: argparse.Namespace) -> Path:
         checkpoints = list_checkpoints(train_dir)
     if len(checkpoints) != args.checkpoints:
         raise RuntimeError(
-            f"expected {args.checkpoints} checkpoints in {train_dir}, found {[s for s, _ in checkpoints]}")
+            f"expected {args.checkpoints} checkpoints in {train_dir}, found {[s for s, _ in checkpoints]}"
+        )
 
-    result = json.loads(partial_path.read_text()) if partial_path.is_file() else {
-        "schema_version": RESULT_SCHEMA_VERSION,
-        "benchmark": "two_goal_pusht",
-        "method": args.method,
-        "mode": "state",
-        "seed": args.seed,
-        "quick": quick,
-        "complete": False,
-        "steps": steps,
-        "batch_size": batch_size,
-        "down_dims": list(down_dims),
-        "policy_config": json.loads((checkpoints[-1][1] / "config.json").read_text()),
-        "train_command": ["tcfmp-train", *train_cmd[len(tcfmp_train_command()):]],
-        "train_wall_s": train_s,
-        "command": ["python", "benchmarks/two_goal.py", *args.argv],
-        "machine": machine_info(args.device),
-        "git": git_info(),
-        "data": {"dataset_root": str(dataset_root),
-                 "episodes": json.loads((dataset_root / "meta/info.json").read_text())["total_episodes"],
-                 "description": "two-goal PushT: pusht_cchi_v7_replay (centre) + pusht_keypoint_x356_y356 "
-                                "(lower right), tcfmp-convert-pusht --two-goal --no-images --environment-state"},
-        "eval": {"env": "lerobot_tcfmp/PushTGoal-v0 via lerobot.envs (SyncVectorEnv)",
-                 "obs_type": "environment_state_agent_pos", "episodes_per_cell": episodes,
-                 "start_seed": EVAL_START_SEED, "max_episode_steps": episode_length, "guidance": guidance,
-                 "success_coverage": SUCCESS_COVERAGE,
-                 "code": "lerobot.scripts.lerobot_eval.eval_policy_all (in-process), max_episodes_rendered=0"},
-        "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
-    }
+    result = (
+        json.loads(partial_path.read_text())
+        if partial_path.is_file()
+        else {
+            "schema_version": RESULT_SCHEMA_VERSION,
+            "benchmark": "two_goal_pusht",
+            "method": args.method,
+            "mode": "state",
+            "seed": args.seed,
+            "quick": quick,
+            "complete": False,
+            "steps": steps,
+            "batch_size": batch_size,
+            "down_dims": list(down_dims),
+            "policy_config": json.loads((checkpoints[-1][1] / "config.json").read_text()),
+            "train_command": ["tcfmp-train", *train_cmd[len(tcfmp_train_command()) :]],
+            "train_wall_s": train_s,
+            "command": ["python", "benchmarks/two_goal.py", *args.argv],
+            "machine": machine_info(args.device),
+            "git": git_info(),
+            "data": {
+                "dataset_root": str(dataset_root),
+                "episodes": json.loads((dataset_root / "meta/info.json").read_text())["total_episodes"],
+                "description": "two-goal PushT: pusht_cchi_v7_replay (centre) + pusht_keypoint_x356_y356 "
+                "(lower right), tcfmp-convert-pusht --two-goal --no-images --environment-state",
+            },
+            "eval": {
+                "env": "lerobot_tcfmp/PushTGoal-v0 via lerobot.envs (SyncVectorEnv)",
+                "obs_type": "environment_state_agent_pos",
+                "episodes_per_cell": episodes,
+                "start_seed": EVAL_START_SEED,
+                "max_episode_steps": episode_length,
+                "guidance": guidance,
+                "success_coverage": SUCCESS_COVERAGE,
+                "code": "lerobot.scripts.lerobot_eval.eval_policy_all (in-process), max_episodes_rendered=0",
+            },
+            "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
+        }
+    )
     cells = eval_cells(args.method, guidance, n_paraphrases)
 
     def evaluate(model_dir: Path, cell: dict) -> dict:
-        return evaluate_cell(model_dir, cell, method=args.method, n_episodes=episodes,
-                             batch_size=args.eval_batch_size, device=args.device, episode_length=episode_length)
+        return evaluate_cell(
+            model_dir,
+            cell,
+            method=args.method,
+            n_episodes=episodes,
+            batch_size=args.eval_batch_size,
+            device=args.device,
+            episode_length=episode_length,
+        )
 
     run_cells(result, checkpoints, cells, evaluate, partial_path)
     result["complete"] = True
@@ -360,34 +438,51 @@ def summary_rows(results: list[dict]) -> list[dict]:
             groups.setdefault((r["method"], cell["goal"], cell["kind"], cell["w"]), []).append(cell)
     rows = []
     for (method, goal, kind, w), cells in sorted(groups.items(), key=lambda kv: str(kv[0])):
+
         def stat(values):
             values = [v for v in values if v is not None]
             return (float(np.mean(values)), float(np.std(values))) if values else (None, None)
 
-        rows.append({"method": method, "goal": goal, "kind": kind, "w": w, "seeds": len(cells),
-                     "pc_success": stat([c["pc_success"] for c in cells]),
-                     "avg_max_reward": stat([c["avg_max_reward"] for c in cells]),
-                     "pc_reached_other_goal": stat([c["pc_reached_other_goal"] for c in cells]),
-                     "share_at_named_goal": stat([c.get("share_of_successes_at_named_goal") for c in cells])})
+        rows.append(
+            {
+                "method": method,
+                "goal": goal,
+                "kind": kind,
+                "w": w,
+                "seeds": len(cells),
+                "pc_success": stat([c["pc_success"] for c in cells]),
+                "avg_max_reward": stat([c["avg_max_reward"] for c in cells]),
+                "pc_reached_other_goal": stat([c["pc_reached_other_goal"] for c in cells]),
+                "share_at_named_goal": stat([c.get("share_of_successes_at_named_goal") for c in cells]),
+            }
+        )
     return rows
 
 
 def report_markdown(out: Path) -> str:
     """Markdown table of every complete result file under `<out>/two_goal/state/`."""
     files = sorted((out / "two_goal" / "state").glob("*/seed*.json"))
-    results = [r for r in (json.loads(f.read_text()) for f in files if ".partial" not in f.name)
-               if r.get("complete") and not r.get("quick")]
+    results = [
+        r
+        for r in (json.loads(f.read_text()) for f in files if ".partial" not in f.name)
+        if r.get("complete") and not r.get("quick")
+    ]
 
     def fmt(mean_std, scale=1.0):
         mean, std = mean_std
         return "-" if mean is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
 
-    lines = ["| method | env goal | instruction | w | seeds | success % | avg max reward x 100 | "
-             "reached other goal % | successes at named goal % |", "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| method | env goal | instruction | w | seeds | success % | avg max reward x 100 | "
+        "reached other goal % | successes at named goal % |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for row in summary_rows(results):
-        lines.append(f"| {row['method']} | {row['goal']} | {row['kind']} | {row['w'] if row['w'] is not None else '-'} "
-                     f"| {row['seeds']} | {fmt(row['pc_success'])} | {fmt(row['avg_max_reward'], 100)} "
-                     f"| {fmt(row['pc_reached_other_goal'])} | {fmt(row['share_at_named_goal'])} |")
+        lines.append(
+            f"| {row['method']} | {row['goal']} | {row['kind']} | {row['w'] if row['w'] is not None else '-'} "
+            f"| {row['seeds']} | {fmt(row['pc_success'])} | {fmt(row['avg_max_reward'], 100)} "
+            f"| {fmt(row['pc_reached_other_goal'])} | {fmt(row['share_at_named_goal'])} |"
+        )
     return "\n".join(lines)
 
 

@@ -252,9 +252,7 @@ class _Handler(BaseHTTPRequestHandler):
     def _json(self, status: int, obj, headers: dict[str, str] | None = None) -> None:
         self._send(status, json.dumps(obj).encode(), {"Content-Type": "application/json", **(headers or {})})
 
-    def _error(
-        self, status: int, code: str | None, message: str, headers: dict[str, str] | None = None
-    ) -> None:
+    def _error(self, status: int, code: str | None, message: str, headers: dict[str, str] | None = None) -> None:
         extra = dict(headers or {})
         if code is not None:
             extra["X-Error-Code"] = code

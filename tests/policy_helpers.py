@@ -101,9 +101,15 @@ def tiny_sfp_config(image: bool = False, **overrides) -> SFPConfig:
         inputs["observation.image"] = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
     else:
         inputs["observation.environment_state"] = PolicyFeature(FeatureType.ENV, (16,))
-    kwargs = dict(input_features=inputs, output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
-                  hidden_dims=(32, 32), time_embed_dim=16, crop_shape=(28, 28) if image else None,
-                  device="cpu", push_to_hub=False)
+    kwargs = dict(
+        input_features=inputs,
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        hidden_dims=(32, 32),
+        time_embed_dim=16,
+        crop_shape=(28, 28) if image else None,
+        device="cpu",
+        push_to_hub=False,
+    )
     kwargs.update(overrides)
     return SFPConfig(**kwargs)
 

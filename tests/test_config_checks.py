@@ -19,11 +19,14 @@ REPO = Path(__file__).resolve().parents[1]
 
 @pytest.mark.parametrize(
     ("value", "kwargs", "message"),
-    [(float("nan"), {}, r"`lr` must be a finite number in \(-inf, inf\), got nan: pass `--policy.lr=<value>`"),
-     (0.0, {"low": 0.0, "low_open": True}, r"in \(0.0, inf\), got 0.0"),
-     (1.0, {"high": 1.0, "high_open": True}, r"in \(-inf, 1.0\), got 1.0"),
-     (2.5, {"low": 1, "integer": True}, r"must be an integer in \[1, inf\)"),
-     (True, {}, r"got True"), ("3", {}, r"got '3'")],
+    [
+        (float("nan"), {}, r"`lr` must be a finite number in \(-inf, inf\), got nan: pass `--policy.lr=<value>`"),
+        (0.0, {"low": 0.0, "low_open": True}, r"in \(0.0, inf\), got 0.0"),
+        (1.0, {"high": 1.0, "high_open": True}, r"in \(-inf, 1.0\), got 1.0"),
+        (2.5, {"low": 1, "integer": True}, r"must be an integer in \[1, inf\)"),
+        (True, {}, r"got True"),
+        ("3", {}, r"got '3'"),
+    ],
 )
 def test_check_number_refuses_with_the_flag_and_the_range(value, kwargs, message):
     with pytest.raises(ValueError, match=message):
@@ -56,14 +59,24 @@ def test_report_config_errors_logs_the_reason_then_reraises(caplog):
 
 
 def _cli(args: list[str]) -> subprocess.CompletedProcess:
-    env = dict(os.environ, PYTHONPATH=str(REPO / "src"), HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1",
-               WANDB_MODE="disabled")
+    env = dict(
+        os.environ, PYTHONPATH=str(REPO / "src"), HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled"
+    )
     return subprocess.run(args, cwd=REPO, env=env, capture_output=True, text=True, timeout=300)
 
 
 def test_tcfmp_train_shows_the_config_error():
-    proc = _cli([sys.executable, "-m", "lerobot_tcfmp.scripts.train", "--policy.type=tcfmp",
-                 "--policy.n_action_steps=100", "--dataset.repo_id=local/pusht", "--policy.push_to_hub=false"])
+    proc = _cli(
+        [
+            sys.executable,
+            "-m",
+            "lerobot_tcfmp.scripts.train",
+            "--policy.type=tcfmp",
+            "--policy.n_action_steps=100",
+            "--dataset.repo_id=local/pusht",
+            "--policy.push_to_hub=false",
+        ]
+    )
     assert proc.returncode != 0
     output = proc.stdout + proc.stderr
     assert "`n_action_steps` must be in [1, horizon - n_obs_steps + 1] = [1, 15], got 100" in output, output[-3000:]
@@ -71,9 +84,17 @@ def test_tcfmp_train_shows_the_config_error():
 
 def test_lerobot_eval_override_guidance_nan_is_refused(tmp_path):
     tiny_policy(fake_text=False).save_pretrained(tmp_path / "ckpt")
-    proc = _cli([str(Path(sys.executable).parent / "lerobot-eval"), f"--policy.path={tmp_path / 'ckpt'}",
-                 "--policy.guidance_scale=nan", "--env.type=pusht", "--eval.n_episodes=1", "--eval.batch_size=1",
-                 f"--output_dir={tmp_path / 'eval'}"])
+    proc = _cli(
+        [
+            str(Path(sys.executable).parent / "lerobot-eval"),
+            f"--policy.path={tmp_path / 'ckpt'}",
+            "--policy.guidance_scale=nan",
+            "--env.type=pusht",
+            "--eval.n_episodes=1",
+            "--eval.batch_size=1",
+            f"--output_dir={tmp_path / 'eval'}",
+        ]
+    )
     assert proc.returncode != 0
     output = proc.stdout + proc.stderr
     assert "`guidance_scale` must be a finite number in [0, inf), got nan" in output, output[-3000:]

@@ -69,7 +69,8 @@ def test_registered_steps_by_class_path_are_accepted(tmp_path):
     config = json.loads(path.read_text())
     from lerobot.processor import DeviceProcessorStep
 
-    config["steps"].append({"class": f"{DeviceProcessorStep.__module__}.DeviceProcessorStep",
-                            "config": {"device": "cpu"}})
+    config["steps"].append(
+        {"class": f"{DeviceProcessorStep.__module__}.DeviceProcessorStep", "config": {"device": "cpu"}}
+    )
     path.write_text(json.dumps(config))
     assert len(check_processor_files(ckpt)) == 2

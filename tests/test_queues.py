@@ -15,8 +15,12 @@ STATE, ENV, IMAGES, ACTION = "observation.state", "observation.environment_state
 
 @pytest.mark.parametrize(
     ("overrides", "keys"),
-    [({"env_state": False}, {STATE, ACTION}), ({}, {STATE, ENV, ACTION}),
-     ({"image": True, "env_state": False}, {STATE, IMAGES, ACTION}), ({"image": True}, {STATE, IMAGES, ENV, ACTION})],
+    [
+        ({"env_state": False}, {STATE, ACTION}),
+        ({}, {STATE, ENV, ACTION}),
+        ({"image": True, "env_state": False}, {STATE, IMAGES, ACTION}),
+        ({"image": True}, {STATE, IMAGES, ENV, ACTION}),
+    ],
 )
 def test_make_queues_has_one_queue_per_input_kind_and_the_horizons(overrides, keys):
     config = tiny_config(n_obs_steps=3, n_action_steps=5, **overrides)

@@ -136,8 +136,16 @@ class CheckedLoadingMixin:
         if os.path.isdir(pretrained_name_or_path):
             check_processor_files(pretrained_name_or_path)
         if config is None:
-            hub_keys = ("force_download", "resume_download", "proxies", "token", "cache_dir",
-                        "local_files_only", "revision", "cli_overrides")
+            hub_keys = (
+                "force_download",
+                "resume_download",
+                "proxies",
+                "token",
+                "cache_dir",
+                "local_files_only",
+                "revision",
+                "cli_overrides",
+            )
             config = read_policy_config(pretrained_name_or_path, {k: kwargs[k] for k in hub_keys if k in kwargs})
         if not isinstance(config, cls.config_class):
             raise TypeError(
@@ -151,5 +159,6 @@ class CheckedLoadingMixin:
     @classmethod
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
         """LeRobot's loader, with a corrupt file and missing/unexpected/reshaped weights turned into clear errors."""
-        return load_safetensors_strict(super()._load_as_safetensor, model, model_file, map_location,
-                                       cls.checkpoint_label)
+        return load_safetensors_strict(
+            super()._load_as_safetensor, model, model_file, map_location, cls.checkpoint_label
+        )

@@ -55,4 +55,3 @@ def check_positive_ints(name: str, values: Sequence) -> None:
     """Every element of `values` (e.g. `down_dims`) a positive integer, and at least one."""
     if len(values) < 1 or not all(isinstance(v, int) and not isinstance(v, bool) and v >= 1 for v in values):
         raise ValueError(f"`{name}` must be one or more positive integers, got {values!r}.")
-

@@ -41,9 +41,27 @@ def bench(tmp_path_factory) -> dict:
     out = root / "results"
     files = {}
     for method in ("tcfmp_p2", "diffusion"):
-        _run([sys.executable, str(BENCH / "insertion_comparison.py"), "--task", "insertion", "--method", method,
-              "--noise", "low", "--seed", "0", "--quick", "--out", str(out), "--data-root", str(root / "data"),
-              "--work-dir", str(root / "work")])
+        _run(
+            [
+                sys.executable,
+                str(BENCH / "insertion_comparison.py"),
+                "--task",
+                "insertion",
+                "--method",
+                method,
+                "--noise",
+                "low",
+                "--seed",
+                "0",
+                "--quick",
+                "--out",
+                str(out),
+                "--data-root",
+                str(root / "data"),
+                "--work-dir",
+                str(root / "work"),
+            ]
+        )
         found = sorted((out / "insertion" / "low" / method).glob("*.json"))
         assert len(found) == 1 and not found[0].name.endswith(".partial.json"), found
         files[method] = found[0]
@@ -55,8 +73,13 @@ def bench(tmp_path_factory) -> dict:
 
 def _check_run(path: Path, method: str) -> dict:
     r = json.loads(path.read_text())
-    assert (r["benchmark"], r["task"], r["method"], r["noise"], r["seed"]) == ("insertion_comparison", "insertion",
-                                                                               method, "low", 0)
+    assert (r["benchmark"], r["task"], r["method"], r["noise"], r["seed"]) == (
+        "insertion_comparison",
+        "insertion",
+        method,
+        "low",
+        0,
+    )
     assert r["quick"] is True and r["complete"] is True and r["steps"] == 4 and r["n_checkpoints"] == 2
     assert r["horizons"] == {"n_obs_steps": 4, "horizon": 16, "n_action_steps": 8}
     cfg = r["policy_config"]
@@ -115,8 +138,18 @@ def test_quick_reference_and_normalised_return(bench):
 
 def test_report_renders_table_ii(bench, tmp_path):
     out = tmp_path / "BENCHMARKS.md"
-    _run([sys.executable, str(BENCH / "report.py"), "--results", str(bench["out"]), "--out", str(out),
-          "--include-quick"], timeout=120)
+    _run(
+        [
+            sys.executable,
+            str(BENCH / "report.py"),
+            "--results",
+            str(bench["out"]),
+            "--out",
+            str(out),
+            "--include-quick",
+        ],
+        timeout=120,
+    )
     section = out.read_text().split("# Bimanual insertion comparison (TC-FMP paper, Table II)")[1]
     low, high = section.split("### Noise high")
     rows = {line.split(" | ")[0].lstrip("| "): line for line in low.splitlines() if line.startswith("| ")}
@@ -127,8 +160,7 @@ def test_report_renders_table_ii(bench, tmp_path):
     # The normalised return printed for P2 is the mean over its (2 < 5) checkpoints, against the reference.
     r = json.loads(bench["tcfmp_p2"].read_text())
     ref = json.loads(bench["reference"].read_text())
-    expected = sum(normalised_return(c["sum_rewards"], c["seeds"], ref)
-                   for c in r["checkpoints"]) / 2
+    expected = sum(normalised_return(c["sum_rewards"], c["seeds"], ref) for c in r["checkpoints"]) / 2
     assert f"| {expected:.1f} (1 seed) |" in rows["TC-FMP, P2"]
     assert "Normalised return not measured" in high and high.count("| not run |") >= 7
     assert "--quick" in low and "P4 - TC-FMP, P1" in low
@@ -142,10 +174,20 @@ def test_sweep_insertion_skips_finished_runs(tmp_path):
     done.mkdir(parents=True)
     (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}, indent=2))
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}))
-    env = dict(_env(), TASK="insertion", OUT=str(out), SEEDS="0 1", METHODS="fmp", PYTHON="echo", REPORT="0",
-               STEPS="20", EPISODES="3")
-    proc = subprocess.run(["bash", str(BENCH / "sweep.sh")], cwd=REPO_ROOT, env=env, capture_output=True,
-                          text=True, timeout=60)
+    env = dict(
+        _env(),
+        TASK="insertion",
+        OUT=str(out),
+        SEEDS="0 1",
+        METHODS="fmp",
+        PYTHON="echo",
+        REPORT="0",
+        STEPS="20",
+        EPISODES="3",
+    )
+    proc = subprocess.run(
+        ["bash", str(BENCH / "sweep.sh")], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60
+    )
     assert proc.returncode == 0, proc.stderr
     launched = [line for line in proc.stdout.splitlines() if "insertion_comparison.py" in line]
     assert len(launched) == 3, launched  # (low, seed 0) is done; (high, 0), (low, 1), (high, 1) are not

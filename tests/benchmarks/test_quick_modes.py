@@ -49,8 +49,23 @@ def _quick_run(method: str, bench_dir: Path, cache: dict) -> Path:
     if method in cache:
         return cache[method]
     out = bench_dir / "results"
-    cmd = [sys.executable, str(RUNNER), "--method", method, "--mode", "state", "--seed", "0", "--quick",
-           "--out", str(out), "--data-root", str(bench_dir / "data"), "--work-dir", str(bench_dir / "work")]
+    cmd = [
+        sys.executable,
+        str(RUNNER),
+        "--method",
+        method,
+        "--mode",
+        "state",
+        "--seed",
+        "0",
+        "--quick",
+        "--out",
+        str(out),
+        "--data-root",
+        str(bench_dir / "data"),
+        "--work-dir",
+        str(bench_dir / "work"),
+    ]
     proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
     files = sorted((out / "pusht" / "state" / method).glob("*.json"))
@@ -141,13 +156,24 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     # A killed run's partial file is not a result; a latency file is rendered generically.
     partial = results / "pusht" / "state" / "tcfmp_p2" / "seed0_host_20260101T000000Z.partial.json"
     partial.parent.mkdir(parents=True, exist_ok=True)
-    partial.write_text(
-        json.dumps({"method": "tcfmp_p2", "mode": "state", "complete": False, "checkpoints": []})
+    partial.write_text(json.dumps({"method": "tcfmp_p2", "mode": "state", "complete": False, "checkpoints": []}))
+    (results / "latency.json").write_text(
+        json.dumps(
+            [
+                {
+                    "name": "tcfmp-heun3",
+                    "method": "tcfmp",
+                    "size": "cpu",
+                    "solver": "heun",
+                    "steps": 3,
+                    "passes_per_chunk": 6,
+                    "median_ms": 12.5,
+                    "p90_ms": 14.0,
+                    "ratio_to_ddpm100": 0.07,
+                },
+            ]
+        )
     )
-    (results / "latency.json").write_text(json.dumps([
-        {"name": "tcfmp-heun3", "method": "tcfmp", "size": "cpu", "solver": "heun", "steps": 3,
-         "passes_per_chunk": 6, "median_ms": 12.5, "p90_ms": 14.0, "ratio_to_ddpm100": 0.07},
-    ]))
     out = tmp_path / "BENCHMARKS.md"
     cmd = [sys.executable, str(REPORT), "--results", str(results), "--out", str(out), "--include-quick"]
     proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=120)
@@ -156,11 +182,13 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     state, image = text.split("## Image-based PushT")
     assert "ours, not in the paper" in state and "--quick" in state
     state_table = state.split("\nCells:")[0]  # the results table only
-    rows = {
-        line.split(" | ")[0].lstrip("| "): line for line in state_table.splitlines() if line.startswith("| ")
-    }
-    for label in ("TC-FMP, P1", "Flow Matching Policy (FMP)", "Streaming Flow Policy",
-                  "Diffusion Policy (LeRobot `diffusion`)"):
+    rows = {line.split(" | ")[0].lstrip("| "): line for line in state_table.splitlines() if line.startswith("| ")}
+    for label in (
+        "TC-FMP, P1",
+        "Flow Matching Policy (FMP)",
+        "Streaming Flow Policy",
+        "Diffusion Policy (LeRobot `diffusion`)",
+    ):
         assert label in rows, f"missing row {label}"
         assert "| 1 (0) | 4 | 2 x 2 (50-step episodes) |" in rows[label], rows[label]
     for label in ("TC-FMP, P2", "TC-FMP, P3", "TC-FMP, P4"):
@@ -194,8 +222,14 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
 
     # Without --include-quick the quick results are ignored.
     out2 = tmp_path / "B2.md"
-    proc = subprocess.run([sys.executable, str(REPORT), "--results", str(results), "--out", str(out2)],
-                          cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [sys.executable, str(REPORT), "--results", str(results), "--out", str(out2)],
+        cwd=REPO_ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert "from 0 result files" in out2.read_text() and "(1 seed)" not in out2.read_text()
 
@@ -205,9 +239,17 @@ def test_report_statistics():
     assert report_stats.top_k_mean([0, 10, 9, 8, 7, 6, 1]) == 8  # mean of the 5 highest
     runs = []
     for seed, values in enumerate(([0.5, 0.9, 0.7], [0.6, 0.8, 1.0])):
-        runs.append({"seed": seed, "steps": 6, "batch_size": 8, "policy_config": {"type": "tcfmp"},
-                     "checkpoints": [{"avg_max_reward": v, "pc_success": 100 * v, "eval_ep_s": 1.0,
-                                      "n_episodes": 10} for v in values]})
+        runs.append(
+            {
+                "seed": seed,
+                "steps": 6,
+                "batch_size": 8,
+                "policy_config": {"type": "tcfmp"},
+                "checkpoints": [
+                    {"avg_max_reward": v, "pc_success": 100 * v, "eval_ep_s": 1.0, "n_episodes": 10} for v in values
+                ],
+            }
+        )
     cell = report_comparison.aggregate(runs)
     assert math.isclose(cell["reward_top5"]["mean"], (70 + 80) / 2)
     assert math.isclose(cell["reward_best"]["mean"], (90 + 100) / 2)
@@ -224,11 +266,18 @@ def test_sweep_skips_finished_runs(tmp_path):
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
     # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either
     (done / "seed1_host_20250101T000000Z.json").write_text(json.dumps({"steps": 4000, "n_checkpoints": 2}, indent=2))
-    env = dict(_env(), OUT=str(out), SEEDS="0 1", METHODS="fmp diffusion", PYTHON="echo", REPORT="0",
-               STEPS="20", CHECKPOINTS="2", EPISODES="3")
-    proc = subprocess.run(
-        ["bash", str(SWEEP)], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60
+    env = dict(
+        _env(),
+        OUT=str(out),
+        SEEDS="0 1",
+        METHODS="fmp diffusion",
+        PYTHON="echo",
+        REPORT="0",
+        STEPS="20",
+        CHECKPOINTS="2",
+        EPISODES="3",
     )
+    proc = subprocess.run(["bash", str(SWEEP)], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60)
     assert proc.returncode == 0, proc.stderr
     launched = [line for line in proc.stdout.splitlines() if "pusht_comparison.py" in line]
     assert len(launched) == 3, launched  # fmp seed 0 is done; a partial or other-budget file does not count
@@ -257,10 +306,8 @@ def test_report_latency_ratios():
     rows = [
         {"name": "DP DDPM-100", "method": "diffusion", "size": "ours", "steps": 100, "median_ms": 500.0},
         {"name": "FMP Euler-2", "method": "fmp", "size": "ours", "steps": 2, "median_ms": 20.0},
-        {"name": "TC-FMP Heun-2", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 2,
-         "median_ms": 50.0},
-        {"name": "TC-FMP Heun-3", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 3,
-         "median_ms": 70.0},
+        {"name": "TC-FMP Heun-2", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 2, "median_ms": 50.0},
+        {"name": "TC-FMP Heun-3", "method": "tcfmp", "size": "ours", "solver": "heun", "steps": 3, "median_ms": 70.0},
     ]
     lines = report_latency.latency_ratios(rows)
     assert "| ours | TC-FMP Heun-2 | 50.0 | 0.100 | 20.0 | 2.50 |" in lines
@@ -270,10 +317,19 @@ def test_report_latency_ratios():
 def test_train_step_speed_quick(tmp_path):
     """The training-step benchmark times every optimiser variant on the main job's network."""
     out = tmp_path / "speed.json"
-    proc = subprocess.run([sys.executable, str(REPO_ROOT / "benchmarks" / "train_step_speed.py"), "--quick",
-                           "--out", str(out)], cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300)
+    proc = subprocess.run(
+        [sys.executable, str(REPO_ROOT / "benchmarks" / "train_step_speed.py"), "--quick", "--out", str(out)],
+        cwd=REPO_ROOT,
+        env=_env(),
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     result = json.loads(out.read_text())
-    assert set(result["variants"]) == {"adamw_default+clip_default", "adamw_default+clip_foreach",
-                                       "adamw_fused+clip_foreach"}
+    assert set(result["variants"]) == {
+        "adamw_default+clip_default",
+        "adamw_default+clip_foreach",
+        "adamw_fused+clip_foreach",
+    }
     assert all(v["ms_per_step_median"] > 0 and len(v["ms_per_step_blocks"]) == 1 for v in result["variants"].values())

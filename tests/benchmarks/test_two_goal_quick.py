@@ -31,7 +31,9 @@ def test_cells_cover_every_instruction_kind_and_guidance():
     assert by_key["centre/paraphrase2/w1.0"]["instruction"] == PARAPHRASES["centre"][2]
     assert all(c["instruction"] not in INSTRUCTIONS.values() for c in cells if c["kind"].startswith("paraphrase"))
     assert [two_goal.cell_key(c) for c in two_goal.eval_cells("fmp", [3.0])] == [
-        "centre/matching/w-", "lower_right/matching/w-"]
+        "centre/matching/w-",
+        "lower_right/matching/w-",
+    ]
 
 
 def _episode(centre: float, lower_right: float) -> dict:
@@ -90,16 +92,28 @@ def test_run_cells_resumes_from_the_partial_file(tmp_path):
     saved = json.loads(partial.read_text())
     assert list(saved["checkpoints"][0]["cells"]) == calls[:2]
     calls.clear()
-    result = two_goal.run_cells(saved, checkpoints, cells, lambda m, c: calls.append(two_goal.cell_key(c)) or {},
-                                partial)
+    result = two_goal.run_cells(
+        saved, checkpoints, cells, lambda m, c: calls.append(two_goal.cell_key(c)) or {}, partial
+    )
     assert calls == [two_goal.cell_key(c) for c in cells][2:]  # only the missing cells
     assert list(result["checkpoints"][0]["cells"]) == [two_goal.cell_key(c) for c in cells]
 
 
 def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
     out = tmp_path / "results"
-    cmd = [sys.executable, str(REPO_ROOT / "benchmarks/two_goal.py"), "--method", "tcfmp", "--seed", "0", "--quick",
-           "--out", str(out), "--data-root", str(tmp_path / "data")]
+    cmd = [
+        sys.executable,
+        str(REPO_ROOT / "benchmarks/two_goal.py"),
+        "--method",
+        "tcfmp",
+        "--seed",
+        "0",
+        "--quick",
+        "--out",
+        str(out),
+        "--data-root",
+        str(tmp_path / "data"),
+    ]
     env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
     proc = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-5000:]

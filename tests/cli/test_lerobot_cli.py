@@ -15,8 +15,7 @@ TINY = [
     "--policy.num_inference_steps=2",
 ]
 POLICY_FLAGS = {
-    "tcfmp": ["--policy.type=tcfmp", "--policy.instruction=Push the T-shaped gray block to goal zone in green.",
-              *TINY],
+    "tcfmp": ["--policy.type=tcfmp", "--policy.instruction=Push the T-shaped gray block to goal zone in green.", *TINY],
     "sfp": ["--policy.type=sfp", "--policy.hidden_dims=[32,32]", "--policy.time_embed_dim=16"],
 }
 
@@ -39,8 +38,13 @@ def _bin(name: str) -> str:
 
 
 STATE = ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], [])
-IMAGE = ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96",
-                          "--env.observation_width=96"], ["--policy.crop_shape=[84,84]"])
+IMAGE = (
+    "image",
+    3,
+    [],
+    ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96", "--env.observation_width=96"],
+    ["--policy.crop_shape=[84,84]"],
+)
 
 
 @pytest.mark.parametrize(
@@ -49,8 +53,9 @@ IMAGE = ("image", 3, [], ["--env.obs_type=pixels_agent_pos", "--env.observation_
 )
 def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flags, eval_flags, extra):
     data = tmp_path / "data"
-    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags],
-         tmp_path)
+    _run(
+        [_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags], tmp_path
+    )
     train_dir = tmp_path / "train"
     _run(
         [
@@ -99,8 +104,19 @@ def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flag
 
 def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
     data = tmp_path / "data"
-    _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "3", "--no-progress",
-          "--no-images", "--environment-state"], tmp_path)
+    _run(
+        [
+            _bin("tcfmp-convert-pusht"),
+            "--root",
+            str(data),
+            "--episodes",
+            "3",
+            "--no-progress",
+            "--no-images",
+            "--environment-state",
+        ],
+        tmp_path,
+    )
     out = tmp_path / "train"
     _run(
         [
@@ -128,12 +144,36 @@ def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
 def _tiny_train(tmp_path: Path, name: str, *extra: str) -> Path:
     data = tmp_path / "data"
     if not data.exists():
-        _run([_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "3", "--no-progress",
-              "--no-images", "--environment-state"], tmp_path)
+        _run(
+            [
+                _bin("tcfmp-convert-pusht"),
+                "--root",
+                str(data),
+                "--episodes",
+                "3",
+                "--no-progress",
+                "--no-images",
+                "--environment-state",
+            ],
+            tmp_path,
+        )
     out = tmp_path / name
-    _run([_bin("tcfmp-train"), "--config_path=configs/pusht_state_cpu.json", f"--dataset.root={data}",
-          f"--output_dir={out}", "--steps=6", "--save_freq=6", "--log_freq=3", "--batch_size=8", "--seed=3",
-          *TINY, *extra], Path(__file__).resolve().parents[2])
+    _run(
+        [
+            _bin("tcfmp-train"),
+            "--config_path=configs/pusht_state_cpu.json",
+            f"--dataset.root={data}",
+            f"--output_dir={out}",
+            "--steps=6",
+            "--save_freq=6",
+            "--log_freq=3",
+            "--batch_size=8",
+            "--seed=3",
+            *TINY,
+            *extra,
+        ],
+        Path(__file__).resolve().parents[2],
+    )
     return out
 
 
@@ -157,18 +197,28 @@ def test_tcfmp_train_held_out_loss_leaves_training_unchanged(tmp_path):
 def test_main_job_tiny_budget(tmp_path):
     """The README's main job with its default config, at a smoke-test budget: it prints its result line."""
     repo = Path(__file__).resolve().parents[2]
-    env = dict(_env(), OUT=str(tmp_path / "main"), STEPS="4", EPISODES="2", DEMOS="3",
-               VIRTUAL_ENV=os.environ.get("VIRTUAL_ENV", str(Path(sys.executable).parents[1])),
-               PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}")
-    proc = subprocess.run(["bash", "examples/pusht_main.sh"], cwd=repo, env=env, capture_output=True, text=True,
-                          timeout=900)
+    env = dict(
+        _env(),
+        OUT=str(tmp_path / "main"),
+        STEPS="4",
+        EPISODES="2",
+        DEMOS="3",
+        VIRTUAL_ENV=os.environ.get("VIRTUAL_ENV", str(Path(sys.executable).parents[1])),
+        PATH=f"{Path(sys.executable).parent}{os.pathsep}{os.environ['PATH']}",
+    )
+    proc = subprocess.run(
+        ["bash", "examples/pusht_main.sh"], cwd=repo, env=env, capture_output=True, text=True, timeout=900
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     line = [x for x in proc.stdout.splitlines() if x.startswith("TC-FMP on PushT")]
     assert line and "(2 episodes)" in line[0] and "main job wall time" in line[0], proc.stdout[-2000:]
     cfg = json.loads((tmp_path / "main/train/checkpoints/last/pretrained_model/config.json").read_text())
     default = json.loads((repo / "configs/pusht_state_cpu.json").read_text())["policy"]
     assert (cfg["solver"], cfg["num_inference_steps"], cfg["optimizer_lr"]) == (
-        default["solver"], default["num_inference_steps"], default["optimizer_lr"])
+        default["solver"],
+        default["num_inference_steps"],
+        default["optimizer_lr"],
+    )
     assert (tmp_path / "main/data/meta/info.json").is_file() and not (tmp_path / "main/data.partial").exists()
 
 
@@ -180,8 +230,20 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
     (its instruction = each frame's task), then `lerobot-eval --env.type=pusht_goal --env.goal=lower_right`
     writes eval_info.json and passes the env's instruction to the policy."""
     data = tmp_path / "data"
-    _run([_bin("tcfmp-convert-pusht"), "--two-goal", "--root", str(data), "--episodes", "2", "--no-images",
-          "--environment-state", "--no-progress"], tmp_path)
+    _run(
+        [
+            _bin("tcfmp-convert-pusht"),
+            "--two-goal",
+            "--root",
+            str(data),
+            "--episodes",
+            "2",
+            "--no-images",
+            "--environment-state",
+            "--no-progress",
+        ],
+        tmp_path,
+    )
     train_dir = tmp_path / "train"
     _run(
         [

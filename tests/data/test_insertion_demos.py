@@ -13,9 +13,26 @@ from lerobot_tcfmp.envs.bimanual_insertion.prompts import P3
 
 def test_generated_dataset_loads(tmp_path):
     root = tmp_path / "demos"
-    insertion_demos.main(["--root", str(root), "--repo-id", "local/test_insertion", "--episodes", "3",
-                          "--noise", "low", "--images", "--cameras", "front", "--image-size", "32",
-                          "--instruction", "P3", "--no-progress"])
+    insertion_demos.main(
+        [
+            "--root",
+            str(root),
+            "--repo-id",
+            "local/test_insertion",
+            "--episodes",
+            "3",
+            "--noise",
+            "low",
+            "--images",
+            "--cameras",
+            "front",
+            "--image-size",
+            "32",
+            "--instruction",
+            "P3",
+            "--no-progress",
+        ]
+    )
     ds = LeRobotDataset("local/test_insertion", root=root)
     assert ds.num_episodes == 3
     item = ds[0]
@@ -37,8 +54,10 @@ def _fake_rollout(bad_episode: int | None = None, interrupt_at: int | None = Non
         if bad_episode is not None and len(calls) == bad_episode + 1:
             action = action.copy()
             action[4] = np.inf
-        frames = [{"state": np.zeros(36, np.float32), "action": action if t == 3 else np.zeros(18, np.float32),
-                   "images": {}} for t in range(5)]
+        frames = [
+            {"state": np.zeros(36, np.float32), "action": action if t == 3 else np.zeros(18, np.float32), "images": {}}
+            for t in range(5)
+        ]
         return frames, True, None
 
     return rollout

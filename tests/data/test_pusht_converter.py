@@ -193,12 +193,25 @@ KILLED_EPISODES = 40  # enough that the conversion is still writing when the sig
 
 def _start_conversion(root: Path, log: Path) -> subprocess.Popen:
     env = dict(os.environ, PYTHONPATH=str(SRC), HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1")
-    cmd = [sys.executable, "-m", "lerobot_tcfmp.data.pusht_converter", "--root", str(root),
-           "--episodes", str(KILLED_EPISODES), *STATE_FLAGS]
+    cmd = [
+        sys.executable,
+        "-m",
+        "lerobot_tcfmp.data.pusht_converter",
+        "--root",
+        str(root),
+        "--episodes",
+        str(KILLED_EPISODES),
+        *STATE_FLAGS,
+    ]
     # A shell that starts jobs in the background (nohup, a queue runner) ignores SIGINT, and an ignored
     # signal stays ignored across exec; restore the default so the child gets Ctrl-C as a terminal gives it.
-    return subprocess.Popen(cmd, env=env, stdout=log.open("w"), stderr=subprocess.STDOUT,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
+    return subprocess.Popen(
+        cmd,
+        env=env,
+        stdout=log.open("w"),
+        stderr=subprocess.STDOUT,
+        preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL),
+    )
 
 
 def _wait_for_first_episode(proc: subprocess.Popen, root: Path, log: Path, timeout: float = 120.0) -> None:
@@ -207,8 +220,7 @@ def _wait_for_first_episode(proc: subprocess.Popen, root: Path, log: Path, timeo
     while not list((partial_root(root) / "data").rglob("*.parquet")):
         if proc.poll() is not None or time.monotonic() > deadline:
             proc.kill()
-            raise AssertionError(f"the conversion never started writing (rc {proc.poll()}):\n"
-                                 f"{log.read_text()[-3000:]}")
+            raise AssertionError(f"the conversion never started writing (rc {proc.poll()}):\n{log.read_text()[-3000:]}")
         time.sleep(0.02)
 
 

@@ -35,9 +35,7 @@ def test_keypoints_equal_observation_after_gym_pusht_reset():
     env = gym.make("gym_pusht/PushT-v0", obs_type="environment_state_agent_pos")
     for seed in range(20):
         obs, info = env.reset(seed=seed)
-        np.testing.assert_allclose(
-            keypoints_from_block_pose(info["block_pose"]), obs["environment_state"], atol=1e-9
-        )
+        np.testing.assert_allclose(keypoints_from_block_pose(info["block_pose"]), obs["environment_state"], atol=1e-9)
     env.close()
 
 

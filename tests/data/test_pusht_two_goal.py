@@ -78,9 +78,10 @@ def test_images_of_both_sets(tmp_path, sources):
     convert_two_goal_pusht(root, num_episodes=1, images=True, progress=False)
     dataset = LeRobotDataset(TWO_GOAL_REPO_ID, root=root)
     first_moved = int(sources["centre"].episode_ends[0])
-    for index, (source, source_index) in {0: (sources["centre"], 0),
-                                          len(dataset) - 1: (sources["lower_right"], len(dataset) - 1 - first_moved)
-                                          }.items():
+    for index, (source, source_index) in {
+        0: (sources["centre"], 0),
+        len(dataset) - 1: (sources["lower_right"], len(dataset) - 1 - first_moved),
+    }.items():
         pixels = np.rint(dataset[index][OBS_IMAGE].permute(1, 2, 0).numpy() * 255).astype(np.uint8)
         np.testing.assert_array_equal(pixels, source.read_images(source_index, source_index + 1)[0])
 
@@ -108,9 +109,11 @@ def test_cli_goal_converts_that_goals_set_with_its_instruction(tmp_path, sources
 
 @pytest.mark.parametrize(
     "argv,message",
-    [(["--two-goal", "--zarr", "x.zarr"], "drop --zarr"),
-     (["--two-goal", "--instruction", "go"], "drop --instruction"),
-     (["--two-goal", "--episodes", "152"], "[1, 151] for the lower_right set")],
+    [
+        (["--two-goal", "--zarr", "x.zarr"], "drop --zarr"),
+        (["--two-goal", "--instruction", "go"], "drop --instruction"),
+        (["--two-goal", "--episodes", "152"], "[1, 151] for the lower_right set"),
+    ],
 )
 def test_cli_two_goal_bad_flags_are_clear_errors(tmp_path, capsys, argv, message):
     with pytest.raises(SystemExit) as exit_info:

@@ -22,10 +22,7 @@ def test_lerobot_env_config_and_make_env():
     cfg = make_env_config("bimanual_insertion", noise="low", cameras=["front"], instruction="P1")
     assert cfg.gym_id == "lerobot_tcfmp/BimanualInsertion-v0"
     assert cfg.features[ACTION].shape == (18,) and cfg.features["agent_pos"].shape == (36,)
-    assert (
-        cfg.features_map["pixels/front"] == f"{OBS_IMAGES}.front"
-        and cfg.features_map["agent_pos"] == OBS_STATE
-    )
+    assert cfg.features_map["pixels/front"] == f"{OBS_IMAGES}.front" and cfg.features_map["agent_pos"] == OBS_STATE
     assert cfg.gym_kwargs["noise"] == "low" and cfg.gym_kwargs["max_episode_steps"] == 300
     vec = make_env(cfg, n_envs=1)["bimanual_insertion"][0]
     obs, _ = vec.reset(seed=0)

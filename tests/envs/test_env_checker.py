@@ -23,8 +23,15 @@ PUSHT_OBS_TYPES = ("state", "pixels", "environment_state_agent_pos", "pixels_age
 def test_insertion_env_passes_gymnasium_check_env(obs_type, noise):
     # The unwrapped env (check_env warns about wrappers); gym.make gives it the spec that the render and
     # close checks remake it from. Rendering is checked at one noise level: noise does not reach render().
-    env = gym.make(BIMANUAL_INSERTION_ID, obs_type=obs_type, noise=noise, observation_width=32,
-                   observation_height=24, visualization_width=64, visualization_height=48)
+    env = gym.make(
+        BIMANUAL_INSERTION_ID,
+        obs_type=obs_type,
+        noise=noise,
+        observation_width=32,
+        observation_height=24,
+        visualization_width=64,
+        visualization_height=48,
+    )
     try:
         env.reset(seed=0)  # check_env's first reset is unseeded: seeded here, every run checks the same states
         check_env(env.unwrapped, skip_render_check=noise != "none")

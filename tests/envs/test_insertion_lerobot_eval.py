@@ -17,9 +17,7 @@ BIN = Path(sys.executable).parent
 
 
 def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
-    env = dict(
-        os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl"
-    )
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl")
     proc = subprocess.run(cmd, cwd=cwd, env=env, capture_output=True, text=True, timeout=600)
     if proc.returncode != 0:
         pytest.fail(f"{cmd[0]} failed ({proc.returncode}):\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}")
@@ -102,17 +100,45 @@ def test_train_then_lerobot_eval(tmp_path):
 def test_state_only_train_then_lerobot_eval(tmp_path):
     """A state-only TC-FMP (no camera, no environment state) through lerobot-train and lerobot-eval."""
     data = tmp_path / "demos"
-    generate_main(["--root", str(data), "--repo-id", "local/insertion_state", "--episodes", "2", "--noise", "low",
-                   "--max-steps", "300", "--no-progress"])
+    generate_main(
+        [
+            "--root",
+            str(data),
+            "--repo-id",
+            "local/insertion_state",
+            "--episodes",
+            "2",
+            "--noise",
+            "low",
+            "--max-steps",
+            "300",
+            "--no-progress",
+        ]
+    )
     train_dir = tmp_path / "train"
     _run(
         [
-            str(BIN / "lerobot-train"), "--dataset.repo_id=local/insertion_state", f"--dataset.root={data}",
-            "--policy.type=tcfmp", "--policy.down_dims=[16,32]", "--policy.n_groups=4",
-            "--policy.time_embed_dim=16", "--policy.crop_shape=null", "--policy.n_obs_steps=4",
-            "--policy.horizon=16", "--policy.n_action_steps=8", "--policy.drop_n_last_frames=5",
-            "--policy.device=cpu", "--policy.push_to_hub=false", "--steps=2", "--batch_size=2",
-            "--save_freq=2", "--log_freq=1", "--num_workers=0", "--wandb.enable=false", f"--output_dir={train_dir}",
+            str(BIN / "lerobot-train"),
+            "--dataset.repo_id=local/insertion_state",
+            f"--dataset.root={data}",
+            "--policy.type=tcfmp",
+            "--policy.down_dims=[16,32]",
+            "--policy.n_groups=4",
+            "--policy.time_embed_dim=16",
+            "--policy.crop_shape=null",
+            "--policy.n_obs_steps=4",
+            "--policy.horizon=16",
+            "--policy.n_action_steps=8",
+            "--policy.drop_n_last_frames=5",
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--steps=2",
+            "--batch_size=2",
+            "--save_freq=2",
+            "--log_freq=1",
+            "--num_workers=0",
+            "--wandb.enable=false",
+            f"--output_dir={train_dir}",
         ],
         cwd=tmp_path,
     )
@@ -123,10 +149,17 @@ def test_state_only_train_then_lerobot_eval(tmp_path):
     eval_dir = tmp_path / "eval"
     _run(
         [
-            str(BIN / "lerobot-eval"), f"--policy.path={ckpt}", "--policy.device=cpu",
-            "--env.type=bimanual_insertion", "--env.noise=low", "--env.obs_type=state",
-            "--env.episode_length=20", "--eval.n_episodes=2", "--eval.batch_size=2",
-            "--eval.use_async_envs=false", f"--output_dir={eval_dir}",
+            str(BIN / "lerobot-eval"),
+            f"--policy.path={ckpt}",
+            "--policy.device=cpu",
+            "--env.type=bimanual_insertion",
+            "--env.noise=low",
+            "--env.obs_type=state",
+            "--env.episode_length=20",
+            "--eval.n_episodes=2",
+            "--eval.batch_size=2",
+            "--eval.use_async_envs=false",
+            f"--output_dir={eval_dir}",
         ],
         cwd=tmp_path,
     )

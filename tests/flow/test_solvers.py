@@ -76,16 +76,17 @@ def test_heun_final_euler_never_evaluates_at_t1():
 def test_heun_final_euler_is_heun_then_euler():
     """n steps = Heun over [0, 1 - 1/n] in n - 1 steps, then one Euler step. Still second order
     overall: the single Euler step adds a local error O(h^2), the size of Heun's global error."""
+
     def v(x, t):
         return -2 * x + torch.cos(3 * t)
 
     x0 = torch.ones(3, dtype=torch.float64)
     n = 4
     mid = solvers.integrate(v, x0, n - 1, "heun", t_end=(n - 1) / n)
-    expected = solvers.euler_step(v, mid, torch.tensor((n - 1) / n, dtype=torch.float64),
-                                  torch.tensor(1 / n, dtype=torch.float64))
+    expected = solvers.euler_step(
+        v, mid, torch.tensor((n - 1) / n, dtype=torch.float64), torch.tensor(1 / n, dtype=torch.float64)
+    )
     assert torch.allclose(solvers.integrate(v, x0, n, "heun_final_euler"), expected)
     errors = [_linear_ode_error("heun_final_euler", k) for k in (32, 64, 128, 256)]
     rates = [math.log2(a / b) for a, b in zip(errors[:-1], errors[1:])]
     assert all(abs(r - 2) < 0.15 for r in rates), (errors, rates)
-

@@ -7,8 +7,13 @@ from lerobot_tcfmp.flow import streaming
 
 def test_piecewise_linear_hits_knots_and_slopes():
     knots = torch.tensor([[[0.0, 0.0], [1.0, 2.0], [1.0, 4.0]]])  # K = 2 segments
-    for tau, pos, vel in [(0.0, [0, 0], [2, 4]), (0.25, [0.5, 1], [2, 4]), (0.5, [1, 2], [0, 4]),
-                          (0.75, [1, 3], [0, 4]), (1.0, [1, 4], [0, 4])]:
+    for tau, pos, vel in [
+        (0.0, [0, 0], [2, 4]),
+        (0.25, [0.5, 1], [2, 4]),
+        (0.5, [1, 2], [0, 4]),
+        (0.75, [1, 3], [0, 4]),
+        (1.0, [1, 4], [0, 4]),
+    ]:
         xi, xi_dot = streaming.piecewise_linear(knots, torch.tensor([tau]))
         assert torch.allclose(xi, torch.tensor([pos], dtype=torch.float32)), tau
         assert torch.allclose(xi_dot, torch.tensor([vel], dtype=torch.float32)), tau

@@ -46,8 +46,9 @@ def test_block_applies_scale_and_shift_then_mish(dim_in, dim_out):
     scale, shift = torch.randn(dim_out), torch.randn(dim_out)
     _set_film(block, scale, shift)
     x, cond = torch.randn(5, dim_in), torch.randn(5, 3)
-    h = nn.functional.mish(nn.functional.layer_norm(block.linear(x), (dim_out,), block.norm.weight, block.norm.bias)
-                           * (1 + scale) + shift)
+    h = nn.functional.mish(
+        nn.functional.layer_norm(block.linear(x), (dim_out,), block.norm.weight, block.norm.bias) * (1 + scale) + shift
+    )
     expected = x + h if dim_in == dim_out else h  # residual only when the widths match
     torch.testing.assert_close(block(x, cond), expected)
     _set_film(block, torch.zeros(dim_out), torch.zeros(dim_out))  # identity FiLM: a plain Linear-LayerNorm-Mish

@@ -33,8 +33,9 @@ def test_environment_state_follows_the_state_at_each_step():
 @pytest.mark.parametrize("separate", [False, True])
 def test_cameras_add_their_keypoint_features_in_camera_order(separate):
     torch.manual_seed(0)
-    encoder = ObservationEncoder(state_dim=DS, n_obs_steps=S, n_cameras=2, separate_encoder_per_camera=separate,
-                                 **IMAGE).eval()
+    encoder = ObservationEncoder(
+        state_dim=DS, n_obs_steps=S, n_cameras=2, separate_encoder_per_camera=separate, **IMAGE
+    ).eval()
     assert isinstance(encoder.rgb_encoder, torch.nn.ModuleList) == separate
     assert encoder.output_dim == S * (DS + 2 * 8)
     state, images = torch.rand(B, S, DS), torch.rand(B, S, 2, *IMAGE["image_shape"])
@@ -55,8 +56,12 @@ def test_wrong_history_length_names_the_key():
 
 @pytest.mark.parametrize(
     ("overrides", "step_dim"),
-    [({"env_state": False}, DS), ({}, DS + DE), ({"image": True, "env_state": False}, DS + 2 * 32),
-     ({"image": True, "env_state": True, "spatial_softmax_num_keypoints": 4}, DS + 2 * 4 + DE)],
+    [
+        ({"env_state": False}, DS),
+        ({}, DS + DE),
+        ({"image": True, "env_state": False}, DS + 2 * 32),
+        ({"image": True, "env_state": True, "spatial_softmax_num_keypoints": 4}, DS + 2 * 4 + DE),
+    ],
     ids=["state-only", "env-state", "image", "image+env-state"],
 )
 def test_encoder_from_config_has_the_configured_width(overrides, step_dim):
@@ -69,9 +74,16 @@ def test_encoder_from_config_has_the_configured_width(overrides, step_dim):
 
 def test_config_with_two_cameras_and_separate_encoders():
     camera = PolicyFeature(FeatureType.VISUAL, (3, 32, 32))
-    config = tiny_config(env_state=False, use_separate_rgb_encoder_per_camera=True, crop_shape=(28, 28),
-                         input_features={"observation.state": PolicyFeature(FeatureType.STATE, (DS,)),
-                                         "observation.images.a": camera, "observation.images.b": camera})
+    config = tiny_config(
+        env_state=False,
+        use_separate_rgb_encoder_per_camera=True,
+        crop_shape=(28, 28),
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (DS,)),
+            "observation.images.a": camera,
+            "observation.images.b": camera,
+        },
+    )
     encoder = observation_encoder_from_config(config)
     assert len(encoder.rgb_encoder) == 2 and encoder.output_dim == config.n_obs_steps * (DS + 2 * 64)
 
@@ -87,6 +99,12 @@ def test_stack_cameras():
     assert torch.equal(stacked["observation.images"][:, 0, 1], b)
     history = {"observation.images.a": torch.rand(B, S, 3, 8, 8)}
     assert stack_cameras(history, ["observation.images.a"], add_time_dim=False)["observation.images"].shape == (
-        B, S, 1, 3, 8, 8)
+        B,
+        S,
+        1,
+        3,
+        8,
+        8,
+    )
     with pytest.raises(KeyError, match=r"observation.images.c"):
         stack_cameras(batch, ["observation.images.a", "observation.images.c"], add_time_dim=True)

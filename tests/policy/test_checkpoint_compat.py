@@ -85,5 +85,6 @@ def test_old_checkpoint_gives_the_same_outputs(policy_type):
     for name, value in outputs.items():
         expected = io[f"out.{name}"]
         scale = expected.abs().max().item() if expected.is_floating_point() and expected.numel() else 1.0
-        torch.testing.assert_close(value, expected, rtol=1e-5, atol=1e-5 * max(scale, 1.0),
-                                   msg=lambda m, n=name: f"{n}: {m}")
+        torch.testing.assert_close(
+            value, expected, rtol=1e-5, atol=1e-5 * max(scale, 1.0), msg=lambda m, n=name: f"{n}: {m}"
+        )

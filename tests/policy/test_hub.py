@@ -66,7 +66,13 @@ def pushed(hub, tmp_path_factory) -> SimpleNamespace:
     _run(
         [
             str(BIN / "tcfmp-convert-pusht"),
-            "--root", str(dataset), "--episodes", "2", "--environment-state", "--no-images", "--no-progress",
+            "--root",
+            str(dataset),
+            "--episodes",
+            "2",
+            "--environment-state",
+            "--no-images",
+            "--no-progress",
         ],
         _offline_env(base_env),
     )
@@ -112,6 +118,7 @@ def test_lerobot_train_pushes_checkpoint_to_hub(hub, pushed):
         "policy_postprocessor.json",
     }
     assert expected <= set(remote), f"missing on the hub: {expected - set(remote)}"
+
     def states(prefix: str) -> list[str]:
         return [f for f in remote if f.startswith(prefix) and f.endswith(".safetensors")]
 

@@ -77,8 +77,7 @@ def test_state_only_loss_is_finite_and_trains_every_weight(method):
     # The loss depends on every step of the state history: the state is the conditioning.
     state_grad = batch["observation.state"].grad
     assert state_grad is not None and (state_grad.abs().sum(dim=(0, 2)) > 0).all()
-    no_grad = [n for n, p in policy.named_parameters()
-               if p.requires_grad and p.grad is None and "null" not in n]
+    no_grad = [n for n, p in policy.named_parameters() if p.requires_grad and p.grad is None and "null" not in n]
     assert not no_grad, f"parameters without a gradient: {no_grad}"
     losses, _ = policy.forward(training_batch(), reduction="none")
     assert losses.shape == (3,)
@@ -95,8 +94,9 @@ def test_state_only_select_action_shapes_and_replanning(method):
     # One chunk of H_a actions, then a new one: the action queue refills after H_a steps.
     assert len(policy._queues["action"]) == HORIZONS["n_action_steps"] - 1
     assert set(policy._queues) == {"observation.state", "action"}  # no camera or env-state queue
-    chunk = policy.predict_action_chunk({"observation.state": torch.rand(2, HORIZONS["n_obs_steps"], STATE_DIM),
-                                         "task": [TASK] * 2})
+    chunk = policy.predict_action_chunk(
+        {"observation.state": torch.rand(2, HORIZONS["n_obs_steps"], STATE_DIM), "task": [TASK] * 2}
+    )
     assert chunk.shape == (2, HORIZONS["n_action_steps"], ACTION_DIM)
 
 
@@ -126,7 +126,9 @@ def test_state_only_save_load_round_trip_is_exact(method, tmp_path):
 def test_missing_state_still_names_the_problem_and_the_fix(config_cls):
     cfg = config_cls(
         input_features={"observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))},
-        output_features=FEATURES["output_features"], device="cpu", push_to_hub=False,
+        output_features=FEATURES["output_features"],
+        device="cpu",
+        push_to_hub=False,
     )
     with pytest.raises(ValueError, match=r"needs `observation.state`.*observation.environment_state.*rename_map"):
         cfg.validate_features()

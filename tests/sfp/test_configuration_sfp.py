@@ -9,8 +9,15 @@ NAN, INF = float("nan"), float("inf")
 
 @pytest.mark.parametrize(
     "field,value",
-    [("sigma0", NAN), ("sigma0", -0.1), ("stabilization_gain", INF), ("optimizer_lr", NAN),
-     ("spatial_softmax_num_keypoints", 0), ("drop_n_last_frames", -1), ("scheduler_warmup_steps", -1)],
+    [
+        ("sigma0", NAN),
+        ("sigma0", -0.1),
+        ("stabilization_gain", INF),
+        ("optimizer_lr", NAN),
+        ("spatial_softmax_num_keypoints", 0),
+        ("drop_n_last_frames", -1),
+        ("scheduler_warmup_steps", -1),
+    ],
 )
 def test_sfp_config_ranges_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):

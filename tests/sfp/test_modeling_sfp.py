@@ -20,8 +20,11 @@ STATS = {
 
 
 def _batch(b: int = 3, image: bool = False) -> dict:
-    batch = {"observation.state": torch.rand(b, 2, 2) * 2 - 1, "action": torch.rand(b, 16, 2) * 2 - 1,
-             "action_is_pad": torch.zeros(b, 16, dtype=torch.bool)}
+    batch = {
+        "observation.state": torch.rand(b, 2, 2) * 2 - 1,
+        "action": torch.rand(b, 16, 2) * 2 - 1,
+        "action_is_pad": torch.zeros(b, 16, dtype=torch.bool),
+    }
     if image:
         batch["observation.image"] = torch.rand(b, 2, 3, 32, 32)
     else:
@@ -44,8 +47,12 @@ def test_loss_shapes_and_gradients():
 def test_state_to_action_map_matches_min_max_normalisation():
     policy = SFPPolicy(tiny_sfp_config(), dataset_stats=STATS)
     raw = torch.tensor([[130.0, 260.0]])  # one position, in both state and action units
-    s_n = 2 * (raw - STATS["observation.state"]["min"]) / (STATS["observation.state"]["max"]
-                                                          - STATS["observation.state"]["min"]) - 1
+    s_n = (
+        2
+        * (raw - STATS["observation.state"]["min"])
+        / (STATS["observation.state"]["max"] - STATS["observation.state"]["min"])
+        - 1
+    )
     a_n = 2 * (raw - STATS["action"]["min"]) / (STATS["action"]["max"] - STATS["action"]["min"]) - 1
     obs = {"observation.state": s_n.unsqueeze(1).repeat(1, 2, 1)}
     assert torch.allclose(policy.model.start_point(obs, None), a_n, atol=1e-6)
@@ -80,8 +87,9 @@ def test_select_action_errors_name_the_fix():
         policy.select_action({"observation.state": torch.zeros(1, 2)})
     policy.select_action({"observation.state": torch.zeros(1, 2), "observation.environment_state": torch.zeros(1, 16)})
     with pytest.raises(ValueError, match="reset"):
-        policy.select_action({"observation.state": torch.zeros(2, 2),
-                              "observation.environment_state": torch.zeros(2, 16)})
+        policy.select_action(
+            {"observation.state": torch.zeros(2, 2), "observation.environment_state": torch.zeros(2, 16)}
+        )
     with pytest.raises(ValueError, match="start_from_state"):
         tiny_sfp_config(output_features={"action": PolicyFeature(FeatureType.ACTION, (3,))}).validate_features()
     with pytest.raises(ValueError, match="n_action_steps"):

@@ -54,10 +54,14 @@ def test_unguided_fmp_needs_no_dropout():
 
 def test_validate_features():
     with pytest.raises(ValueError, match="observation.state"):
-        tiny_config(env_state=True, input_features={
-            "observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))}).validate_features()
-    tiny_config(input_features={  # state-only is a supported input (tests/policy/test_state_only.py)
-        "observation.state": PolicyFeature(FeatureType.STATE, (2,))}).validate_features()
+        tiny_config(
+            env_state=True, input_features={"observation.environment_state": PolicyFeature(FeatureType.ENV, (16,))}
+        ).validate_features()
+    tiny_config(
+        input_features={  # state-only is a supported input (tests/policy/test_state_only.py)
+            "observation.state": PolicyFeature(FeatureType.STATE, (2,))
+        }
+    ).validate_features()
     with pytest.raises(ValueError, match="crop_shape"):
         tiny_config(image=True, crop_shape=(40, 40)).validate_features()
     tiny_config(image=True).validate_features()
@@ -68,12 +72,28 @@ NAN, INF = float("nan"), float("inf")
 
 @pytest.mark.parametrize(
     "field,value",
-    [("guidance_scale", NAN), ("guidance_scale", INF), ("guidance_scale", -1.0), ("noise_temperature", -0.1),
-     ("noise_temperature", NAN), ("optimizer_lr", 0.0),
-     ("optimizer_lr", NAN), ("optimizer_lr", -1e-3), ("n_groups", 0), ("kernel_size", -1), ("down_dims", (0, 16)),
-     ("down_dims", ()), ("spatial_softmax_num_keypoints", 0), ("drop_n_last_frames", -1),
-     ("scheduler_warmup_steps", -5), ("optimizer_eps", 0.0), ("optimizer_weight_decay", NAN),
-     ("optimizer_grad_clip_norm", INF), ("horizon", 0), ("text_embed_dim", 0)],
+    [
+        ("guidance_scale", NAN),
+        ("guidance_scale", INF),
+        ("guidance_scale", -1.0),
+        ("noise_temperature", -0.1),
+        ("noise_temperature", NAN),
+        ("optimizer_lr", 0.0),
+        ("optimizer_lr", NAN),
+        ("optimizer_lr", -1e-3),
+        ("n_groups", 0),
+        ("kernel_size", -1),
+        ("down_dims", (0, 16)),
+        ("down_dims", ()),
+        ("spatial_softmax_num_keypoints", 0),
+        ("drop_n_last_frames", -1),
+        ("scheduler_warmup_steps", -5),
+        ("optimizer_eps", 0.0),
+        ("optimizer_weight_decay", NAN),
+        ("optimizer_grad_clip_norm", INF),
+        ("horizon", 0),
+        ("text_embed_dim", 0),
+    ],
 )
 def test_tcfmp_config_ranges_name_the_field(field, value):
     with pytest.raises(ValueError, match=field):

@@ -159,14 +159,15 @@ def test_chunk_equals_manual_guided_heun():
     assert torch.allclose(actions, x[:, 1], atol=1e-5)  # executed actions start at n_obs_steps - 1
 
 
-
 def test_noise_temperature_scales_the_drawn_noise():
     """The drawn initial noise is N(0, T^2): the chunk equals the chunk from T x the same draw; T = 0
     integrates from the origin, so two calls give the same chunk."""
     policy = tiny_policy(num_inference_steps=3, guidance_scale=2.0, noise_temperature=0.5)
     policy.eval()
-    obs = {k: v.unsqueeze(1).repeat(1, 2, *([1] * (v.ndim - 1))) if k != "task" else v
-           for k, v in step_observation(policy.config, batch_size=2).items()}
+    obs = {
+        k: v.unsqueeze(1).repeat(1, 2, *([1] * (v.ndim - 1))) if k != "task" else v
+        for k, v in step_observation(policy.config, batch_size=2).items()
+    }
     torch.manual_seed(7)
     drawn = policy.predict_action_chunk(obs)
     torch.manual_seed(7)
@@ -178,6 +179,7 @@ def test_noise_temperature_scales_the_drawn_noise():
     zero = policy.predict_action_chunk(obs, noise=torch.zeros(2, policy.config.horizon, 2))
     torch.testing.assert_close(first, zero, rtol=0, atol=0)
     assert not torch.allclose(first, drawn)
+
 
 def test_bad_inputs_are_named():
     policy = tiny_policy()
@@ -240,7 +242,7 @@ def test_empty_instruction_gets_the_sampling_models_null_embedding_with_ema():
     obs = step_observation(policy.config, batch_size=2)
     obs["task"] = ["Push the block.", ""]
     policy.select_action(obs)
-    text_part = seen[0][:, -policy.config.text_embed_dim:]  # batched CFG: rows [cond (2), null (2)]
+    text_part = seen[0][:, -policy.config.text_embed_dim :]  # batched CFG: rows [cond (2), null (2)]
     assert torch.equal(text_part[1], policy.ema.module.null_text_embedding)  # the empty task
     assert torch.equal(text_part[2], text_part[3]) and torch.equal(text_part[2], text_part[1])  # null branch
     assert not torch.equal(text_part[0], text_part[1])

@@ -95,8 +95,11 @@ def evaluate_in_env(
         policy_cfg.__post_init__()  # the config's own validation of the overridden values
 
     set_seed(start_seed)  # eval_main seeds torch/numpy with --seed, which is also the first env seed
-    envs = (make_envs(env_cfg, n_envs=batch_size) if make_envs is not None
-            else make_env(env_cfg, n_envs=batch_size, use_async_envs=False))
+    envs = (
+        make_envs(env_cfg, n_envs=batch_size)
+        if make_envs is not None
+        else make_env(env_cfg, n_envs=batch_size, use_async_envs=False)
+    )
     try:
         policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg, rename_map={})
         policy.eval()
@@ -108,9 +111,7 @@ def evaluate_in_env(
                 "rename_observations_processor": {"rename_map": {}},
             },
         )
-        env_preprocessor, env_postprocessor = make_env_pre_post_processors(
-            env_cfg=env_cfg, policy_cfg=policy_cfg
-        )
+        env_preprocessor, env_postprocessor = make_env_pre_post_processors(env_cfg=env_cfg, policy_cfg=policy_cfg)
         load_s = time.perf_counter() - t_load
         with torch.no_grad(), quiet_progress_bars():
             info = eval_policy_all(
@@ -150,6 +151,9 @@ def evaluate_in_env(
     }
     logger.info(
         "%s: avg max reward %.3f, success %.1f%%, %.2f s per episode",
-        pretrained_dir, result["avg_max_reward"], result["pc_success"], result["eval_ep_s"],
+        pretrained_dir,
+        result["avg_max_reward"],
+        result["pc_success"],
+        result["eval_ep_s"],
     )
     return result

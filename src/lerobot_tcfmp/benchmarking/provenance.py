@@ -26,8 +26,14 @@ def machine_info(device: str) -> dict:
                 break
     except OSError:
         pass
-    info = {"hostname": socket.gethostname(), "cpu_model": cpu, "cpu_cores": os.cpu_count(),
-            "torch": torch.__version__, "python": platform.python_version(), "device": device}
+    info = {
+        "hostname": socket.gethostname(),
+        "cpu_model": cpu,
+        "cpu_cores": os.cpu_count(),
+        "torch": torch.__version__,
+        "python": platform.python_version(),
+        "device": device,
+    }
     if hasattr(os, "sched_getaffinity"):
         info["cpu_cores_usable"] = len(os.sched_getaffinity(0))
     if device.startswith("cuda") and torch.cuda.is_available():
@@ -37,6 +43,7 @@ def machine_info(device: str) -> dict:
 
 def git_info() -> dict:
     """The checkout's commit and whether tracked files differ from it (None where git cannot tell)."""
+
     def _git(*args: str) -> str | None:
         try:
             out = subprocess.run(["git", *args], cwd=REPO_ROOT, capture_output=True, text=True, check=True)

@@ -40,20 +40,32 @@ PUSHT_EPISODE_LENGTH = 300  # LeRobot's PushtEnv default (max steps per episode)
 def mode_defaults(mode: str) -> dict:
     """Widths, batch size and steps of the mode's TC-FMP config: the budget every method gets."""
     cfg = json.loads(MODE_CONFIGS[mode].read_text())
-    return {"down_dims": list(cfg["policy"]["down_dims"]), "batch_size": int(cfg["batch_size"]),
-            "steps": int(cfg["steps"])}
+    return {
+        "down_dims": list(cfg["policy"]["down_dims"]),
+        "batch_size": int(cfg["batch_size"]),
+        "steps": int(cfg["steps"]),
+    }
 
 
 def method_flags(
-    method: str, mode: str, down_dims: list[int], diffusion_inference_steps: int | None,
+    method: str,
+    mode: str,
+    down_dims: list[int],
+    diffusion_inference_steps: int | None,
     sfp_hidden_dims: list[int] = SFP_HIDDEN_DIMS,
 ) -> list[str]:
     """`tcfmp-train` policy flags of a method (everything except data, budget and output)."""
     if method not in METHODS:
         raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     return policy_flags(
-        method, MODE_CONFIGS[mode], down_dims, PUSHT_HORIZONS, diffusion_inference_steps, sfp_hidden_dims,
-        crop_shape=[84, 84] if mode == "image" else None, instruction=PROMPTS.get(method),
+        method,
+        MODE_CONFIGS[mode],
+        down_dims,
+        PUSHT_HORIZONS,
+        diffusion_inference_steps,
+        sfp_hidden_dims,
+        crop_shape=[84, 84] if mode == "image" else None,
+        instruction=PROMPTS.get(method),
     )
 
 
@@ -89,7 +101,12 @@ def evaluate_checkpoint(
     the mode's gym-pusht config (e.g. the two-goal `PushTGoalEnvConfig`), and `make_envs(env_cfg, n_envs)`
     LeRobot's `make_env` (it must return the same `{suite: {0: SyncVectorEnv}}`, e.g. of wrapped envs)."""
     return evaluate_in_env(
-        pretrained_dir, env_cfg if env_cfg is not None else make_pusht_env_config(mode, episode_length),
-        n_episodes=n_episodes, batch_size=batch_size, start_seed=start_seed, device=device,
-        policy_overrides=policy_overrides, make_envs=make_envs,
+        pretrained_dir,
+        env_cfg if env_cfg is not None else make_pusht_env_config(mode, episode_length),
+        n_episodes=n_episodes,
+        batch_size=batch_size,
+        start_seed=start_seed,
+        device=device,
+        policy_overrides=policy_overrides,
+        make_envs=make_envs,
     )

@@ -28,8 +28,15 @@ logger = logging.getLogger("bench")
 RESULT_SCHEMA_VERSION = 1
 # The --quick budget both runners share (a smoke test of the pipeline, never a result); each adds its data
 # size and episode length.
-QUICK_COMMON = {"steps": 4, "checkpoints": 2, "eval_episodes": 2, "batch_size": 8, "down_dims": [16, 32],
-                "diffusion_inference_steps": 2, "sfp_hidden_dims": [32, 32]}
+QUICK_COMMON = {
+    "steps": 4,
+    "checkpoints": 2,
+    "eval_episodes": 2,
+    "batch_size": 8,
+    "down_dims": [16, 32],
+    "diffusion_inference_steps": 2,
+    "sfp_hidden_dims": [32, 32],
+}
 
 
 def run_budget(args, defaults: dict, quick: dict, default_checkpoints: int, default_episodes: int) -> dict:
@@ -37,6 +44,7 @@ def run_budget(args, defaults: dict, quick: dict, default_checkpoints: int, defa
     --quick, else `defaults` (the task config's steps, batch size, widths) and the default checkpoints and
     episodes. Exits with the fix when --steps is not a multiple of --checkpoints or a diffusion-only flag
     is given to another method."""
+
     def pick(flag, key, default):
         return flag or (quick[key] if args.quick else default)
 
@@ -53,16 +61,24 @@ def run_budget(args, defaults: dict, quick: dict, default_checkpoints: int, defa
     if args.method != "diffusion" and args.diffusion_inference_steps is not None:
         raise SystemExit("--diffusion-inference-steps applies to --method=diffusion only")
     if budget["checkpoints"] < 1 or budget["steps"] % budget["checkpoints"] != 0:
-        raise SystemExit(f"--steps ({budget['steps']}) must be a positive multiple of --checkpoints "
-                         f"({budget['checkpoints']})")
+        raise SystemExit(
+            f"--steps ({budget['steps']}) must be a positive multiple of --checkpoints ({budget['checkpoints']})"
+        )
     return budget
 
 
 def budget_flags(budget: dict, seed: int, device: str) -> list[str]:
     """The tcfmp-train flags of a run's budget: steps, K evenly spaced checkpoints, batch, seed, device."""
     steps = budget["steps"]
-    return [f"--steps={steps}", f"--save_freq={steps // budget['checkpoints']}", f"--batch_size={budget['batch_size']}",
-            f"--seed={seed}", f"--log_freq={max(1, steps // 20)}", f"--policy.device={device}", "--wandb.enable=false"]
+    return [
+        f"--steps={steps}",
+        f"--save_freq={steps // budget['checkpoints']}",
+        f"--batch_size={budget['batch_size']}",
+        f"--seed={seed}",
+        f"--log_freq={max(1, steps // 20)}",
+        f"--policy.device={device}",
+        "--wandb.enable=false",
+    ]
 
 
 def result_header(args, benchmark: str, script: str, budget: dict) -> dict:
@@ -125,9 +141,15 @@ def policy_flags(
     """
     crop = f"--policy.crop_shape={dims_flag(crop_shape) if crop_shape else 'null'}"
     if method == "sfp":
-        return ["--policy.type=sfp", "--policy.push_to_hub=false", *horizon_flags(horizons),
-                f"--policy.hidden_dims={dims_flag(sfp_hidden_dims)}", "--dataset.video_backend=pyav", crop,
-                *([] if sfp_start_from_state else ["--policy.start_from_state=false"])]
+        return [
+            "--policy.type=sfp",
+            "--policy.push_to_hub=false",
+            *horizon_flags(horizons),
+            f"--policy.hidden_dims={dims_flag(sfp_hidden_dims)}",
+            "--dataset.video_backend=pyav",
+            crop,
+            *([] if sfp_start_from_state else ["--policy.start_from_state=false"]),
+        ]
     if method.startswith("tcfmp_") or method == "fmp":
         flags = [f"--config_path={config_path}", f"--policy.down_dims={dims_flag(down_dims)}"]
         if method == "fmp":
@@ -135,16 +157,20 @@ def policy_flags(
         return [*flags, f"--policy.instruction={instruction}" if instruction else "--policy.instruction=null"]
     if method == "diffusion":
         flags = [
-            "--policy.type=diffusion", "--policy.push_to_hub=false", *horizon_flags(horizons),
-            "--policy.pretrained_backbone_weights=null", "--policy.use_group_norm=true",
+            "--policy.type=diffusion",
+            "--policy.push_to_hub=false",
+            *horizon_flags(horizons),
+            "--policy.pretrained_backbone_weights=null",
+            "--policy.use_group_norm=true",
             "--policy.use_separate_rgb_encoder_per_camera=false",
-            f"--policy.down_dims={dims_flag(down_dims)}", "--dataset.video_backend=pyav", crop,
+            f"--policy.down_dims={dims_flag(down_dims)}",
+            "--dataset.video_backend=pyav",
+            crop,
         ]
         if diffusion_inference_steps is not None:
             # DDIM shares DDPM's forward (noising) process and beta schedule: training is unchanged,
             # only sampling takes `diffusion_inference_steps` steps instead of 100.
-            flags += ["--policy.noise_scheduler_type=DDIM",
-                      f"--policy.num_inference_steps={diffusion_inference_steps}"]
+            flags += ["--policy.noise_scheduler_type=DDIM", f"--policy.num_inference_steps={diffusion_inference_steps}"]
         return flags
     raise ValueError(f"unknown benchmark method {method!r}")
 
@@ -195,18 +221,20 @@ def train_and_evaluate(
     last_model = checkpoints[-1][1]
     train_config = json.loads((last_model / "train_config.json").read_text())
     n_prefix = len(tcfmp_train_command())
-    result.update({
-        "complete": False,
-        "policy_config": json.loads((last_model / "config.json").read_text()),
-        "params": count_parameters(last_model),
-        "optimizer": train_config.get("optimizer"),
-        "scheduler": train_config.get("scheduler"),
-        "train_command": ["tcfmp-train", *train_cmd[n_prefix:]],
-        "machine": machine_info(device),
-        "git": git_info(),
-        "train_wall_s": train_s,
-        "checkpoints": [],
-    })
+    result.update(
+        {
+            "complete": False,
+            "policy_config": json.loads((last_model / "config.json").read_text()),
+            "params": count_parameters(last_model),
+            "optimizer": train_config.get("optimizer"),
+            "scheduler": train_config.get("scheduler"),
+            "train_command": ["tcfmp-train", *train_cmd[n_prefix:]],
+            "machine": machine_info(device),
+            "git": git_info(),
+            "train_wall_s": train_s,
+            "checkpoints": [],
+        }
+    )
     partial_path = result_path.with_name(result_path.stem + ".partial.json")
     for step, model_dir in checkpoints:
         logger.info("Evaluating checkpoint %d/%d (step %d)", len(result["checkpoints"]) + 1, n_checkpoints, step)

@@ -25,9 +25,7 @@ STATE = "observation.state"
 ENV_STATE = "observation.environment_state"
 
 
-def derive_dataset(
-    src: Path, dst: Path, *, task: str | None = None, state_as_environment_state: bool = False
-) -> Path:
+def derive_dataset(src: Path, dst: Path, *, task: str | None = None, state_as_environment_state: bool = False) -> Path:
     """Copy the dataset at `src` to `dst` with the requested changes; return `dst`.
 
     Raises:
@@ -108,5 +106,5 @@ def _copy_state_to_environment_state(root: Path) -> None:
     for path in sorted((root / "meta" / "episodes").glob("*/*.parquet")):
         episodes = pd.read_parquet(path)
         for column in [c for c in episodes.columns if c.startswith(prefix)]:
-            episodes[f"stats/{ENV_STATE}/{column[len(prefix):]}"] = episodes[column]
+            episodes[f"stats/{ENV_STATE}/{column[len(prefix) :]}"] = episodes[column]
         episodes.to_parquet(path, index=False)

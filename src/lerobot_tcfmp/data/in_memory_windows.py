@@ -72,9 +72,7 @@ class InMemoryWindows:
         self.task_index = task_index
         self.generator = torch.Generator().manual_seed(seed)
         self._order = torch.empty(0, dtype=torch.long)
-        logging.info(
-            "In-memory windows: %d frames, %d window starts, keys %s", n, len(self.valid_starts), sorted(keys)
-        )
+        logging.info("In-memory windows: %d frames, %d window starts, keys %s", n, len(self.valid_starts), sorted(keys))
 
     def __len__(self) -> int:
         return len(self.valid_starts)

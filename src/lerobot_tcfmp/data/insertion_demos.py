@@ -149,8 +149,7 @@ def generate(
             while kept < episodes:
                 if attempts >= max_attempts:
                     raise RuntimeError(
-                        f"only {kept} of {episodes} episodes succeeded in {attempts} attempts; "
-                        "raise --max-attempts"
+                        f"only {kept} of {episodes} episodes succeeded in {attempts} attempts; raise --max-attempts"
                     )
                 frames, success, reason = rollout(env, expert, seed + attempts, max_steps)
                 attempts += 1
@@ -182,8 +181,10 @@ def generate(
 
 def _write_episode(dataset, frames: list[dict], task: str, cams: tuple[str, ...], episode: int, seed: int) -> None:
     """Add one recorded episode, after refusing NaN/inf states and actions."""
-    arrays = {"observation.state": np.stack([fr["state"] for fr in frames]),
-              "action": np.stack([fr["action"] for fr in frames])}
+    arrays = {
+        "observation.state": np.stack([fr["state"] for fr in frames]),
+        "action": np.stack([fr["action"] for fr in frames]),
+    }
     check_finite_frames(arrays, episode, f"insertion rollout (seed {seed})")
     for fr in frames:
         frame = {"observation.state": fr["state"], "action": fr["action"], "task": task}
@@ -200,16 +201,10 @@ def build_parser() -> argparse.ArgumentParser:
         "LeRobotDataset "
         "(v3). Only successful episodes are kept.",
     )
-    p.add_argument(
-        "--root", type=Path, required=True, help="output folder (must not exist unless --overwrite)"
-    )
-    p.add_argument(
-        "--repo-id", default="local/bimanual_insertion", help="dataset repo id stored in the metadata"
-    )
+    p.add_argument("--root", type=Path, required=True, help="output folder (must not exist unless --overwrite)")
+    p.add_argument("--repo-id", default="local/bimanual_insertion", help="dataset repo id stored in the metadata")
     p.add_argument("--episodes", type=int, default=200, help="number of successful episodes to record")
-    p.add_argument(
-        "--noise", choices=NOISE_CHOICES, default="none", help="action and observation noise level"
-    )
+    p.add_argument("--noise", choices=NOISE_CHOICES, default="none", help="action and observation noise level")
     p.add_argument("--images", action="store_true", help="also record camera images")
     p.add_argument(
         "--cameras", default=",".join(CAMERAS), help=f"comma-separated cameras with --images, among {CAMERAS}"
@@ -223,9 +218,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--seed", type=int, default=0, help="seed of the first attempt (attempt i uses seed + i)")
     p.add_argument("--max-steps", type=int, default=EPISODE_LENGTH, help="step limit of an episode")
-    p.add_argument(
-        "--max-attempts", type=int, default=None, help="give up after this many (default 2 x episodes)"
-    )
+    p.add_argument("--max-attempts", type=int, default=None, help="give up after this many (default 2 x episodes)")
     p.add_argument("--overwrite", action="store_true", help="delete --root first if it exists")
     p.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     return p

@@ -135,25 +135,20 @@ def convert_pusht(
             f"Delete it (rm -r {root}) or pass another --root."
         )
     if not instruction.strip():
-        raise ConversionArgumentError(
-            f"instruction (--instruction) must be a non-empty string, got {instruction!r}"
-        )
+        raise ConversionArgumentError(f"instruction (--instruction) must be a non-empty string, got {instruction!r}")
     source = PushTZarr(zarr_path)
     if num_episodes is None:
         num_episodes = source.num_episodes
     if not 1 <= num_episodes <= source.num_episodes:
         raise ConversionArgumentError(
-            f"num_episodes (--episodes) must be in [1, {source.num_episodes}] for {source.path}, "
-            f"got {num_episodes}"
+            f"num_episodes (--episodes) must be in [1, {source.num_episodes}] for {source.path}, got {num_episodes}"
         )
 
     for index in range(num_episodes):  # refuse NaN/inf before anything is written
         start, end = source.episode_bounds(index)
         arrays = {"data/state": source.state[start:end], "data/action": source.action[start:end]}
         check_finite_frames(arrays, index, str(source.path))
-    features = pusht_features(
-        images=images, environment_state=environment_state, image_shape=source.image_shape
-    )
+    features = pusht_features(images=images, environment_state=environment_state, image_shape=source.image_shape)
     logger.info(
         "Converting %d of %d episodes of %s to %s (repo_id %s, features %s, task %r)",
         num_episodes,
@@ -214,8 +209,13 @@ def check_converted(
     episodes with these features; an empty list if it is complete. Reads metadata and parquet footers only."""
     source = PushTZarr(zarr_path)
     n = source.num_episodes if num_episodes is None else num_episodes
-    return check_dataset_root(root, source.episode_lengths[:n].tolist(), f"the first {n} of {source.path}",
-                              images=images, environment_state=environment_state)
+    return check_dataset_root(
+        root,
+        source.episode_lengths[:n].tolist(),
+        f"the first {n} of {source.path}",
+        images=images,
+        environment_state=environment_state,
+    )
 
 
 def check_dataset_root(
@@ -240,11 +240,13 @@ def check_dataset_root(
         return [f"{root} is unreadable: {type(e).__name__}: {e}"]
     problems = []
     if info.get("total_episodes") != n or saved_lengths != lengths:
-        problems.append(f"{info.get('total_episodes')} episodes with {len(saved_lengths)} episode records, "
-                        f"expected {expected}")
+        problems.append(
+            f"{info.get('total_episodes')} episodes with {len(saved_lengths)} episode records, expected {expected}"
+        )
     elif info.get("total_frames") != sum(lengths) or data_rows != sum(lengths):
-        problems.append(f"{info.get('total_frames')} frames in meta/info.json and {data_rows} in data/, "
-                        f"expected {sum(lengths)}")
+        problems.append(
+            f"{info.get('total_frames')} frames in meta/info.json and {data_rows} in data/, expected {sum(lengths)}"
+        )
     features = set(pusht_features(images=images, environment_state=environment_state))
     if written != features:
         problems.append(f"features {sorted(written)}, expected {sorted(features)} for these flags")
@@ -292,7 +294,10 @@ def build_parser() -> argparse.ArgumentParser:
         help="convert both goals' sets and merge them into one dataset, each episode's task naming its goal",
     )
     parser.add_argument(
-        "--episodes", type=int, default=None, metavar="N",
+        "--episodes",
+        type=int,
+        default=None,
+        metavar="N",
         help="convert only the first N episodes (with --two-goal: of each set)",
     )
     parser.add_argument(
@@ -301,9 +306,7 @@ def build_parser() -> argparse.ArgumentParser:
         help="also write observation.environment_state (16 gym-pusht keypoints of the block)",
     )
     parser.add_argument("--no-images", action="store_true", help="omit observation.image (much faster)")
-    parser.add_argument(
-        "--image-writer-threads", type=int, default=4, help="PNG writer threads (default: %(default)s)"
-    )
+    parser.add_argument("--image-writer-threads", type=int, default=4, help="PNG writer threads (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
     parser.add_argument(
         "--verify",
@@ -318,30 +321,41 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     # force: importing lerobot has already configured the root logger (at WARNING).
-    logging.basicConfig(
-        level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True
-    )
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     import datasets
 
     datasets.disable_progress_bars()  # one bar per episode from `datasets.Dataset.map` otherwise
     if args.two_goal:
-        clash = [flag for flag, value in (("--zarr", args.zarr), ("--instruction", args.instruction),
-                                          ("--goal", args.goal)) if value is not None]
+        clash = [
+            flag
+            for flag, value in (("--zarr", args.zarr), ("--instruction", args.instruction), ("--goal", args.goal))
+            if value is not None
+        ]
         if clash:
             parser.error(f"--two-goal takes both shared sets and their goal instructions; drop {', '.join(clash)}")
     if args.verify:
         return _verify(parser, args)
     from lerobot_tcfmp.data.pusht_two_goal import TWO_GOAL_REPO_ID, convert_two_goal_pusht
 
-    common = dict(num_episodes=args.episodes, images=not args.no_images, environment_state=args.environment_state,
-                  image_writer_threads=args.image_writer_threads, progress=not args.no_progress)
+    common = dict(
+        num_episodes=args.episodes,
+        images=not args.no_images,
+        environment_state=args.environment_state,
+        image_writer_threads=args.image_writer_threads,
+        progress=not args.no_progress,
+    )
     try:
         with sigterm_raises():  # SIGTERM cleans up like Ctrl-C: no partial root is left
             if args.two_goal:
                 convert_two_goal_pusht(args.root, repo_id=args.repo_id or TWO_GOAL_REPO_ID, **common)
             else:
-                convert_pusht(args.root, zarr_path=_zarr_path(args), repo_id=args.repo_id or DEFAULT_REPO_ID,
-                              instruction=_instruction(args), **common)
+                convert_pusht(
+                    args.root,
+                    zarr_path=_zarr_path(args),
+                    repo_id=args.repo_id or DEFAULT_REPO_ID,
+                    instruction=_instruction(args),
+                    **common,
+                )
     except (FileExistsError, FileNotFoundError, ConversionArgumentError) as err:
         parser.error(str(err))
     return 0

@@ -28,9 +28,7 @@ class FiLMMLP(nn.Module):
         if not hidden_dims:
             raise ValueError("FiLMMLP needs at least one hidden width.")
         widths = [in_dim, *hidden_dims]
-        self.blocks = nn.ModuleList(
-            FiLMBlock(a, b, cond_dim) for a, b in zip(widths[:-1], widths[1:], strict=True)
-        )
+        self.blocks = nn.ModuleList(FiLMBlock(a, b, cond_dim) for a, b in zip(widths[:-1], widths[1:], strict=True))
         self.out = nn.Linear(hidden_dims[-1], out_dim)
         nn.init.zeros_(self.out.weight)
         nn.init.zeros_(self.out.bias)

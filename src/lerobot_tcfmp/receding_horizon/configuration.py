@@ -152,8 +152,7 @@ class RecedingHorizonConfig(PreTrainedConfig):
             for key, ft in self.image_features.items():
                 if ft.shape != first.shape:
                     raise ValueError(
-                        f"All cameras must have one shape: `{key}` is {ft.shape}, `{first_key}` is "
-                        f"{first.shape}."
+                        f"All cameras must have one shape: `{key}` is {ft.shape}, `{first_key}` is {first.shape}."
                     )
             if self.crop_shape is not None and (
                 self.crop_shape[0] > first.shape[1] or self.crop_shape[1] > first.shape[2]

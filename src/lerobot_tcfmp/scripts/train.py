@@ -68,12 +68,21 @@ def train(cfg: TrainPipelineConfig) -> Path:
         eval_windows = InMemoryWindows(eval_dataset, drop_n_last_frames=getattr(cfg.policy, "drop_n_last_frames", 0))
         eval_starts = eval_windows.evenly_spaced_starts(cfg.max_eval_samples)
         train_starts = windows.evenly_spaced_starts(len(eval_starts))
-        loss_curve = {"train_episodes": dataset.num_episodes, "eval_episodes": eval_dataset.num_episodes,
-                      "windows_each": len(eval_starts), "points": []}
+        loss_curve = {
+            "train_episodes": dataset.num_episodes,
+            "eval_episodes": eval_dataset.num_episodes,
+            "windows_each": len(eval_starts),
+            "points": [],
+        }
     n_params = sum(p.numel() for p in policy.parameters() if p.requires_grad)
     logging.info(
         "tcfmp-train: %s, %d learnable parameters, %d frames, %d episodes, %d steps at batch %d -> %s",
-        cfg.policy.type, n_params, dataset.num_frames, dataset.num_episodes, cfg.steps, cfg.batch_size,
+        cfg.policy.type,
+        n_params,
+        dataset.num_frames,
+        dataset.num_episodes,
+        cfg.steps,
+        cfg.batch_size,
         cfg.output_dir,
     )
 
@@ -89,12 +98,14 @@ def train(cfg: TrainPipelineConfig) -> Path:
             raise FloatingPointError(_non_finite_message("loss", loss.item(), step, windows, indices, raw))
         loss.backward()
         grad_norm = torch.nn.utils.clip_grad_norm_(  # foreach: 74.4 -> 72.8 ms/step (train_step_speed.py)
-            policy.parameters(), cfg.optimizer.grad_clip_norm if cfg.optimizer.grad_clip_norm > 0 else float("inf"),
+            policy.parameters(),
+            cfg.optimizer.grad_clip_norm if cfg.optimizer.grad_clip_norm > 0 else float("inf"),
             foreach=True,
         )
         if not torch.isfinite(grad_norm):
             raise FloatingPointError(
-                _non_finite_message("gradient norm", grad_norm.item(), step, windows, indices, raw))
+                _non_finite_message("gradient norm", grad_norm.item(), step, windows, indices, raw)
+            )
         optimizer.step()
         optimizer.zero_grad()
         if scheduler is not None:
@@ -108,18 +119,30 @@ def train(cfg: TrainPipelineConfig) -> Path:
             eta_min = (now - t_start) / step * (cfg.steps - step) / 60
             logging.info(
                 "step %d/%d loss %.4f grad_norm %.3f lr %.2e %.1f samples/s, ETA %.1f min",
-                step, cfg.steps, loss_sum / n_log, grad_norm.item(), optimizer.param_groups[0]["lr"],
-                n_log * cfg.batch_size / (now - t_log), eta_min,
+                step,
+                cfg.steps,
+                loss_sum / n_log,
+                grad_norm.item(),
+                optimizer.param_groups[0]["lr"],
+                n_log * cfg.batch_size / (now - t_log),
+                eta_min,
             )
             t_log, loss_sum, n_log = now, 0.0, 0
         if loss_curve is not None and (step % cfg.eval_steps == 0 or step == cfg.steps):
-            point = {"step": step,
-                     "train_loss": heldout_flow_loss(policy, preprocessor, windows, train_starts, cfg.batch_size),
-                     "eval_loss": heldout_flow_loss(policy, preprocessor, eval_windows, eval_starts, cfg.batch_size)}
+            point = {
+                "step": step,
+                "train_loss": heldout_flow_loss(policy, preprocessor, windows, train_starts, cfg.batch_size),
+                "eval_loss": heldout_flow_loss(policy, preprocessor, eval_windows, eval_starts, cfg.batch_size),
+            }
             loss_curve["points"].append(point)
             write_json_atomic(Path(cfg.output_dir) / "loss_curve.json", loss_curve)
-            logging.info("step %d: train_loss=%.4f eval_loss=%.4f (%d held-out episodes)", step,
-                         point["train_loss"], point["eval_loss"], eval_dataset.num_episodes)
+            logging.info(
+                "step %d: train_loss=%.4f eval_loss=%.4f (%d held-out episodes)",
+                step,
+                point["train_loss"],
+                point["eval_loss"],
+                eval_dataset.num_episodes,
+            )
         if cfg.save_checkpoint and should_save_checkpoint(step, cfg.save_freq, cfg.steps):
             checkpoint_dir = get_step_checkpoint_dir(cfg.output_dir, cfg.steps, step)
             save_checkpoint(
@@ -140,8 +163,9 @@ def train(cfg: TrainPipelineConfig) -> Path:
     return last_dir
 
 
-def heldout_flow_loss(policy, preprocessor, windows: InMemoryWindows, starts: torch.Tensor, batch_size: int,
-                      seed: int = 0) -> float:
+def heldout_flow_loss(
+    policy, preprocessor, windows: InMemoryWindows, starts: torch.Tensor, batch_size: int, seed: int = 0
+) -> float:
     """Mean per-window training loss over `starts`, with fixed noise and times (`seed`), in eval mode.
 
     The same seed for training and held-out windows makes the two numbers the same estimator. The
@@ -166,11 +190,18 @@ def _non_finite_message(what: str, value: float, step: int, windows: InMemoryWin
         if isinstance(tensor, torch.Tensor) and tensor.is_floating_point():
             rows = (~torch.isfinite(tensor)).reshape(len(tensor), -1).any(dim=1)
             bad += [f"{key} at {src}" for src, r in zip(windows.describe(indices), rows.tolist(), strict=True) if r]
-    where = ("non-finite input values: " + "; ".join(bad[:5]) + (" ..." if len(bad) > 5 else "")) if bad else (
-        "the batch's inputs are all finite (windows: " + ", ".join(windows.describe(indices)[:3]) + " ...); "
-        "lower --policy.optimizer_lr or check the normalisation stats")
-    return (f"Non-finite {what} ({value}) at step {step}; stopped before the optimiser step, so no checkpoint "
-            f"holds non-finite weights. {where}.")
+    where = (
+        ("non-finite input values: " + "; ".join(bad[:5]) + (" ..." if len(bad) > 5 else ""))
+        if bad
+        else (
+            "the batch's inputs are all finite (windows: " + ", ".join(windows.describe(indices)[:3]) + " ...); "
+            "lower --policy.optimizer_lr or check the normalisation stats"
+        )
+    )
+    return (
+        f"Non-finite {what} ({value}) at step {step}; stopped before the optimiser step, so no checkpoint "
+        f"holds non-finite weights. {where}."
+    )
 
 
 @parser.wrap()

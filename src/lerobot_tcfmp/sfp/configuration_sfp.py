@@ -61,9 +61,7 @@ class SFPConfig(RecedingHorizonConfig):
         if self.time_embed_dim % 2 != 0 or self.time_embed_dim < 4:
             raise ValueError(f"`time_embed_dim` must be even and >= 4, got {self.time_embed_dim}.")
         if self.integration_steps_per_action < 1:
-            raise ValueError(
-                f"`integration_steps_per_action` must be >= 1, got {self.integration_steps_per_action}."
-            )
+            raise ValueError(f"`integration_steps_per_action` must be >= 1, got {self.integration_steps_per_action}.")
 
     def validate_features(self) -> None:
         super().validate_features()

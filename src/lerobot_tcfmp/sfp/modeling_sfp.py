@@ -110,8 +110,9 @@ class SFPModel(nn.Module):
         b = actions.shape[0]
         tau = torch.rand(b, device=actions.device, dtype=actions.dtype)
         xi, xi_dot = streaming.piecewise_linear(knots, tau)
-        a = streaming.sample_conditional(xi, tau, self.config.sigma0, self.config.stabilization_gain,
-                                         torch.randn_like(xi))
+        a = streaming.sample_conditional(
+            xi, tau, self.config.sigma0, self.config.stabilization_gain, torch.randn_like(xi)
+        )
         target = streaming.target_velocity(a, xi, xi_dot, self.config.stabilization_gain)
         loss = F.mse_loss(self.velocity(a, tau, obs_cond), target, reduction="none").mean(dim=-1)  # (B,)
         if "action_is_pad" in batch:
@@ -137,6 +138,7 @@ class SFPModel(nn.Module):
         expected = (obs_cond.shape[0], self.state_to_action_scale.shape[0])
         if tuple(a.shape) != expected:
             raise ValueError(f"The flow start must be (B, A) = {expected}, got {tuple(a.shape)}.")
+
         def velocity(x: Tensor, tau: Tensor) -> Tensor:  # solvers.VelocityFn: tau is 0-d
             return self.velocity(x, tau.expand(x.shape[0]), obs_cond)
 
@@ -144,6 +146,7 @@ class SFPModel(nn.Module):
         out = []
         for i in range(h_a):  # Euler from tau_i = i / H_a to tau_{i+1}, `integration_steps_per_action` steps
             out.append(a)  # a(tau_i): the action of step i
-            a = solvers.integrate(velocity, a, self.config.integration_steps_per_action, "euler",
-                                  t_start=i / h_a, t_end=(i + 1) / h_a)
+            a = solvers.integrate(
+                velocity, a, self.config.integration_steps_per_action, "euler", t_start=i / h_a, t_end=(i + 1) / h_a
+            )
         return torch.stack(out, dim=1), a

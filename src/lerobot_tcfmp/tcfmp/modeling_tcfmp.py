@@ -76,7 +76,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             if texts is None:
                 raise ValueError(
                     "TC-FMP with use_text=true needs an instruction per sample, but the batch has no 'task'. "
-                    "Use a dataset whose frames carry a task string, set `--policy.instruction=\"...\"`, "
+                    'Use a dataset whose frames carry a task string, set `--policy.instruction="..."`, '
                     "or train FMP without text with `--policy.use_text=false`."
                 )
             text_emb, has_text = self._encode_text(texts, device=batch[OBS_STATE].device)
@@ -92,9 +92,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             obs = self._stack_images(batch, add_time_dim=True)
         return self.plan_chunk(batch, obs, noise)
 
-    def plan_chunk(
-        self, batch: dict, obs: dict[str, Tensor], noise: Tensor | None = None, **kwargs
-    ) -> Tensor:
+    def plan_chunk(self, batch: dict, obs: dict[str, Tensor], noise: Tensor | None = None, **kwargs) -> Tensor:
         """The next H_a actions (B, H_a, A) from observations (B, S, ...) and the instruction of `batch`
         (`batch["task"]`, list of B strings, optional), the only place it is read: once per chunk in
         `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here."""
@@ -106,7 +104,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                 logging.warning(
                     "TC-FMP got no instruction (batch['task'] missing or empty and no `instruction` in the "
                     "config): sampling with the null text condition, without guidance. Pass "
-                    "`--policy.instruction=\"...\"` to condition on text."
+                    '`--policy.instruction="..."` to condition on text.'
                 )
                 self._warned_no_text = True
         return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text)
@@ -184,9 +182,7 @@ class TCFMPModel(nn.Module):
             return obs_cond
         return torch.cat([obs_cond, self.text_condition(text_emb, has_text, obs_cond.shape[0])], dim=-1)
 
-    def compute_loss(
-        self, batch: dict[str, Tensor], text_emb: Tensor | None, has_text: Tensor | None = None
-    ) -> Tensor:
+    def compute_loss(self, batch: dict[str, Tensor], text_emb: Tensor | None, has_text: Tensor | None = None) -> Tensor:
         """Per-sample flow-matching loss (B,), padding-masked; text dropped with probability p.
 
         `text_emb` (B, D) sentence embeddings, `has_text` (B,) which samples have an instruction (None: all);
@@ -242,7 +238,10 @@ class TCFMPModel(nn.Module):
         )
 
     def generate_actions(
-        self, batch: dict[str, Tensor], text_emb: Tensor | None, noise: Tensor | None = None,
+        self,
+        batch: dict[str, Tensor],
+        text_emb: Tensor | None,
+        noise: Tensor | None = None,
         has_text: Tensor | None = None,
     ) -> Tensor:
         """Observations (B, S, ...) -> the H_a actions to execute, (B, H_a, A)."""

@@ -227,9 +227,14 @@ def test_all_zeros_and_degenerate_rotations_mean_no_rotation():
 
 @pytest.mark.parametrize(
     "kwargs,match",
-    [({"max_delta_pos": float("nan")}, "max_delta_pos"), ({"max_delta_pos": 0.0}, "max_delta_pos"),
-     ({"max_delta_rot": -0.1}, "max_delta_rot"), ({"max_delta_rot": float("inf")}, "max_delta_rot"),
-     ({"observation_width": 0}, "observation_width"), ({"visualization_height": 2.5}, "visualization_height")],
+    [
+        ({"max_delta_pos": float("nan")}, "max_delta_pos"),
+        ({"max_delta_pos": 0.0}, "max_delta_pos"),
+        ({"max_delta_rot": -0.1}, "max_delta_rot"),
+        ({"max_delta_rot": float("inf")}, "max_delta_rot"),
+        ({"observation_width": 0}, "observation_width"),
+        ({"visualization_height": 2.5}, "visualization_height"),
+    ],
 )
 def test_constructor_numbers_are_range_checked(kwargs, match):
     with pytest.raises(ValueError, match=match):

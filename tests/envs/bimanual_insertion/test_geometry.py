@@ -10,9 +10,7 @@ from lerobot_tcfmp.envs.bimanual_insertion.rotations import rot_z
 
 
 def test_peg_layout_and_clearance(state_env):
-    np.testing.assert_array_equal(
-        g.PEG_XY, [[0.0925, 0.13], [-0.0925, 0.33], [-0.0925, -0.33], [0.0925, -0.13]]
-    )
+    np.testing.assert_array_equal(g.PEG_XY, [[0.0925, 0.13], [-0.0925, 0.33], [-0.0925, -0.33], [0.0925, -0.13]])
     m = state_env.model
     for k, (x, y) in enumerate(g.PEG_XY):
         gid = mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, f"peg_{k}")

@@ -99,8 +99,9 @@ def _green_centroid(frame: np.ndarray) -> np.ndarray:
 
 @pytest.mark.parametrize("goal", ["centre", "lower_right"])
 def test_rendering_draws_the_target_at_the_goal(goal):
-    env = gym.make(PUSHT_GOAL_ID, goal=goal, obs_type="pixels_agent_pos", visualization_width=512,
-                   visualization_height=512)
+    env = gym.make(
+        PUSHT_GOAL_ID, goal=goal, obs_type="pixels_agent_pos", visualization_width=512, visualization_height=512
+    )
     env.reset(seed=0)
     set_env_to_state(env, np.array([40.0, 40.0, 100.0, 460.0, 0.0]))  # agent and block away from both goals
     frame = env.render()

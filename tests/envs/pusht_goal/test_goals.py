@@ -10,9 +10,14 @@ from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
 
 @pytest.mark.parametrize(
     "goal,match",
-    [("upper_left", "must be one of \\['centre', 'lower_right'\\]"), ((356, 356), "3 numbers"),
-     ("356,356", "3 numbers"), ((1, 2, 3, 4), "3 numbers"), ((900, 10, 0), "\\[0, 512\\]"),
-     ((float("nan"), 10, 0), "finite")],
+    [
+        ("upper_left", "must be one of \\['centre', 'lower_right'\\]"),
+        ((356, 356), "3 numbers"),
+        ("356,356", "3 numbers"),
+        ((1, 2, 3, 4), "3 numbers"),
+        ((900, 10, 0), "\\[0, 512\\]"),
+        ((float("nan"), 10, 0), "finite"),
+    ],
 )
 def test_bad_goal_is_a_clear_error(goal, match):
     with pytest.raises(ValueError, match=match):

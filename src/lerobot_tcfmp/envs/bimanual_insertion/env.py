@@ -125,8 +125,12 @@ class BimanualInsertionEnv(gym.Env):
             raise ValueError(f"obs_type must be one of {OBS_TYPES}, got {obs_type!r}")
         if render_mode != "rgb_array":
             raise ValueError(f"render_mode must be 'rgb_array', got {render_mode!r}")
-        sizes = {"observation_width": observation_width, "observation_height": observation_height,
-                 "visualization_width": visualization_width, "visualization_height": visualization_height}
+        sizes = {
+            "observation_width": observation_width,
+            "observation_height": observation_height,
+            "visualization_width": visualization_width,
+            "visualization_height": visualization_height,
+        }
         _check_env_numbers({"max_delta_pos": max_delta_pos, "max_delta_rot": max_delta_rot}, sizes)
         self.obs_type = obs_type
         self.render_mode = render_mode
@@ -352,9 +356,7 @@ class BimanualInsertionEnv(gym.Env):
             obs["environment_state"] = obs["agent_pos"].copy()
         if self.cameras:
             if self._obs_renderer is None:
-                self._obs_renderer = mujoco.Renderer(
-                    self.model, self.observation_height, self.observation_width
-                )
+                self._obs_renderer = mujoco.Renderer(self.model, self.observation_height, self.observation_width)
             pixels = {}
             for cam in self.cameras:
                 self._obs_renderer.update_scene(self.data, camera=cam)
@@ -365,9 +367,7 @@ class BimanualInsertionEnv(gym.Env):
     def render(self) -> np.ndarray:
         """uint8 (H, W, 3) frame of the front camera at the visualization size."""
         if self._viz_renderer is None:
-            self._viz_renderer = mujoco.Renderer(
-                self.model, self.visualization_height, self.visualization_width
-            )
+            self._viz_renderer = mujoco.Renderer(self.model, self.visualization_height, self.visualization_width)
         self._viz_renderer.update_scene(self.data, camera=FRONT_CAMERA)
         return self._viz_renderer.render()
 

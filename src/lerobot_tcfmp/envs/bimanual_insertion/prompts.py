@@ -18,7 +18,5 @@ def resolve_instruction(instruction: str) -> str:
         ValueError: if `instruction` is not a non-empty string.
     """
     if not isinstance(instruction, str) or not instruction.strip():
-        raise ValueError(
-            f"instruction must be a non-empty string or one of {list(PROMPTS)}, got {instruction!r}"
-        )
+        raise ValueError(f"instruction must be a non-empty string or one of {list(PROMPTS)}, got {instruction!r}")
     return PROMPTS.get(instruction, instruction)

@@ -183,12 +183,9 @@ class FloatingGrippers(BimanualRobot):
         self._free_qpos = free
         self._free_dof = {a: model.jnt_dofadr[name(model, o.mjOBJ_JOINT, f"{a}_free")] for a in self.arms}
         self._finger_qpos = {
-            a: [model.jnt_qposadr[name(model, o.mjOBJ_JOINT, f"{a}_finger_{s}")] for s in "ab"]
-            for a in self.arms
+            a: [model.jnt_qposadr[name(model, o.mjOBJ_JOINT, f"{a}_finger_{s}")] for s in "ab"] for a in self.arms
         }
-        self._finger_act = {
-            a: [name(model, o.mjOBJ_ACTUATOR, f"{a}_finger_{s}") for s in "ab"] for a in self.arms
-        }
+        self._finger_act = {a: [name(model, o.mjOBJ_ACTUATOR, f"{a}_finger_{s}") for s in "ab"] for a in self.arms}
 
         def sensor_slice(sensor_name: str) -> slice:
             sid = name(model, o.mjOBJ_SENSOR, sensor_name)

@@ -71,8 +71,7 @@ def _dynamic_adapter() -> str:
             (-0.016, 0.0, 0.004, 0.012),
         ):
             parts.append(
-                f'<geom class="adapter" type="box" size="{fmt(sx, sy, t / 2)}"'
-                f' pos="{fmt(hx + dx, hy + dy, t / 2)}"/>'
+                f'<geom class="adapter" type="box" size="{fmt(sx, sy, t / 2)}" pos="{fmt(hx + dx, hy + dy, t / 2)}"/>'
             )
         parts.append(f'<site name="hole_{k}" pos="{fmt(hx, hy, 0.0)}" size="0.003" group="4"/>')
     hx, hy, hz = g.HANDLE_SIZE

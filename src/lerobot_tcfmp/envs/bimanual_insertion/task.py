@@ -123,8 +123,7 @@ def far_peg_errors(adapter_pos: np.ndarray, adapter_rot: np.ndarray) -> np.ndarr
 def is_seated(peg_errors: np.ndarray) -> bool:
     """Both far pegs within 2 mm in x and y and 0.5 mm in z of their holes."""
     return bool(
-        np.all(np.abs(peg_errors[:, :2]) < g.SEATED_TOL_XY)
-        and np.all(np.abs(peg_errors[:, 2]) < g.SEATED_TOL_Z)
+        np.all(np.abs(peg_errors[:, :2]) < g.SEATED_TOL_XY) and np.all(np.abs(peg_errors[:, 2]) < g.SEATED_TOL_Z)
     )
 
 
