@@ -81,6 +81,28 @@ def test_streaming_is_euler_on_the_velocity_and_carries_over():
     assert torch.allclose(policy.select_action(step), start)
 
 
+def test_streamed_actions_equal_a_plain_euler_loop_for_a_state_dependent_velocity():
+    """SFP integrates with `flow/solvers.integrate`; the actions equal the plain Euler loop it replaced."""
+    policy = SFPPolicy(tiny_sfp_config(n_action_steps=4, integration_steps_per_action=3), dataset_stats=STATS)
+
+    def velocity(a, tau, obs_cond):
+        return -0.7 * a + tau[:, None] + obs_cond[:, : a.shape[1]]
+
+    policy.model.velocity = velocity
+    policy.eval()
+    torch.manual_seed(0)
+    step = {"observation.state": torch.randn(2, 2), "observation.environment_state": torch.randn(2, 16)}
+    actions = torch.stack([policy.select_action(step) for _ in range(4)], dim=1)
+    obs = {k: v.unsqueeze(1).repeat(1, 2, 1) for k, v in step.items()}
+    obs_cond = policy.model.obs_encoder(obs)
+    a, dt, expected = policy.model.start_point(obs, None), 1.0 / 12, []
+    for k in range(12):
+        if k % 3 == 0:
+            expected.append(a)
+        a = a + dt * velocity(a, torch.full((2,), k * dt), obs_cond)
+    torch.testing.assert_close(actions, torch.stack(expected, dim=1), rtol=1e-5, atol=1e-6)
+
+
 def test_select_action_errors_name_the_fix():
     policy = SFPPolicy(tiny_sfp_config())
     with pytest.raises(ValueError, match="observation.environment_state"):
