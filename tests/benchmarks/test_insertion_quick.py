@@ -8,29 +8,19 @@ per-prompt dataset variant, Diffusion Policy the state copied as environment sta
 
 import json
 import math
-import os
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from benchmark_helpers import BENCH, run_script, run_sweep
 
 from lerobot_tcfmp.benchmarking.insertion import normalised_return
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-BENCH = REPO_ROOT / "benchmarks"
 P2 = "Insert the white dynamic adapter into the black stationary adapter."
 
 
-def _env() -> dict:
-    """Offline, headless, and this checkout's package first (the runner's tcfmp-train inherits it)."""
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
-    return env
-
-
 def _run(cmd: list[str], timeout: int = 600) -> None:
-    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=timeout)
+    proc = run_script(cmd, timeout=timeout)
     assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
 
 
@@ -174,21 +164,9 @@ def test_sweep_insertion_skips_finished_runs(tmp_path):
     done.mkdir(parents=True)
     (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}, indent=2))
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}))
-    env = dict(
-        _env(),
-        TASK="insertion",
-        OUT=str(out),
-        SEEDS="0 1",
-        METHODS="fmp",
-        PYTHON="echo",
-        REPORT="0",
-        STEPS="20",
-        EPISODES="3",
+    proc = run_sweep(
+        TASK="insertion", OUT=str(out), SEEDS="0 1", METHODS="fmp", PYTHON="echo", REPORT="0", STEPS="20", EPISODES="3"
     )
-    proc = subprocess.run(
-        ["bash", str(BENCH / "sweep.sh")], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60
-    )
-    assert proc.returncode == 0, proc.stderr
     launched = [line for line in proc.stdout.splitlines() if "insertion_comparison.py" in line]
     assert len(launched) == 3, launched  # (low, seed 0) is done; (high, 0), (low, 1), (high, 1) are not
     assert not any("--seed 0 --noise low " in line for line in launched)

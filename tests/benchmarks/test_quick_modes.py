@@ -6,32 +6,22 @@ checkpoints and rolls each out for 2 episodes of 50 steps in gym-pusht through L
 
 import json
 import math
-import os
 import re
-import subprocess
 import sys
 from pathlib import Path
 
 import pytest
+from benchmark_helpers import BENCH, run_script, run_sweep
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-RUNNER = REPO_ROOT / "benchmarks" / "pusht_comparison.py"
-REPORT = REPO_ROOT / "benchmarks" / "report.py"
-SWEEP = REPO_ROOT / "benchmarks" / "sweep.sh"
+RUNNER = BENCH / "pusht_comparison.py"
+REPORT = BENCH / "report.py"
 QUICK_METHODS = ("tcfmp_p1", "fmp", "sfp", "diffusion")
 P1 = "Push the block to goal zone."
 
-sys.path.insert(0, str(REPO_ROOT / "benchmarks"))  # the report's sections, beside report.py
+sys.path.insert(0, str(BENCH))  # the report's sections, beside report.py
 import report_comparison  # noqa: E402
 import report_latency  # noqa: E402
 import report_stats  # noqa: E402
-
-
-def _env() -> dict:
-    """Offline, and this checkout's package first (the scripts import `lerobot_tcfmp.benchmarking`)."""
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
-    return env
 
 
 @pytest.fixture(scope="module")
@@ -66,7 +56,7 @@ def _quick_run(method: str, bench_dir: Path, cache: dict) -> Path:
         "--work-dir",
         str(bench_dir / "work"),
     ]
-    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=300)
+    proc = run_script(cmd, timeout=300)
     assert proc.returncode == 0, f"{' '.join(cmd)} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
     files = sorted((out / "pusht" / "state" / method).glob("*.json"))
     assert len(files) == 1, f"expected one result file for {method}, got {files}"
@@ -117,7 +107,7 @@ def test_quick_tcfmp_p1(bench_dir, quick_results):
     r = _check_schema(_quick_run("tcfmp_p1", bench_dir, quick_results), "tcfmp_p1")
     cfg = r["policy_config"]
     assert cfg["type"] == "tcfmp" and cfg["use_text"] is True and cfg["instruction"] == P1
-    state_cfg = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    state_cfg = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())["policy"]
     assert cfg["solver"] == state_cfg["solver"] and cfg["guidance_scale"] == state_cfg["guidance_scale"]
     assert cfg["cfg_drop_prob"] > 0
     assert r["instruction"] == P1
@@ -128,7 +118,7 @@ def test_quick_fmp(bench_dir, quick_results):
     cfg = r["policy_config"]
     assert cfg["type"] == "tcfmp" and cfg["use_text"] is False and cfg["cfg_drop_prob"] == 0
     # FMP samples exactly as TC-FMP does (solver and steps of configs/pusht_state_cpu.json).
-    tcfmp_cfg = json.loads((REPO_ROOT / "configs/pusht_state_cpu.json").read_text())["policy"]
+    tcfmp_cfg = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())["policy"]
     assert (cfg["solver"], cfg["num_inference_steps"]) == (tcfmp_cfg["solver"], tcfmp_cfg["num_inference_steps"])
 
 
@@ -176,7 +166,7 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     )
     out = tmp_path / "BENCHMARKS.md"
     cmd = [sys.executable, str(REPORT), "--results", str(results), "--out", str(out), "--include-quick"]
-    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=_env(), capture_output=True, text=True, timeout=120)
+    proc = run_script(cmd, timeout=120)
     assert proc.returncode == 0, proc.stderr[-4000:]
     text = out.read_text()
     state, image = text.split("## Image-based PushT")
@@ -222,14 +212,7 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
 
     # Without --include-quick the quick results are ignored.
     out2 = tmp_path / "B2.md"
-    proc = subprocess.run(
-        [sys.executable, str(REPORT), "--results", str(results), "--out", str(out2)],
-        cwd=REPO_ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=120,
-    )
+    proc = run_script([sys.executable, REPORT, "--results", results, "--out", out2], timeout=120)
     assert proc.returncode == 0, proc.stderr[-4000:]
     assert "from 0 result files" in out2.read_text() and "(1 seed)" not in out2.read_text()
 
@@ -266,8 +249,7 @@ def test_sweep_skips_finished_runs(tmp_path):
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
     # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either
     (done / "seed1_host_20250101T000000Z.json").write_text(json.dumps({"steps": 4000, "n_checkpoints": 2}, indent=2))
-    env = dict(
-        _env(),
+    proc = run_sweep(
         OUT=str(out),
         SEEDS="0 1",
         METHODS="fmp diffusion",
@@ -277,8 +259,6 @@ def test_sweep_skips_finished_runs(tmp_path):
         CHECKPOINTS="2",
         EPISODES="3",
     )
-    proc = subprocess.run(["bash", str(SWEEP)], cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=60)
-    assert proc.returncode == 0, proc.stderr
     launched = [line for line in proc.stdout.splitlines() if "pusht_comparison.py" in line]
     assert len(launched) == 3, launched  # fmp seed 0 is done; a partial or other-budget file does not count
     assert not any("--method fmp --seed 0 " in line for line in launched)
@@ -317,14 +297,7 @@ def test_report_latency_ratios():
 def test_train_step_speed_quick(tmp_path):
     """The training-step benchmark times every optimiser variant on the main job's network."""
     out = tmp_path / "speed.json"
-    proc = subprocess.run(
-        [sys.executable, str(REPO_ROOT / "benchmarks" / "train_step_speed.py"), "--quick", "--out", str(out)],
-        cwd=REPO_ROOT,
-        env=_env(),
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
+    proc = run_script([sys.executable, BENCH / "train_step_speed.py", "--quick", "--out", out], timeout=300)
     assert proc.returncode == 0, proc.stderr[-4000:]
     result = json.loads(out.read_text())
     assert set(result["variants"]) == {

@@ -2,21 +2,18 @@
 whole run at its `--quick` budget (2 + 2 episodes converted, 4 training steps, 1 episode of 12 steps per cell)."""
 
 import json
-import os
-import subprocess
 import sys
-from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
 import pytest
+from benchmark_helpers import BENCH, run_script
 from gymnasium.vector import AutoresetMode
 
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
 from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS, PARAPHRASES
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
-sys.path.insert(0, str(REPO_ROOT / "benchmarks"))
+sys.path.insert(0, str(BENCH))
 import two_goal  # noqa: E402
 
 
@@ -103,19 +100,18 @@ def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
     out = tmp_path / "results"
     cmd = [
         sys.executable,
-        str(REPO_ROOT / "benchmarks/two_goal.py"),
+        BENCH / "two_goal.py",
         "--method",
         "tcfmp",
         "--seed",
         "0",
         "--quick",
         "--out",
-        str(out),
+        out,
         "--data-root",
-        str(tmp_path / "data"),
+        tmp_path / "data",
     ]
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled")
-    proc = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
+    proc = run_script(cmd, timeout=300)
     assert proc.returncode == 0, proc.stderr[-5000:]
     path = out / "two_goal/state/tcfmp/seed0.json"
     assert sorted(p.name for p in path.parent.iterdir()) == ["seed0.json"]  # the partial file is gone
@@ -131,6 +127,6 @@ def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
         # LeRobot's max reward is the recorded coverage of the env's goal, by gym-pusht's reward rule
         assert cell["max_rewards"][0] == pytest.approx(min(1.0, cell["max_coverage"][0][cell["goal"]] / 0.95))
     assert ckpt["cells"]["lower_right/swapped/w3.0"]["instruction"] == INSTRUCTIONS["centre"]
-    again = subprocess.run(cmd, cwd=REPO_ROOT, env=env, capture_output=True, text=True, timeout=300)
+    again = run_script(cmd, timeout=300)
     assert again.returncode == 0 and "nothing to do" in again.stderr
     assert len(two_goal.report_markdown(out).splitlines()) == 2  # header only: quick results are never numbers

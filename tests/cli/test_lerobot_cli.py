@@ -102,46 +102,8 @@ def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flag
     assert 0.0 <= overall["avg_max_reward"] <= 1.0 and 0.0 <= overall["pc_success"] <= 100.0
 
 
-def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
-    data = tmp_path / "data"
-    _run(
-        [
-            _bin("tcfmp-convert-pusht"),
-            "--root",
-            str(data),
-            "--episodes",
-            "3",
-            "--no-progress",
-            "--no-images",
-            "--environment-state",
-        ],
-        tmp_path,
-    )
-    out = tmp_path / "train"
-    _run(
-        [
-            _bin("tcfmp-train"),
-            "--config_path=configs/pusht_state_cpu.json",
-            f"--dataset.root={data}",
-            f"--output_dir={out}",
-            "--steps=6",
-            "--save_freq=3",
-            "--log_freq=3",
-            "--batch_size=8",
-            *TINY,
-        ],
-        Path(__file__).resolve().parents[2],
-    )
-    for step in ("000003", "000006"):
-        pm = out / "checkpoints" / step / "pretrained_model"
-        assert (pm / "model.safetensors").is_file() and (pm / "train_config.json").is_file()
-        assert (out / "checkpoints" / step / "training_state" / "optimizer_state.safetensors").is_file()
-    assert (out / "checkpoints" / "last").resolve().name == "000006"
-    cfg = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
-    assert cfg["type"] == "tcfmp" and cfg["down_dims"] == [32, 64]
-
-
-def _tiny_train(tmp_path: Path, name: str, *extra: str) -> Path:
+def _tiny_train(tmp_path: Path, name: str, *extra: str, save_freq: int = 6) -> Path:
+    """tcfmp-train for 6 steps on a 3-episode state-mode conversion (made once per tmp_path)."""
     data = tmp_path / "data"
     if not data.exists():
         _run(
@@ -165,7 +127,7 @@ def _tiny_train(tmp_path: Path, name: str, *extra: str) -> Path:
             f"--dataset.root={data}",
             f"--output_dir={out}",
             "--steps=6",
-            "--save_freq=6",
+            f"--save_freq={save_freq}",
             "--log_freq=3",
             "--batch_size=8",
             "--seed=3",
@@ -175,6 +137,17 @@ def _tiny_train(tmp_path: Path, name: str, *extra: str) -> Path:
         Path(__file__).resolve().parents[2],
     )
     return out
+
+
+def test_tcfmp_train_writes_a_lerobot_checkpoint(tmp_path):
+    out = _tiny_train(tmp_path, "train", save_freq=3)
+    for step in ("000003", "000006"):
+        pm = out / "checkpoints" / step / "pretrained_model"
+        assert (pm / "model.safetensors").is_file() and (pm / "train_config.json").is_file()
+        assert (out / "checkpoints" / step / "training_state" / "optimizer_state.safetensors").is_file()
+    assert (out / "checkpoints" / "last").resolve().name == "000006"
+    cfg = json.loads((out / "checkpoints" / "last" / "pretrained_model" / "config.json").read_text())
+    assert cfg["type"] == "tcfmp" and cfg["down_dims"] == [32, 64]
 
 
 def test_tcfmp_train_held_out_loss_leaves_training_unchanged(tmp_path):

@@ -24,6 +24,34 @@ def _run(cmd: list[str], cwd: Path) -> subprocess.CompletedProcess:
     return proc
 
 
+def _lerobot_train(tmp_path: Path, data: Path, repo_id: str, *policy_flags: str) -> Path:
+    """lerobot-train a tiny TC-FMP (widths 16/32) for 2 steps on `data`; returns the output folder."""
+    train_dir = tmp_path / "train"
+    _run(
+        [
+            str(BIN / "lerobot-train"),
+            f"--dataset.repo_id={repo_id}",
+            f"--dataset.root={data}",
+            "--policy.type=tcfmp",
+            "--policy.down_dims=[16,32]",
+            "--policy.n_groups=4",
+            "--policy.time_embed_dim=16",
+            *policy_flags,
+            "--policy.device=cpu",
+            "--policy.push_to_hub=false",
+            "--steps=2",
+            "--batch_size=2",
+            "--save_freq=2",
+            "--log_freq=1",
+            "--num_workers=0",
+            "--wandb.enable=false",
+            f"--output_dir={train_dir}",
+        ],
+        cwd=tmp_path,
+    )
+    return train_dir
+
+
 def test_train_then_lerobot_eval(tmp_path):
     if shutil.which("lerobot-train", path=str(BIN)) is None:
         pytest.fail(f"lerobot-train not found next to {sys.executable}")
@@ -46,29 +74,7 @@ def test_train_then_lerobot_eval(tmp_path):
             "--no-progress",
         ]
     )
-    train_dir = tmp_path / "train"
-    _run(
-        [
-            str(BIN / "lerobot-train"),
-            "--dataset.repo_id=local/insertion_e2e",
-            f"--dataset.root={data}",
-            "--policy.type=tcfmp",
-            "--policy.down_dims=[16,32]",
-            "--policy.n_groups=4",
-            "--policy.time_embed_dim=16",
-            "--policy.crop_shape=[28,28]",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--steps=2",
-            "--batch_size=2",
-            "--save_freq=2",
-            "--log_freq=1",
-            "--num_workers=0",
-            "--wandb.enable=false",
-            f"--output_dir={train_dir}",
-        ],
-        cwd=tmp_path,
-    )
+    train_dir = _lerobot_train(tmp_path, data, "local/insertion_e2e", "--policy.crop_shape=[28,28]")
     ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
     assert (ckpt / "model.safetensors").is_file()
     eval_dir = tmp_path / "eval"
@@ -115,32 +121,15 @@ def test_state_only_train_then_lerobot_eval(tmp_path):
             "--no-progress",
         ]
     )
-    train_dir = tmp_path / "train"
-    _run(
-        [
-            str(BIN / "lerobot-train"),
-            "--dataset.repo_id=local/insertion_state",
-            f"--dataset.root={data}",
-            "--policy.type=tcfmp",
-            "--policy.down_dims=[16,32]",
-            "--policy.n_groups=4",
-            "--policy.time_embed_dim=16",
-            "--policy.crop_shape=null",
-            "--policy.n_obs_steps=4",
-            "--policy.horizon=16",
-            "--policy.n_action_steps=8",
-            "--policy.drop_n_last_frames=5",
-            "--policy.device=cpu",
-            "--policy.push_to_hub=false",
-            "--steps=2",
-            "--batch_size=2",
-            "--save_freq=2",
-            "--log_freq=1",
-            "--num_workers=0",
-            "--wandb.enable=false",
-            f"--output_dir={train_dir}",
-        ],
-        cwd=tmp_path,
+    train_dir = _lerobot_train(
+        tmp_path,
+        data,
+        "local/insertion_state",
+        "--policy.crop_shape=null",
+        "--policy.n_obs_steps=4",
+        "--policy.horizon=16",
+        "--policy.n_action_steps=8",
+        "--policy.drop_n_last_frames=5",
     )
     ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
     saved = json.loads((ckpt / "config.json").read_text())

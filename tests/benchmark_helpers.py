@@ -1,0 +1,30 @@
+"""What the benchmark-script tests share: the repository paths and one way to run a script offline."""
+
+import os
+import subprocess
+from pathlib import Path
+
+REPO_ROOT = Path(__file__).resolve().parents[1]
+BENCH = REPO_ROOT / "benchmarks"
+
+
+def bench_env(**extra: str) -> dict:
+    """Offline, headless, and this checkout's package first (the scripts import `lerobot_tcfmp.benchmarking`
+    and the runners' tcfmp-train inherits it); `extra` adds or overrides variables."""
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", WANDB_MODE="disabled", MUJOCO_GL="egl")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
+    env.update(extra)
+    return env
+
+
+def run_script(cmd: list, timeout: int, env: dict | None = None) -> subprocess.CompletedProcess:
+    """Run `cmd` from the repository root with `bench_env()` (or `env`), output captured."""
+    cmd = [str(c) for c in cmd]
+    return subprocess.run(cmd, cwd=REPO_ROOT, env=env or bench_env(), capture_output=True, text=True, timeout=timeout)
+
+
+def run_sweep(**env: str) -> subprocess.CompletedProcess:
+    """benchmarks/sweep.sh with `env` on top of `bench_env()`; it must exit 0."""
+    proc = run_script(["bash", BENCH / "sweep.sh"], timeout=60, env=bench_env(**env))
+    assert proc.returncode == 0, proc.stderr
+    return proc
