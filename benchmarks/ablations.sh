@@ -12,18 +12,18 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 
 declare -A FLAGS=(
-  [w32_20k]=""                                                          # the default
+  [drop0]=""                                                            # the default (drop_n_last_frames 0)
+  [w32_20k]="--policy.drop_n_last_frames=7"                             # the default before drop0
   [ema]="--policy.use_ema=true --policy.ema_decay=0.999"
   [lr3e-4]="--policy.optimizer_lr=3e-4"
   [b128]="--batch_size=128 --steps=10000 --policy.optimizer_lr=1.4e-3"  # same samples, lr x sqrt(2)
   [w64_12k]="--policy.down_dims=[64,128,256] --steps=12000"             # matched wall time (525 vs 900 samples/s)
   [steps10k]="--steps=10000"
-  [steps30k]="--steps=30000"
+  [steps30k]="--steps=30000 --policy.drop_n_last_frames=7"             # run from the w32_20k default
   [h32_a16]="--policy.horizon=32 --policy.n_action_steps=16 --policy.drop_n_last_frames=15"
-  [drop0]="--policy.drop_n_last_frames=0"                               # episode ends (near-goal states) start windows too
   [demos90]="--dataset.episodes=[$(seq -s, 0 89)]"                       # the Diffusion Policy paper's 90
 )
-RECIPES=${RECIPES:-"w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 drop0 demos90"}
+RECIPES=${RECIPES:-"drop0 w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90"}
 SEEDS=${SEEDS:-"0 1 2"}
 OUT=${OUT:-benchmarks/results/recipe}
 PYTHON=${PYTHON:-python}

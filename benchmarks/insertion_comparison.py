@@ -53,6 +53,7 @@ from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
 from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     QUICK_COMMON,
     budget_flags,
+    horizon_flags,
     policy_flags,
     result_header,
     run_budget,
@@ -86,6 +87,7 @@ def task_defaults() -> dict:
         "batch_size": int(cfg["batch_size"]),
         "steps": int(cfg["steps"]),
         "horizons": {k: int(policy[k]) for k in ("n_obs_steps", "horizon", "n_action_steps")},
+        "noise_temperature": float(policy.get("noise_temperature", 1.0)),
     }
 
 
@@ -175,6 +177,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=None, help="training batch (default: the config's)")
     p.add_argument("--down-dims", type=int, nargs="+", default=None, help="U-Net widths for every method")
     p.add_argument(
+        "--horizons",
+        type=int,
+        nargs=3,
+        metavar=("H_O", "H_P", "H_A"),
+        default=None,
+        help="n_obs_steps, horizon, n_action_steps for every method (default: the config's)",
+    )
+    p.add_argument(
+        "--noise-temperature",
+        type=float,
+        default=None,
+        help="TC-FMP/FMP: scale of the sampler's starting noise (default: the config's; 0 = from the mean)",
+    )
+    p.add_argument(
         "--data-episodes", type=int, default=None, help=f"demonstrations to record (default {DATA_EPISODES})"
     )
     p.add_argument(
@@ -208,6 +224,12 @@ def run(args: argparse.Namespace) -> Path:
     episode_length = QUICK["max_episode_steps"] if quick else EPISODE_LENGTH
     sfp_hidden = QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS
     eval_seeds = list(range(args.eval_start_seed, args.eval_start_seed + episodes))
+    horizons = dict(defaults["horizons"])
+    if args.horizons is not None:
+        horizons = dict(zip(("n_obs_steps", "horizon", "n_action_steps"), args.horizons, strict=True))
+    flow_method = args.method in PROMPTS or args.method == "fmp"
+    if args.noise_temperature is not None and not flow_method:
+        raise SystemExit("--noise-temperature applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
 
     data = ensure_datasets(args.data_root, args.noise, data_episodes)
     check_seeds_disjoint(data["record"]["seeds"], eval_seeds)
@@ -221,13 +243,16 @@ def run(args: argparse.Namespace) -> Path:
         args.method,
         TASK_CONFIG,
         down_dims,
-        defaults["horizons"],
+        horizons,
         diff_steps,
         sfp_hidden,
         crop_shape=None,
         instruction=None,
         sfp_start_from_state=False,
     )
+    if flow_method:  # the config file holds TC-FMP's horizons; the flags override it
+        flags += horizon_flags(horizons) if args.horizons is not None else []
+        flags += [] if args.noise_temperature is None else [f"--policy.noise_temperature={args.noise_temperature}"]
     train_cmd = [
         *tcfmp_train_command(),
         *flags,
@@ -244,7 +269,12 @@ def run(args: argparse.Namespace) -> Path:
         "task": "insertion",
         "noise": args.noise,
         "mode": "state",
-        "horizons": defaults["horizons"],
+        "horizons": horizons,
+        "noise_temperature": (
+            (args.noise_temperature if args.noise_temperature is not None else defaults["noise_temperature"])
+            if flow_method
+            else None
+        ),
         "instruction": instruction,
         "data": {
             "dataset_root": str(dataset_root),

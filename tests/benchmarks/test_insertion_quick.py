@@ -26,11 +26,12 @@ def _run(cmd: list[str], timeout: int = 600) -> None:
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory) -> dict:
-    """Two quick runs (tcfmp_p2, diffusion) and a quick reference; paths of their files."""
+    """Two quick runs (tcfmp_p2 with its horizons and noise temperature given, diffusion with the config's) and a
+    quick reference; paths of their files."""
     root = tmp_path_factory.mktemp("insertion_bench")
     out = root / "results"
     files = {}
-    for method in ("tcfmp_p2", "diffusion"):
+    for method, extra in (("tcfmp_p2", ["--horizons", "2", "8", "4", "--noise-temperature", "0.5"]), ("diffusion", [])):
         _run(
             [
                 sys.executable,
@@ -50,6 +51,7 @@ def bench(tmp_path_factory) -> dict:
                 str(root / "data"),
                 "--work-dir",
                 str(root / "work"),
+                *extra,
             ]
         )
         found = sorted((out / "insertion" / "low" / method).glob("*.json"))
@@ -61,7 +63,7 @@ def bench(tmp_path_factory) -> dict:
     return files
 
 
-def _check_run(path: Path, method: str) -> dict:
+def _check_run(path: Path, method: str, horizons: tuple[int, int, int] = (4, 16, 8)) -> dict:
     r = json.loads(path.read_text())
     assert (r["benchmark"], r["task"], r["method"], r["noise"], r["seed"]) == (
         "insertion_comparison",
@@ -71,9 +73,9 @@ def _check_run(path: Path, method: str) -> dict:
         0,
     )
     assert r["quick"] is True and r["complete"] is True and r["steps"] == 4 and r["n_checkpoints"] == 2
-    assert r["horizons"] == {"n_obs_steps": 4, "horizon": 16, "n_action_steps": 8}
+    assert r["horizons"] == dict(zip(("n_obs_steps", "horizon", "n_action_steps"), horizons, strict=True))
     cfg = r["policy_config"]
-    assert (cfg["n_obs_steps"], cfg["horizon"], cfg["n_action_steps"]) == (4, 16, 8)  # every method the same
+    assert (cfg["n_obs_steps"], cfg["horizon"], cfg["n_action_steps"]) == horizons  # what the run trained
     assert set(r["machine"]) >= {"hostname", "cpu_model", "cpu_cores", "torch"} and set(r["git"]) == {"commit", "dirty"}
     # Demonstrations: seeds 0..attempts-1; evaluation: seeds 100000.. that the generator never used.
     gen = r["data"]["generation"]
@@ -91,7 +93,8 @@ def _check_run(path: Path, method: str) -> dict:
 
 
 def test_quick_tcfmp_p2_trains_on_the_p2_dataset_and_is_evaluated_with_p2(bench):
-    r = _check_run(bench["tcfmp_p2"], "tcfmp_p2")
+    r = _check_run(bench["tcfmp_p2"], "tcfmp_p2", horizons=(2, 8, 4))
+    assert r["noise_temperature"] == 0.5 and r["policy_config"]["noise_temperature"] == 0.5
     assert r["policy_config"]["type"] == "tcfmp" and r["policy_config"]["instruction"] is None  # the dataset's task
     assert r["instruction"] == P2 and r["eval"]["env_config"]["instruction"] == P2
     assert r["eval"]["env_config"]["obs_type"] == "state"
@@ -103,6 +106,7 @@ def test_quick_tcfmp_p2_trains_on_the_p2_dataset_and_is_evaluated_with_p2(bench)
 
 def test_quick_diffusion_sees_the_state_as_environment_state(bench):
     r = _check_run(bench["diffusion"], "diffusion")
+    assert r["noise_temperature"] is None
     cfg = r["policy_config"]
     assert cfg["type"] == "diffusion" and cfg["noise_scheduler_type"] == "DDIM"
     assert set(cfg["input_features"]) == {"observation.state", "observation.environment_state"}
