@@ -222,6 +222,40 @@ def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
     plt.close(fig)
 
 
+def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
+    """TC-FMP P1 recipe trials at noise low: the comparison's own runs (the config's recipe) and those under
+    `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
+    --out <that folder>`), one row per run, success at every checkpoint."""
+    rows = [("config", r) for r in comparison_runs]
+    for folder in sorted((results_dir / "recipe_insertion").glob("*")):
+        rows += [(folder.name, r) for r in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json")]
+    if not rows:
+        return []
+    lines = [
+        "### Recipe trials (TC-FMP P1, noise low)",
+        "",
+        "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
+        "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean).",
+        "",
+        "| recipe | seed | H_o / H_p / H_a | temperature | steps | episodes | success % per checkpoint | best | "
+        "train min | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for name, r in rows:
+        h = r["horizons"]
+        temp = r.get("noise_temperature")
+        temp = (r.get("policy_config") or {}).get("noise_temperature", 1.0) if temp is None else temp
+        curve = " / ".join(f"{c['pc_success']:.0f}" for c in r["checkpoints"])
+        steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
+        commit = ((r.get("git") or {}).get("commit") or "?")[:7]
+        lines.append(
+            f"| {name} | {r['seed']} | {h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | "
+            f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
+            f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
+        )
+    return [*lines, ""]
+
+
 def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False) -> list[str]:
     """Markdown lines of the Table II section, and the plot."""
     grouped = load_runs(results_dir, include_quick)
@@ -239,6 +273,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     for noise in NOISES:
         lines += noise_table(noise, grouped.get(noise, {}), references[noise])
         lines.append("")
+    lines += recipe_table(results_dir, grouped.get("low", {}).get("tcfmp_p1", []))
     lines += paper_table()
     plot = results_dir / "insertion" / "table2.png"
     cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in grouped.items()}

@@ -176,3 +176,31 @@ def test_sweep_insertion_skips_finished_runs(tmp_path):
     assert not any("--seed 0 --noise low " in line for line in launched)
     for line in launched:
         assert "--checkpoints 5" in line and "--episodes 3" in line and "--steps 20" in line, line
+
+
+def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import report_insertion
+
+    def run(seed: int, horizons: tuple[int, int, int], temperature: float | None, successes: list[float]) -> dict:
+        return {
+            "seed": seed,
+            "horizons": dict(zip(("n_obs_steps", "horizon", "n_action_steps"), horizons, strict=True)),
+            "noise_temperature": temperature,
+            "policy_config": {},
+            "checkpoints": [{"step": 1000 * (i + 1), "pc_success": s} for i, s in enumerate(successes)],
+            "eval": {"episodes_per_checkpoint": 50},
+            "train_wall_s": 600.0,
+            "git": {"commit": "abcdef0123"},
+        }
+
+    trial = tmp_path / "recipe_insertion" / "h8_t0" / "insertion" / "low" / "tcfmp_p1"
+    trial.mkdir(parents=True)
+    (trial / "seed1_host_20260101T000000Z.json").write_text(json.dumps(run(1, (8, 16, 4), 0.0, [10.0, 40.0])))
+    lines = report_insertion.recipe_table(tmp_path, [run(0, (4, 16, 8), None, [0.0, 2.0])])
+    rows = [line for line in lines if line.startswith("| config") or line.startswith("| h8_t0")]
+    assert rows == [
+        "| config | 0 | 4 / 16 / 8 | 1 | 1k, 2k | 50 | 0 / 2 | 2 | 10.0 | abcdef0 |",
+        "| h8_t0 | 1 | 8 / 16 / 4 | 0 | 1k, 2k | 50 | 10 / 40 | 40 | 10.0 | abcdef0 |",
+    ]
+    assert report_insertion.recipe_table(tmp_path / "none", []) == []

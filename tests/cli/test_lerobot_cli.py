@@ -185,6 +185,9 @@ def test_main_job_tiny_budget(tmp_path):
     assert proc.returncode == 0, proc.stderr[-4000:]
     line = [x for x in proc.stdout.splitlines() if x.startswith("TC-FMP on PushT")]
     assert line and "(2 episodes)" in line[0] and "main job wall time" in line[0], proc.stdout[-2000:]
+    # No alarming traceback that is not an error (torchcodec's load failure without FFmpeg's libraries:
+    # .ci/apt-packages.txt installs them).
+    assert "Traceback" not in proc.stdout + proc.stderr, (proc.stdout + proc.stderr)[:4000]
     cfg = json.loads((tmp_path / "main/train/checkpoints/last/pretrained_model/config.json").read_text())
     default = json.loads((repo / "configs/pusht_state_cpu.json").read_text())["policy"]
     assert (cfg["solver"], cfg["num_inference_steps"], cfg["optimizer_lr"]) == (
