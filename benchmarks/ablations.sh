@@ -22,8 +22,9 @@ declare -A FLAGS=(
   [steps30k]="--steps=30000 --policy.drop_n_last_frames=7"             # run from the w32_20k default
   [h32_a16]="--policy.horizon=32 --policy.n_action_steps=16 --policy.drop_n_last_frames=15"
   [demos90]="--dataset.episodes=[$(seq -s, 0 89)]"                       # the Diffusion Policy paper's 90
+  [heldout10]="--dataset.eval_split=0.1 --eval_steps=1000"              # diagnostic: last 10 % of episodes held out
 )
-RECIPES=${RECIPES:-"drop0 w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90"}
+RECIPES=${RECIPES:-"drop0 w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90 heldout10"}
 SEEDS=${SEEDS:-"0 1 2"}
 OUT=${OUT:-benchmarks/results/recipe}
 PYTHON=${PYTHON:-python}
@@ -37,5 +38,12 @@ for seed in $SEEDS; do
     "$PYTHON" benchmarks/main_job.py --recipe "$recipe" --seed "$seed" --train-flags="${FLAGS[$recipe]}" \
       --out "$OUT" --curve
   done
+done
+# The held-out run's loss curve (tcfmp-train's loss_curve.json) goes to the report's heldout/ folder.
+for seed in $SEEDS; do
+  curve=outputs/pusht_main_state_heldout10_seed$seed/train/loss_curve.json
+  if [[ " $RECIPES " == *" heldout10 "* && -f $curve && ! -f $OUT/heldout/seed$seed.json ]]; then
+    mkdir -p "$OUT/heldout" && cp "$curve" "$OUT/heldout/seed$seed.json"
+  fi
 done
 "$PYTHON" benchmarks/report.py
