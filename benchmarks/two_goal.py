@@ -56,6 +56,7 @@ from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
     mode_defaults,
 )
 from lerobot_tcfmp.benchmarking.runs import dims_flag, list_checkpoints, tcfmp_train_command  # noqa: E402
+from lerobot_tcfmp.compat import disable_tracking_flag  # noqa: E402
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 from lerobot_tcfmp.envs.pusht_goal.goals import (  # noqa: E402
     GOAL_NAMES,
@@ -354,7 +355,7 @@ def run(args: argparse.Namespace) -> Path:
         f"--seed={args.seed}",
         f"--log_freq={max(1, steps // 20)}",
         f"--policy.device={args.device}",
-        "--wandb.enable=false",
+        disable_tracking_flag(),
     ]
     checkpoints = list_checkpoints(train_dir) if (train_dir / "checkpoints").is_dir() else []
     train_s = None

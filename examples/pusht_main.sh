@@ -69,9 +69,10 @@ fi
 SAMPLER=""
 [ -n "${EVAL_ONLY:-}" ] && SAMPLER=$(python -c 'import json, sys; p = json.load(open(sys.argv[1]))["policy"]
 print(" ".join(f"--policy.{k}={p[k]}" for k in ("solver", "num_inference_steps", "guidance_scale", "n_action_steps")))' "$CONFIG")
-lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht \
-  --env.obs_type="$OBS_TYPE" --env.observation_height=96 --env.observation_width=96 --eval.n_episodes="$EPISODES" --eval.batch_size=10 \
-  --eval.use_async_envs=false --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
+# The installed LeRobot's flags for gym-pusht (lerobot_tcfmp/compat.py: 0.6.1 and 0.7 differ), 10 envs at a time.
+EVAL_FLAGS=$(python -m lerobot_tcfmp.compat --eval-flags "$OBS_TYPE" "$EPISODES" 10)
+lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht $EVAL_FLAGS \
+  --eval.n_episodes="$EPISODES" --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
 
 python - "$EVAL_DIR/eval_info.json" "$(( $(date +%s) - START_S ))" "${EVAL_ONLY:+evaluation only}" <<'PY'
 import json, sys

@@ -24,8 +24,8 @@ _HINTS = {
 
 def _image_hint(shape: tuple[int, ...]) -> str:
     return (
-        f"Render the env at the training size, e.g. for gym-pusht `--env.observation_height={shape[1]} "
-        f"--env.observation_width={shape[2]}`."
+        f"Render the env at the training size, e.g. for this plugin's envs `--env.observation_height={shape[1]} "
+        f"--env.observation_width={shape[2]}` (gym-pusht's observations are 96 x 96: train on 96 x 96 images)."
     )
 
 

@@ -8,6 +8,10 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tcfmp import compat
+
+pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
+
 TINY = [
     "--policy.down_dims=[32,64]",
     "--policy.n_groups=8",
@@ -37,21 +41,15 @@ def _bin(name: str) -> str:
     return str(Path(sys.executable).parent / name)
 
 
-STATE = ("state", 20, ["--no-images", "--environment-state"], ["--env.obs_type=environment_state_agent_pos"], [])
-IMAGE = (
-    "image",
-    3,
-    [],
-    ["--env.obs_type=pixels_agent_pos", "--env.observation_height=96", "--env.observation_width=96"],
-    ["--policy.crop_shape=[84,84]"],
-)
+STATE = ("state", 20, ["--no-images", "--environment-state"], "environment_state_agent_pos", [])
+IMAGE = ("image", 3, [], "pixels_agent_pos", ["--policy.crop_shape=[84,84]"])
 
 
 @pytest.mark.parametrize(
-    "policy,mode,train_steps,convert_flags,eval_flags,extra",
+    "policy,mode,train_steps,convert_flags,obs_type,extra",
     [("tcfmp", *STATE), ("tcfmp", *IMAGE), ("sfp", *STATE)],
 )
-def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flags, eval_flags, extra):
+def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flags, obs_type, extra):
     data = tmp_path / "data"
     _run(
         [_bin("tcfmp-convert-pusht"), "--root", str(data), "--episodes", "5", "--no-progress", *convert_flags], tmp_path
@@ -71,7 +69,7 @@ def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flag
             "--log_freq=10",
             "--num_workers=0",
             f"--output_dir={train_dir}",
-            "--wandb.enable=false",
+            compat.disable_tracking_flag(),
             *POLICY_FLAGS[policy],
             *extra,
         ],
@@ -87,10 +85,8 @@ def test_train_then_eval_pusht(tmp_path, policy, mode, train_steps, convert_flag
             _bin("lerobot-eval"),
             f"--policy.path={ckpt}",
             "--env.type=pusht",
-            *eval_flags,
+            *compat.pusht_eval_flags(obs_type, n_episodes=2, batch_size=2),
             "--eval.n_episodes=2",
-            "--eval.batch_size=2",
-            "--eval.use_async_envs=false",
             "--policy.device=cpu",
             f"--output_dir={eval_dir}",
         ],
@@ -236,7 +232,7 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
             "--save_freq=2",
             "--log_freq=1",
             "--num_workers=0",
-            "--wandb.enable=false",
+            compat.disable_tracking_flag(),
             f"--output_dir={train_dir}",
         ],
         tmp_path,
@@ -256,7 +252,7 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
             "--env.obs_type=environment_state_agent_pos",
             "--env.episode_length=16",
             "--eval.n_episodes=1",
-            "--eval.batch_size=1",
+            *compat.eval_batch_flags(has_image=False, n_episodes=1, batch_size=1),
             f"--output_dir={eval_dir}",
         ],
         tmp_path,

@@ -2,13 +2,13 @@
 lerobot's `make_env` builds from them."""
 
 import lerobot_tcfmp.envs  # noqa: F401, I001  (first: sets MUJOCO_GL, registers the gym id and EnvConfig)
-import numpy as np
 import pytest
 
+from lerobot_tcfmp import compat
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P1
 from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
-from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_POSES, INSTRUCTIONS
+from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS
 
 
 def test_lerobot_env_config_and_make_env():
@@ -24,10 +24,11 @@ def test_lerobot_env_config_and_make_env():
     assert cfg.features[ACTION].shape == (18,) and cfg.features["agent_pos"].shape == (36,)
     assert cfg.features_map["pixels/front"] == f"{OBS_IMAGES}.front" and cfg.features_map["agent_pos"] == OBS_STATE
     assert cfg.gym_kwargs["noise"] == "low" and cfg.gym_kwargs["max_episode_steps"] == 300
-    vec = make_env(cfg, n_envs=1)["bimanual_insertion"][0]
+    vec = compat.only_env(make_env(cfg, n_envs=1))
     obs, _ = vec.reset(seed=0)
-    assert obs["agent_pos"].shape == (1, 36) and obs["pixels"]["front"].shape == (1, 96, 96, 3)
-    assert vec.call("task_description") == (P1,)
+    batch = compat.policy_observation(vec, obs)  # what lerobot-eval gives the policy
+    assert batch[OBS_STATE].shape == (1, 36) and batch[f"{OBS_IMAGES}.front"].shape == (1, 3, 96, 96)
+    assert tuple(vec.call("task_description")) == (P1,)
     vec.close()
 
 
@@ -35,17 +36,19 @@ def test_env_config_reaches_the_env_through_lerobot_make_env():
     """`--env.type=pusht_goal --env.goal=lower_right`: lerobot builds our env; the instruction it passes to
     the policy (`task_description`) names the goal, or is the one given."""
     from lerobot.envs import close_envs, make_env
+    from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
     cfg = PushTGoalEnvConfig(goal="lower_right", obs_type="environment_state_agent_pos")
     assert cfg.type == "pusht_goal" and cfg.gym_id == PUSHT_GOAL_ID
     assert set(cfg.features) == {"action", "agent_pos", "environment_state"}
+    assert cfg.gym_kwargs["goal"] == "lower_right"  # the env's goal pose from it: tests/envs/pusht_goal
     envs = make_env(cfg, n_envs=2, use_async_envs=False)
-    vec = envs["pusht_goal"][0]
+    vec = compat.only_env(envs)
     try:
-        assert list(vec.call("task_description")) == [INSTRUCTIONS["lower_right"]] * 2
         obs, info = vec.reset(seed=[100000, 100001])
-        assert obs["environment_state"].shape == (2, 16) and obs["agent_pos"].shape == (2, 2)
-        np.testing.assert_array_equal(info["goal_pose"][0], GOAL_POSES["lower_right"])
+        assert list(vec.call("task_description")) == [INSTRUCTIONS["lower_right"]] * 2
+        batch = compat.policy_observation(vec, obs)
+        assert batch[OBS_ENV_STATE].shape == (2, 16) and batch[OBS_STATE].shape == (2, 2)
         assert vec.call("_max_episode_steps")[0] == 300
     finally:
         close_envs(envs)

@@ -11,7 +11,10 @@ from pathlib import Path
 
 import pytest
 
+from lerobot_tcfmp import compat
 from lerobot_tcfmp.data.insertion_demos import main as generate_main
+
+pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
 
 BIN = Path(sys.executable).parent
 
@@ -44,7 +47,7 @@ def _lerobot_train(tmp_path: Path, data: Path, repo_id: str, *policy_flags: str)
             "--save_freq=2",
             "--log_freq=1",
             "--num_workers=0",
-            "--wandb.enable=false",
+            compat.disable_tracking_flag(),
             f"--output_dir={train_dir}",
         ],
         cwd=tmp_path,
@@ -146,7 +149,7 @@ def test_state_only_train_then_lerobot_eval(tmp_path):
             "--env.obs_type=state",
             "--env.episode_length=20",
             "--eval.n_episodes=2",
-            "--eval.batch_size=2",
+            *compat.eval_batch_flags(has_image=False, n_episodes=2, batch_size=2),
             "--eval.use_async_envs=false",
             f"--output_dir={eval_dir}",
         ],

@@ -21,6 +21,8 @@ from safetensors.torch import load_file
 from lerobot.configs.policies import PreTrainedConfig
 from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 
+pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
+
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
 _spec = importlib.util.spec_from_file_location("make_tiny_checkpoints", FIXTURES / "make_tiny_checkpoints.py")
 fixture = importlib.util.module_from_spec(_spec)

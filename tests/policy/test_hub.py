@@ -27,9 +27,13 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
+from lerobot_tcfmp import compat
+
 sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ for fake_hub
 
 from fake_hub import FakeHub  # noqa: E402
+
+pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
 
 REPO_ID = "tester/tcfmp-tiny"
 TINY = ["--policy.down_dims=[16,32]", "--policy.n_groups=4", "--policy.time_embed_dim=16"]
@@ -92,7 +96,7 @@ def pushed(hub, tmp_path_factory) -> SimpleNamespace:
             "--save_freq=2",
             "--num_workers=0",
             f"--output_dir={out}",
-            "--wandb.enable=false",
+            compat.disable_tracking_flag(),
             *TINY,
         ],
         env,
@@ -140,7 +144,7 @@ def test_lerobot_train_pushes_checkpoint_to_hub(hub, pushed):
 
     # LeRobot's own path was used: policy commit + pre + post processor commits, model card checked.
     commits = [c.message for c in hub.repo(REPO_ID).commits]
-    assert "Upload policy weights, train config and readme" in commits, commits
+    assert compat.hub_model_commit_messages() <= set(commits), commits
     assert len(commits) >= 4, commits  # initial + policy + preprocessor + postprocessor
     assert f"Model pushed to {hub.endpoint}/{REPO_ID}" in pushed.log
     # ModelCard.validate() posts to the hard-coded https://huggingface.co, not to HF_ENDPOINT.

@@ -273,6 +273,7 @@ torch.save({"state_dict": policy.state_dict(), "actions": torch.stack(actions)},
 """
 
 
+@pytest.mark.lerobot_cli
 @pytest.mark.parametrize("use_ema", [False, True])
 def test_round_trip_in_fresh_process(tmp_path, use_ema):
     policy = tiny_policy(fake_text=False, text_embed_dim=384, use_ema=use_ema)

@@ -15,6 +15,7 @@ from pathlib import Path
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
 from lerobot_tcfmp.benchmarking.runs import policy_flags
+from lerobot_tcfmp.compat import pusht_env_config
 
 # The TC-FMP paper's PushT prompts P1..P4, most abstract first (method -> instruction).
 PROMPTS = {
@@ -32,8 +33,6 @@ MODE_CONFIGS = {
 }
 # gym-pusht observation types per benchmark mode (`--env.obs_type` of lerobot-eval).
 OBS_TYPES = {"state": "environment_state_agent_pos", "image": "pixels_agent_pos"}
-# The converted demonstrations hold 96 x 96 frames; LeRobot's PushtEnv config defaults to 384 x 384.
-PUSHT_IMAGE_SIZE = 96
 PUSHT_EPISODE_LENGTH = 300  # LeRobot's PushtEnv default (max steps per episode)
 
 
@@ -70,17 +69,10 @@ def method_flags(
 
 
 def make_pusht_env_config(mode: str, episode_length: int = PUSHT_EPISODE_LENGTH):
-    """LeRobot's `PushtEnv` config for a benchmark mode ("state" or "image")."""
-    from lerobot.envs.configs import PushtEnv
-
+    """LeRobot's gym-pusht env config for a benchmark mode ("state" or "image"), 96 x 96 observations."""
     if mode not in OBS_TYPES:
         raise ValueError(f"mode must be one of {sorted(OBS_TYPES)}, got {mode!r}")
-    return PushtEnv(
-        obs_type=OBS_TYPES[mode],
-        observation_height=PUSHT_IMAGE_SIZE,
-        observation_width=PUSHT_IMAGE_SIZE,
-        episode_length=episode_length,
-    )
+    return pusht_env_config(OBS_TYPES[mode], episode_length=episode_length)
 
 
 def evaluate_checkpoint(

@@ -21,6 +21,7 @@ from datetime import UTC, datetime
 from pathlib import Path
 
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
+from lerobot_tcfmp.compat import disable_tracking_flag
 from lerobot_tcfmp.data.atomic import write_json_atomic
 
 logger = logging.getLogger("bench")
@@ -77,7 +78,7 @@ def budget_flags(budget: dict, seed: int, device: str) -> list[str]:
         f"--seed={seed}",
         f"--log_freq={max(1, steps // 20)}",
         f"--policy.device={device}",
-        "--wandb.enable=false",
+        disable_tracking_flag(),
     ]
 
 

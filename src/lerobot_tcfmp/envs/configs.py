@@ -12,6 +12,7 @@ from lerobot.configs import FeatureType, PolicyFeature
 from lerobot.envs.configs import EnvConfig
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_IMAGES, OBS_STATE
 
+from lerobot_tcfmp.compat import gym_sim_settings
 from lerobot_tcfmp.envs.bimanual_insertion.constants import (
     ACTION_DIM,
     CAMERAS,
@@ -124,6 +125,10 @@ class BimanualInsertionEnvConfig(EnvConfig):
             "max_episode_steps": self.episode_length,
         }
 
+    def sim_settings(self) -> dict:
+        """LeRobot 0.7's env description (0.6.1 never calls it): actions are per-step pose changes."""
+        return gym_sim_settings(self, control_mode="delta", instruction=self.task_description)
+
 
 PUSHT_OBS_TYPE_CHOICES = ("pixels_agent_pos", "environment_state_agent_pos")
 
@@ -206,3 +211,8 @@ class PushTGoalEnvConfig(EnvConfig):
             "visualization_height": self.visualization_height,
             "max_episode_steps": self.episode_length,
         }
+
+    def sim_settings(self) -> dict:
+        """LeRobot 0.7's env description (0.6.1 never calls it): actions are target positions of the agent,
+        as for LeRobot's own `pusht`."""
+        return gym_sim_settings(self, control_mode="position", instruction=self.task_description)

@@ -25,7 +25,6 @@ import torch
 
 from lerobot.common.train_utils import (
     get_step_checkpoint_dir,
-    save_checkpoint,
     should_save_checkpoint,
     update_last_checkpoint,
 )
@@ -37,6 +36,7 @@ from lerobot.policies import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 
+from lerobot_tcfmp.compat import save_checkpoint
 from lerobot_tcfmp.data.atomic import write_json_atomic
 from lerobot_tcfmp.data.in_memory_windows import InMemoryWindows
 from lerobot_tcfmp.processor_safety import check_processor_files
@@ -154,8 +154,6 @@ def train(cfg: TrainPipelineConfig) -> Path:
                 scheduler=scheduler,
                 preprocessor=preprocessor,
                 postprocessor=postprocessor,
-                num_processes=1,
-                batch_size=cfg.batch_size,
             )
             update_last_checkpoint(checkpoint_dir)
             last_dir = checkpoint_dir / "pretrained_model"

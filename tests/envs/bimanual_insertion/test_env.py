@@ -7,6 +7,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 
+from lerobot_tcfmp import compat
 from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
 from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
 from lerobot_tcfmp.envs.bimanual_insertion.noise import NoiseSpec
@@ -129,7 +130,6 @@ def test_environment_state_obs_type_copies_the_state():
     no extra random numbers: the trajectory equals the `state` env's, and LeRobot maps the copy to
     observation.environment_state."""
     from lerobot.envs.factory import make_env, make_env_config
-    from lerobot.envs.utils import preprocess_observation
     from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
     plain = BimanualInsertionEnv(obs_type="state", noise="low")
@@ -144,8 +144,8 @@ def test_environment_state_obs_type_copies_the_state():
     cfg = make_env_config("bimanual_insertion", noise="low", obs_type="environment_state_agent_pos")
     assert cfg.features["environment_state"].shape == (36,) and cfg.features_map["environment_state"] == OBS_ENV_STATE
     assert cfg.gym_kwargs["cameras"] == ()
-    vec = make_env(cfg, n_envs=1)["bimanual_insertion"][0]
-    batch = preprocess_observation(vec.reset(seed=0)[0])
+    vec = compat.only_env(make_env(cfg, n_envs=1))
+    batch = compat.policy_observation(vec, vec.reset(seed=0)[0])
     vec.close()
     assert batch[OBS_STATE].shape == (1, 36) and batch[OBS_ENV_STATE].shape == (1, 36)
     assert batch[OBS_STATE].equal(batch[OBS_ENV_STATE])
