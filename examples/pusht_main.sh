@@ -18,6 +18,8 @@ cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
 if [ -z "${VIRTUAL_ENV:-}" ] && [ -f .venv/bin/activate ]; then . .venv/bin/activate; fi
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
+# LeRobot 0.7 records state-only evaluations as datasets (lerobot_tcfmp/compat.py): one progress bar per episode otherwise.
+export HF_DATASETS_DISABLE_PROGRESS_BARS=1
 
 START_S=$(date +%s)
 MODE=${MODE:-state}

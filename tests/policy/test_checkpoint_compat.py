@@ -32,6 +32,7 @@ _spec.loader.exec_module(fixture)
 # with their defaults.
 ADDED_FIELDS: dict[str, set[str]] = {"tcfmp": {"noise_temperature"}, "sfp": {"freeze_backbone"}}
 POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
+LEROBOT_07_FIELDS = {"dtype", "trust_remote_code"}  # PreTrainedConfig fields new in LeRobot 0.7
 
 
 def _load(policy_type: str):
@@ -62,7 +63,12 @@ def test_old_config_json_decodes_to_the_same_fields(policy_type):
     assert config.type == policy_type
     encoded = json.loads(json.dumps(draccus.encode(config, PreTrainedConfig)))
     added = ADDED_FIELDS[policy_type]
-    assert {k: v for k, v in encoded.items() if k not in added} == saved
+    # LeRobot 0.7 adds fields of its own (`dtype`, `trust_remote_code`) and records where it loaded from.
+    lerobot_added = set(encoded) - set(saved) - added
+    assert lerobot_added <= LEROBOT_07_FIELDS, lerobot_added
+    assert encoded.pop("pretrained_path") in (None, str(fixture.checkpoint_dir(policy_type)))
+    saved.pop("pretrained_path")
+    assert {k: v for k, v in encoded.items() if k not in added | lerobot_added} == saved
     defaults = type(config)()
     assert all(getattr(config, f) == getattr(defaults, f) for f in added)
 
