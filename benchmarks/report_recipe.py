@@ -127,10 +127,11 @@ def sampler_cells(sweeps: list[dict], other_action_steps: bool = False) -> dict[
     cells: dict[tuple, list[dict]] = {}
     for sweep in sweeps:
         saved_ha = sweep["policy_config"]["n_action_steps"]
+        saved_t = sweep["policy_config"].get("noise_temperature", 1.0)
         for e in sweep["entries"].values():
             ha = e.get("n_action_steps", saved_ha)
-            if (ha != saved_ha) != other_action_steps:
-                continue
+            if (ha != saved_ha) != other_action_steps or e.get("noise_temperature", saved_t) != saved_t:
+                continue  # other initial-noise temperatures: temperature_section
             key = (e["solver"], e["velocity_evaluations"], e["guidance_scale"])
             cells.setdefault((*key, ha) if other_action_steps else key, []).append(
                 {**e, "train_seed": sweep["train_seed"]}
@@ -238,6 +239,46 @@ def selection_section(recipe: str, sweeps: list[dict]) -> list[str]:
     for (solver, evaluations, w), es in ranked:
         lines.append(
             f"| {SOLVER_LABELS[solver]} | {evaluations} | {w:g} | "
+            f"{_ms([e['pc_success'] for e in es], 1, mark_single=False)} | "
+            f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |"
+        )
+    return lines + [""]
+
+
+def temperature_section(recipe: str, sweeps: list[dict]) -> list[str]:
+    """Initial-noise temperature (evaluation only): success against the standard deviation of the noise the
+    ODE starts from, per sampler and evaluation-seed range; empty when no sweep varied it."""
+    rows: dict[tuple, list[dict]] = {}
+    for sweep in sweeps:
+        saved_t = sweep["policy_config"].get("noise_temperature", 1.0)
+        for e in sweep["entries"].values():
+            if (
+                "noise_temperature" not in e
+                or e.get("n_action_steps", sweep["policy_config"]["n_action_steps"])
+                != (sweep["policy_config"]["n_action_steps"])
+            ):
+                continue
+            key = (sweep["start_seed"], e["solver"], e["velocity_evaluations"], e["guidance_scale"])
+            rows.setdefault((*key, e["noise_temperature"], e["noise_temperature"] == saved_t), []).append(e)
+    varied = {k[:4] for k in rows if not k[5]}
+    if not varied:
+        return []
+    lines = [
+        f"## Initial-noise temperature (recipe `{recipe}`)",
+        "",
+        "Evaluation only: the ODE starts from noise of standard deviation T instead of 1 "
+        "(`benchmarks/sampler_sweep.py --noise-temperatures`; T = 0 integrates from the origin, a deterministic "
+        "policy). Cells: mean ± std over the training seeds' checkpoints.",
+        "",
+        "| evaluation seeds from | sampler | evaluations | w | T | success % | avg max reward | seeds |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for k in sorted(rows, key=lambda k: (k[0], k[1], k[2], k[3], -k[4])):
+        if k[:4] not in varied:
+            continue
+        es = rows[k]
+        lines.append(
+            f"| {k[0]} | {SOLVER_LABELS[k[1]]} | {k[2]} | {k[3]:g} | {k[4]:g}{' (saved)' if k[5] else ''} | "
             f"{_ms([e['pc_success'] for e in es], 1, mark_single=False)} | "
             f"{_ms([e['avg_max_reward'] for e in es], 3, mark_single=False)} | {len(es)} |"
         )
@@ -416,6 +457,8 @@ def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None =
         lines += sampler_section(recipe, sweeps, recipe_dir / f"sampler_{recipe}.png", md_dir)
     for recipe, sweeps in _load_recipes(recipe_dir / "sampler_select").items():
         lines += selection_section(recipe, sweeps)
+    for recipe, sweeps in _load_recipes(recipe_dir / "temperature").items():
+        lines += temperature_section(recipe, sweeps)
     curves = [r for runs in by_recipe.values() for r in runs]
     lines += learning_curve_section(curves, recipe_dir / "learning_curve.png", md_dir)
     lines += heldout_section(_load_dir(recipe_dir / "heldout"))

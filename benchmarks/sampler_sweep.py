@@ -1,9 +1,10 @@
 """Sampler sweep: one TC-FMP checkpoint rolled out in PushT with each ODE solver at each cost.
 
 Evaluation only: the same weights, the saved config with `solver`, `num_inference_steps` and
-`guidance_scale` replaced. The cost axis is velocity evaluations per chunk (network passes without
-CFG; with batched CFG each evaluation is one pass of batch 2B, with two-pass CFG two passes). Step
-counts per solver: `DEFAULT_STEPS` (costs 1 to 40), or `--steps` for every solver.
+`guidance_scale` replaced (with `--noise-temperatures`, also the standard deviation of the initial
+noise). The cost axis is velocity evaluations per chunk (network passes without CFG; with batched CFG
+each evaluation is one pass of batch 2B, with two-pass CFG two passes). Step counts per solver:
+`DEFAULT_STEPS` (costs 1 to 40), or `--steps` for every solver.
 
 One result file per checkpoint, rewritten atomically after every sampler, and resumable: an entry
 already in the file is skipped.
@@ -45,13 +46,35 @@ DEFAULT_STEPS = {
 SCHEMA_VERSION = 1
 
 
-def entry_key(solver: str, steps: int, guidance_scale: float, n_action_steps: int | None = None) -> str:
-    return f"{solver}-{steps}-w{guidance_scale:g}" + (f"-ha{n_action_steps}" if n_action_steps else "")
+def entry_key(
+    solver: str,
+    steps: int,
+    guidance_scale: float,
+    n_action_steps: int | None = None,
+    noise_temperature: float | None = None,
+) -> str:
+    return (
+        f"{solver}-{steps}-w{guidance_scale:g}"
+        + (f"-ha{n_action_steps}" if n_action_steps else "")
+        + (f"-t{noise_temperature:g}" if noise_temperature is not None else "")
+    )
 
 
-def plan(solvers: list[str], steps: list[int] | None, guidance_scales: list[float]) -> list[tuple[str, int, float]]:
-    """(solver, steps, w) to evaluate: `steps` for every solver, or each solver's DEFAULT_STEPS."""
-    return [(solver, n, w) for w in guidance_scales for solver in solvers for n in (steps or DEFAULT_STEPS[solver])]
+def plan(
+    solvers: list[str],
+    steps: list[int] | None,
+    guidance_scales: list[float],
+    temperatures: list[float | None] = (None,),
+) -> list[tuple[str, int, float, float | None]]:
+    """(solver, steps, w, initial-noise temperature or None = the saved one) to evaluate: `steps` for every
+    solver, or each solver's DEFAULT_STEPS."""
+    return [
+        (solver, n, w, t)
+        for t in temperatures
+        for w in guidance_scales
+        for solver in solvers
+        for n in (steps or DEFAULT_STEPS[solver])
+    ]
 
 
 def run(args: argparse.Namespace) -> dict:
@@ -81,9 +104,9 @@ def run(args: argparse.Namespace) -> dict:
             "command": ["python", "benchmarks/sampler_sweep.py", *args.argv],
             "entries": {},
         }
-    todo = plan(args.solvers, args.steps, args.guidance)
-    for i, (solver, steps, w) in enumerate(todo):
-        key = entry_key(solver, steps, w, args.n_action_steps)
+    todo = plan(args.solvers, args.steps, args.guidance, args.noise_temperatures or [None])
+    for i, (solver, steps, w, temperature) in enumerate(todo):
+        key = entry_key(solver, steps, w, args.n_action_steps, temperature)
         if key in result["entries"]:
             logger.info("[%d/%d] %s: done already", i + 1, len(todo), key)
             continue
@@ -99,6 +122,7 @@ def run(args: argparse.Namespace) -> dict:
                 "num_inference_steps": steps,
                 "guidance_scale": w,
                 **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {}),
+                **({"noise_temperature": temperature} if temperature is not None else {}),
             },
         )
         evaluations = num_evaluations(solver, steps)
@@ -111,6 +135,7 @@ def run(args: argparse.Namespace) -> dict:
             network_calls=evaluations * (2 if guided and not saved.get("batched_cfg", True) else 1),
             cfg_batch_factor=2 if guided else 1,
             n_action_steps=args.n_action_steps or saved["n_action_steps"],
+            noise_temperature=temperature if temperature is not None else saved.get("noise_temperature", 1.0),
         )
         result["entries"][key] = numbers
         write_json_atomic(args.out, result)
@@ -146,6 +171,14 @@ def main(argv: list[str] | None = None) -> int:
         type=int,
         default=None,
         help="H_a executed per chunk (default: the saved config's); an evaluation-only change",
+    )
+    p.add_argument(
+        "--noise-temperatures",
+        nargs="+",
+        type=float,
+        default=None,
+        help="standard deviations of the initial noise (default: the saved config's; 0 = integrate from the "
+        "origin, a deterministic policy); an evaluation-only change",
     )
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument("--eval-batch-size", type=int, default=50)

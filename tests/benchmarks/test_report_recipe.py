@@ -1,0 +1,45 @@
+"""The PushT recipe report's sampler tables: entries evaluated at another initial-noise temperature go to
+their own table and never into the sampler cells of the saved temperature."""
+
+import sys
+
+from benchmark_helpers import BENCH
+
+
+def _sweep(seed: int, start: int, entries: dict[str, tuple[float | None, float]]) -> dict:
+    def entry(temperature, success):
+        e = {
+            "solver": "euler",
+            "steps": 10,
+            "guidance_scale": 5.0,
+            "velocity_evaluations": 10,
+            "pc_success": success,
+            "avg_max_reward": success / 100,
+        }
+        return e if temperature is None else {**e, "noise_temperature": temperature}
+
+    return {
+        "train_seed": seed,
+        "start_seed": start,
+        "episodes": 100,
+        "policy_config": {"n_action_steps": 8, "noise_temperature": 1.0},
+        "entries": {k: entry(t, s) for k, (t, s) in entries.items()},
+    }
+
+
+def test_temperature_entries_have_their_own_table():
+    sys.path.insert(0, str(BENCH))
+    import report_recipe
+
+    sweeps = [
+        _sweep(0, 200000, {"euler-10-w5-t1": (1.0, 60.0), "euler-10-w5-t0": (0.0, 80.0)}),
+        _sweep(1, 200000, {"euler-10-w5-t1": (1.0, 70.0), "euler-10-w5-t0": (0.0, 90.0)}),
+    ]
+    cells = report_recipe.sampler_cells(sweeps)
+    assert [e["pc_success"] for e in cells[("euler", 10, 5.0)]] == [60.0, 70.0]  # the saved T = 1 only
+    rows = [line for line in report_recipe.temperature_section("drop0", sweeps) if line.startswith("| 200000")]
+    assert rows == [
+        "| 200000 | Euler | 10 | 5 | 1 (saved) | 65.0 ± 7.1 | 0.650 ± 0.071 | 2 |",
+        "| 200000 | Euler | 10 | 5 | 0 | 85.0 ± 7.1 | 0.850 ± 0.071 | 2 |",
+    ]
+    assert report_recipe.temperature_section("drop0", [_sweep(0, 100000, {"euler-10-w5": (None, 50.0)})]) == []
