@@ -70,7 +70,8 @@ fi
 # EVAL_ONLY: the config's current sampler (evaluation-only settings) replaces the one saved with the run.
 SAMPLER=""
 [ -n "${EVAL_ONLY:-}" ] && SAMPLER=$(python -c 'import json, sys; p = json.load(open(sys.argv[1]))["policy"]
-print(" ".join(f"--policy.{k}={p[k]}" for k in ("solver", "num_inference_steps", "guidance_scale", "n_action_steps")))' "$CONFIG")
+keys = ("solver", "num_inference_steps", "guidance_scale", "n_action_steps", "noise_temperature")
+print(" ".join(f"--policy.{k}={p[k]}" for k in keys if k in p))' "$CONFIG")
 # The installed LeRobot's flags for gym-pusht (lerobot_tcfmp/compat.py: 0.6.1 and 0.7 differ), 10 envs at a time.
 EVAL_FLAGS=$(python -m lerobot_tcfmp.compat --eval-flags "$OBS_TYPE" "$EPISODES" 10)
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht $EVAL_FLAGS \
