@@ -4,8 +4,8 @@
 
 Sections, in order: the PushT recipe (`report_recipe.py`), the PushT comparison of Table I with its
 return-by-prompt plot (`report_comparison.py`; how runs and seeds are summarised is written there), the
-insertion comparison of Table II (`report_insertion.py`), the inference latency (`<results>/latency.json`,
-`report_latency.py`) and `<results>/insertion_expert.md`, embedded.
+insertion comparison of Table II (`report_insertion.py`), the two-goal PushT (`two_goal.py`), the inference
+latency (`<results>/latency.json`, `report_latency.py`) and `<results>/insertion_expert.md`, embedded.
 """
 
 from __future__ import annotations
@@ -33,6 +33,29 @@ def embedded_markdown(path: Path, title: str) -> list[str]:
     return [f"## {title}", "", f"(embedded from `{path.as_posix()}`)", "", *text, ""]
 
 
+def two_goal_section(results_dir: Path) -> list[str]:
+    """The two-goal PushT table (`two_goal.py`'s result files), if any run is complete."""
+    from two_goal import DEFAULT_EPISODES, report_markdown
+
+    table = report_markdown(results_dir)
+    if len(table.splitlines()) <= 2:
+        return []
+    return [
+        "# Two-goal PushT: the instruction is the only goal signal",
+        "",
+        "State mode: 206 human episodes with the goal in the centre and 151 with it at the lower right, each "
+        "episode's task naming its goal; the state holds no goal, so only the text can say where to push. "
+        f"Each cell: the last checkpoint, {DEFAULT_EPISODES} episodes in `lerobot_tcfmp/PushTGoal-v0` with that "
+        "goal (seeds 100000...), mean ± std over training seeds. Instruction kinds: `matching` names the env's "
+        "goal, `swapped` the other goal, `paraphrase<i>` the env's goal in words never seen in training, "
+        "`empty` the null condition. 'Reached other goal': episodes whose block covered the other goal (> 0.95) "
+        "at some step. `python benchmarks/two_goal.py --method tcfmp --seed S`.",
+        "",
+        table,
+        "",
+    ]
+
+
 def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot: Path | None = None) -> str:
     runs = load_results(results_dir, include_quick)
     plot = plot or results_dir / "return_by_prompt.png"
@@ -54,6 +77,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     lines += recipe_sections(results_dir, out)
     lines += comparison_sections(runs, results_arg, plot, out)
     lines += insertion_sections(results_dir, out, include_quick)
+    lines += two_goal_section(results_dir)
     latency = results_dir / "latency.json"
     if latency.is_file():
         lines += latency_table(latency)
