@@ -77,13 +77,13 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     lines += recipe_sections(results_dir, out)
     lines += comparison_sections(runs, results_arg, plot, out)
     lines += insertion_sections(results_dir, out, include_quick)
-    lines += two_goal_section(results_dir)
     latency = results_dir / "latency.json"
     if latency.is_file():
         lines += latency_table(latency)
     expert = results_dir / "insertion_expert.md"
     if expert.is_file():
         lines += embedded_markdown(expert, "Bimanual insertion: scripted expert")
+    lines += two_goal_section(results_dir)
     text = "\n".join(lines).rstrip() + "\n"
     write_text_atomic(out, text)
     logger.info("Wrote %s (%d result files) and %s", out, len(runs), plot)
