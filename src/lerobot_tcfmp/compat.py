@@ -18,8 +18,8 @@ a patch release on either line needs no edit here. The differences (docs/lerobot
   off; recording then needs all episodes in one batch (`eval_batch_flags`).
 - Hub push: 0.6.1 uploads the policy in one commit, 0.7 in several (`hub_model_commit_messages`).
 
-`python -m lerobot_tcfmp.compat --eval-flags OBS_TYPE N_EPISODES` prints the lerobot-eval flags for gym-pusht
-(shell scripts use it); `--train-flags` the lerobot-train ones; `--version` the installed release.
+`python -m lerobot_tcfmp.compat --eval-flags OBS_TYPE N_EPISODES BATCH_SIZE` prints the lerobot-eval flags for
+gym-pusht (shell scripts use it); `--train-flags` the lerobot-train ones; `--version` the installed release.
 """
 
 from __future__ import annotations
