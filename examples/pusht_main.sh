@@ -73,7 +73,9 @@ SAMPLER=""
 keys = ("solver", "num_inference_steps", "guidance_scale", "n_action_steps", "noise_temperature")
 print(" ".join(f"--policy.{k}={p[k]}" for k in keys if k in p))' "$CONFIG")
 # The installed LeRobot's flags for gym-pusht (lerobot_tcfmp/compat.py: 0.6.1 and 0.7 differ), 10 envs at a time.
-EVAL_FLAGS=$(python -m lerobot_tcfmp.compat --eval-flags "$OBS_TYPE" "$EPISODES" 10)
+# (`python -c`, not `-m`: the package imports compat first, and runpy would warn about it.)
+EVAL_FLAGS=$(python -c 'import sys; from lerobot_tcfmp.compat import main; main(sys.argv[1:])' \
+  --eval-flags "$OBS_TYPE" "$EPISODES" 10)
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht $EVAL_FLAGS \
   --eval.n_episodes="$EPISODES" --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
 
