@@ -17,6 +17,8 @@ declare -A FLAGS=(
   [ema]="--policy.use_ema=true --policy.ema_decay=0.999"
   [lr3e-4]="--policy.optimizer_lr=3e-4"
   [b128]="--batch_size=128 --steps=10000 --policy.optimizer_lr=1.4e-3"  # same samples, lr x sqrt(2)
+  [w64_b128]="--policy.down_dims=[64,128,256] --batch_size=128 --steps=10000 --save_freq=2500 --policy.optimizer_lr=1.4e-3"  # 708 samples/s: ~30 min
+  [b128_20k]="--batch_size=128 --policy.optimizer_lr=1.4e-3"           # twice the samples, lr x sqrt(2): ~28 min
   [w64_12k]="--policy.down_dims=[64,128,256] --steps=12000"             # matched wall time (525 vs 900 samples/s)
   [steps10k]="--steps=10000"
   [steps30k]="--steps=30000 --policy.drop_n_last_frames=7"             # run from the w32_20k default
@@ -24,7 +26,7 @@ declare -A FLAGS=(
   [demos90]="--dataset.episodes=[$(seq -s, 0 89)]"                       # the Diffusion Policy paper's 90
   [heldout10]="--dataset.eval_split=0.1 --eval_steps=1000"              # diagnostic: last 10 % of episodes held out
 )
-RECIPES=${RECIPES:-"drop0 w32_20k ema lr3e-4 b128 w64_12k steps10k steps30k h32_a16 demos90 heldout10"}
+RECIPES=${RECIPES:-"drop0 w32_20k ema lr3e-4 b128 b128_20k w64_b128 w64_12k steps10k steps30k h32_a16 demos90 heldout10"}
 SEEDS=${SEEDS:-"0 1 2"}
 OUT=${OUT:-benchmarks/results/recipe}
 PYTHON=${PYTHON:-python}
