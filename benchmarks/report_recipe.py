@@ -7,6 +7,8 @@ Reads `<results>/recipe/`:
   choice on evaluation seeds disjoint from the reported ones;
 - `sampler/<recipe>/seed<S>.json` (benchmarks/sampler_sweep.py): success against velocity evaluations
   per solver, on that recipe's checkpoints;
+- `time_to_success/<recipe>/seed<S>[_<label>].json` (benchmarks/time_to_success.py): steps to success with
+  a longer episode limit, and the agent's motion against the demonstrations';
 - `heldout/*.json` (tcfmp-train's `loss_curve.json` with `--dataset.eval_split`): train vs held-out loss;
 - `<results>/pusht_data_check.json` (benchmarks/pusht_data_check.py).
 
@@ -395,6 +397,76 @@ def heldout_section(curves: list[dict]) -> list[str]:
     return lines
 
 
+def _milestone_steps(run: dict) -> str:
+    """Median first step at reward 0.5, at 0.9 and at success (over the episodes that got there)."""
+    steps = [run["reward_milestones"][m]["step_median"] for m in ("0.5", "0.9")] + [run["success_step_median"]]
+    return " / ".join("-" if s is None else f"{s:.0f}" for s in steps)
+
+
+def time_to_success_section(runs: list[dict]) -> list[str]:
+    """Success within 200 / 300 / ... steps of the main job's checkpoints, and motion against the demos."""
+    if not runs:
+        return []
+    limits = sorted({int(k) for r in runs for k in r["pc_success_within"]})
+    lines = [
+        "## Why episodes fail: time to success",
+        "",
+        "The main job's last checkpoints rolled out with a longer episode limit "
+        f"({', '.join(sorted({str(r['episode_length']) for r in runs}))} steps instead of gym-pusht's "
+        f"{runs[0]['standard_episode_length']}; `benchmarks/time_to_success.py`), saved sampler unless a label "
+        "says otherwise, episodes seeded from "
+        f"{runs[0]['start_seed']}: the share of episodes whose block covers the goal (> 95 %) within L steps, the "
+        "median step at which the reward (coverage / 0.95) first reaches 0.5, 0.9 and success, the mean "
+        "distance from the agent to its commanded target (lead, px) "
+        "and the agent's mean speed (px per step). The within-300 column is the standard success rate, measured "
+        "again (another draw of the sampler's noise than the main job's lerobot-eval).",
+        "",
+        "| recipe | training seed | "
+        + " | ".join(f"success % within {lim}" for lim in limits)
+        + " | median steps to reward 0.5 / 0.9 / success | lead px | speed px/step |",
+        "|---|---|" + "---|" * (len(limits) + 3),
+    ]
+    by_recipe: dict[str, list[dict]] = {}
+    for r in sorted(runs, key=lambda r: (r["recipe"], r.get("label", ""), r["seed"])):
+        name = r["recipe"] + (f" ({r['label']})" if r.get("label") else "")
+        by_recipe.setdefault(name, []).append(r)
+        within = [f"{r['pc_success_within'].get(str(lim), float('nan')):.0f}" for lim in limits]
+        lines.append(
+            f"| {name} | {r['seed']} | " + " | ".join(within) + f" | {_milestone_steps(r)} | "
+            f"{r['lead_mean']:.1f} | {r['speed_mean']:.2f} |"
+        )
+    for name, rs in by_recipe.items():
+        if len(rs) > 1:
+            within = [_ms([r["pc_success_within"][str(lim)] for r in rs], 0) for lim in limits]
+            med = (
+                " / ".join(
+                    _ms([r["reward_milestones"][m]["step_median"] for r in rs], 0, mark_single=False)
+                    for m in ("0.5", "0.9")
+                )
+                + " / "
+                + _ms([r["success_step_median"] for r in rs], 0)
+            )
+            lines.append(
+                f"| **{name}**, mean ± std | {len(rs)} seeds | " + " | ".join(within) + f" | {med} | "
+                f"{_ms([r['lead_mean'] for r in rs])} | {_ms([r['speed_mean'] for r in rs], 2)} |"
+            )
+    d = runs[0]["demos"]
+    text = (
+        f"The {d['episodes']} demonstrations: median length {d['length_median']:.0f} steps (90th percentile "
+        f"{d['length_p90']:.0f}, longest {d['length_max']}), lead {d['lead_mean']:.1f} px, speed "
+        f"{d['speed_mean']:.2f} px/step"
+    )
+    if "reward_milestones" in d:
+        m = d["reward_milestones"]
+        text += (
+            "; their own frames (the env put into each stored state) reach reward 0.5 / 0.9 / success at median "
+            + " / ".join(f"{m[k]['step_median']:.0f}" for k in ("0.5", "0.9", "success"))
+            + f" ({m['success']['pc_reached']:.0f} % of them reach the success coverage)"
+        )
+    lines += ["", text + ".", ""]
+    return lines
+
+
 def data_check_section(path: Path) -> list[str]:
     lines = ["## Do evaluation observations match the training data?", ""]
     if not path.is_file():
@@ -462,6 +534,8 @@ def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None =
     curves = [r for runs in by_recipe.values() for r in runs]
     lines += learning_curve_section(curves, recipe_dir / "learning_curve.png", md_dir)
     lines += heldout_section(_load_dir(recipe_dir / "heldout"))
+    timing = [r for runs in _load_recipes(recipe_dir / "time_to_success").values() for r in runs]
+    lines += time_to_success_section(timing)
     lines += data_check_section(results_dir / "pusht_data_check.json")
     return lines
 

@@ -43,10 +43,13 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
-import gymnasium as gym  # noqa: E402
 import numpy as np  # noqa: E402
 
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
+from lerobot_tcfmp.benchmarking.episode_recorder import (  # noqa: E402
+    SeededEpisodeRecorder,
+    make_recording_vector_env,
+)
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
 from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
     MODE_CONFIGS,
@@ -87,48 +90,22 @@ QUICK = {
 }
 
 
-class GoalCoverageRecorder(gym.Wrapper):
-    """Records, per evaluation episode (keyed by its reset seed), the block's coverage of every named goal.
+class GoalCoverageRecorder(SeededEpisodeRecorder):
+    """Records, per evaluation episode (keyed by its reset seed), the block's coverage of every named goal."""
 
-    LeRobot's rollout resets the vector env with explicit seeds and then keeps stepping finished sub-envs
-    (autoreset, seedless) until all are done: only the steps from a seeded reset to the first
-    termination/truncation belong to the episode, the rest is ignored, as LeRobot's own metrics ignore it.
-    """
+    def start_episode(self, rec: dict, obs, info: dict) -> None:
+        rec["max_coverage"] = dict.fromkeys(GOAL_NAMES, 0.0)
+        self._record(rec, info, after_step=False)  # success counts from the first step on, as in LeRobot
 
-    def __init__(self, env: gym.Env):
-        super().__init__(env)
-        self.episodes: dict[int, dict] = {}
-        self._current: dict | None = None
+    def record_step(self, rec: dict, action, obs, reward: float, info: dict) -> None:
+        self._record(rec, info, after_step=True)
 
-    def reset(self, *, seed=None, options=None):
-        obs, info = self.env.reset(seed=seed, options=options)
-        self._current = None
-        if seed is not None:
-            self._current = {
-                "seed": int(seed),
-                "steps": 0,
-                "done": False,
-                "max_coverage": dict.fromkeys(GOAL_NAMES, 0.0),
-            }
-            self.episodes[int(seed)] = self._current
-            self._record(info, after_step=False)  # success counts from the first step on, as in LeRobot
-        return obs, info
-
-    def step(self, action):
-        out = self.env.step(action)
-        rec = self._current
-        if rec is not None and not rec["done"]:
-            rec["steps"] += 1
-            self._record(out[4], after_step=True)
-            rec["done"] = bool(out[2] or out[3])
-        return out
-
-    def _record(self, info: dict, *, after_step: bool) -> None:
+    @staticmethod
+    def _record(rec: dict, info: dict, *, after_step: bool) -> None:
         from lerobot_tcfmp.envs.pusht_goal.env import block_coverage
 
         pose = [float(x) for x in info["block_pose"]]  # (3,) block x, y, angle
         coverage = {g: block_coverage(pose, GOAL_POSES[g]) for g in GOAL_NAMES}
-        rec = self._current
         rec["final_block_pose"] = pose
         rec["final_coverage"] = coverage
         if after_step:
@@ -136,18 +113,8 @@ class GoalCoverageRecorder(gym.Wrapper):
 
 
 def make_recording_envs(env_cfg, n_envs: int, *, recorders: list[GoalCoverageRecorder]) -> dict:
-    """`env_cfg.create_envs` (a SyncVectorEnv, same-step autoreset) of envs wrapped in `GoalCoverageRecorder`."""
-    from gymnasium.vector import AutoresetMode
-
-    def make_one():
-        env = GoalCoverageRecorder(
-            gym.make(env_cfg.gym_id, disable_env_checker=env_cfg.disable_env_checker, **env_cfg.gym_kwargs)
-        )
-        recorders.append(env)
-        return env
-
-    vec = gym.vector.SyncVectorEnv([make_one] * n_envs, autoreset_mode=AutoresetMode.SAME_STEP)
-    return {env_cfg.type: {0: vec}}
+    """`make_env`'s vector env (same-step autoreset) of envs wrapped in `GoalCoverageRecorder`."""
+    return make_recording_vector_env(env_cfg, n_envs, wrap=GoalCoverageRecorder, recorders=recorders)
 
 
 def eval_cells(method: str, guidance: list[float], n_paraphrases: int | None = None) -> list[dict]:

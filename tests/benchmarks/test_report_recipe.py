@@ -43,3 +43,46 @@ def test_temperature_entries_have_their_own_table():
         "| 200000 | Euler | 10 | 5 | 0 | 85.0 ± 7.1 | 0.850 ± 0.071 | 2 |",
     ]
     assert report_recipe.temperature_section("drop0", [_sweep(0, 100000, {"euler-10-w5": (None, 50.0)})]) == []
+
+
+def test_time_to_success_table_has_a_row_per_seed_and_the_mean():
+    sys.path.insert(0, str(BENCH))
+    from report_recipe import time_to_success_section
+
+    def run(seed, within300, median):
+        return {
+            "recipe": "drop0",
+            "seed": seed,
+            "label": "",
+            "episode_length": 1000,
+            "standard_episode_length": 300,
+            "start_seed": 100000,
+            "pc_success_within": {"300": within300, "1000": 100.0},
+            "success_step_median": median,
+            "reward_milestones": {"0.5": {"step_median": 50}, "0.9": {"step_median": median - 60}},
+            "lead_mean": 20.0,
+            "speed_mean": 8.0,
+            "demos": {
+                "episodes": 206,
+                "length_median": 122,
+                "length_p90": 168,
+                "length_max": 246,
+                "lead_mean": 23.3,
+                "speed_mean": 9.46,
+                "reward_milestones": {
+                    "0.5": {"step_median": 30},
+                    "0.9": {"step_median": 90},
+                    "success": {"step_median": 120, "pc_reached": 97.0},
+                },
+            },
+        }
+
+    lines = time_to_success_section([run(0, 80.0, 200), run(1, 70.0, 220)])
+    text = "\n".join(lines)
+    assert "| drop0 | 0 | 80 | 100 | 50 / 140 / 200 | 20.0 | 8.00 |" in text
+    assert "| **drop0**, mean ± std | 2 seeds | 75 ± 7 | 100 ± 0 | 50 ± 0 / 150 ± 14 / 210 ± 14 |" in text
+    assert (
+        "median length 122 steps" in text
+        and "success at median 30 / 90 / 120 (97 % of them" in text
+        and time_to_success_section([]) == []
+    )
