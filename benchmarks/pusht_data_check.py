@@ -1,4 +1,4 @@
-"""Do the evaluation observations match the training ones? Three checks of the PushT state data.
+"""Do the evaluation observations match the training ones? Four checks of the PushT state data.
 
 1. Converter vs env: every frame of the converted dataset (`observation.state`,
    `observation.environment_state`) against gym-pusht's own observation with the env put into the
@@ -12,6 +12,9 @@
    benchmarks roll out) after LeRobot's MIN_MAX normalisation with the dataset's stats: the share of
    values outside [-1, 1], and each evaluation start's distance to the nearest demonstration start
    beside the demonstrations' own leave-one-out nearest-neighbour distance.
+4. How close the demonstrations get to the goal: gym-pusht's coverage of the goal at every stored frame,
+   per episode its largest value, against the success rule (coverage > 0.95) the evaluation applies; and
+   the coverage one step past the data (the last stored action applied to the last stored state).
 
     python benchmarks/pusht_data_check.py --dataset outputs/bench_data/state \
         --out benchmarks/results/pusht_data_check.json
@@ -109,6 +112,57 @@ def action_pairing(source, env, episodes: int, shifts=(-2, -1, 0, 1, 2)) -> dict
     return {"episodes": episodes, "transitions": len(hold["agent"]), "by_shift": summary, "best_shift": best}
 
 
+def demo_coverages(source, env, max_episodes: int | None = None) -> list[np.ndarray]:
+    """Per demonstration episode, gym-pusht's coverage of the goal at every stored frame (the env put into
+    each stored state with `set_env_to_state`, whose placement check 2's block errors confirm)."""
+    from lerobot_tcfmp.data.pusht_keypoints import set_env_to_state
+
+    pusht = env.unwrapped
+    n = source.num_episodes if max_episodes is None else min(max_episodes, source.num_episodes)
+    out = []
+    for ep in range(n):
+        start, end = source.episode_bounds(ep)
+        cov = []
+        for t in range(start, end):
+            set_env_to_state(env, source.state[t])
+            cov.append(pusht._get_coverage())
+        out.append(np.asarray(cov))
+    return out
+
+
+def demo_goal_coverage(source, env) -> dict:
+    """How close the demonstrations themselves get to gym-pusht's success rule (coverage > threshold)."""
+    from lerobot_tcfmp.data.pusht_keypoints import set_env_to_state
+
+    coverages = demo_coverages(source, env)
+    best, last = np.array([c.max() for c in coverages]), np.array([c[-1] for c in coverages])
+    pusht = env.unwrapped
+    threshold = float(pusht.success_threshold)
+    # One step past the data: the last stored action applied to the last stored state, the velocities
+    # set to their finite differences as in check 2 (the data holds none).
+    after = []
+    for ep in range(source.num_episodes):
+        t = source.episode_bounds(ep)[1] - 1
+        set_env_to_state(env, source.state[t])
+        pusht.agent.velocity = tuple(map(float, (source.state[t, :2] - source.state[t - 1, :2]) / CONTROL_DT))
+        pusht.block.velocity = tuple(map(float, (source.state[t, 2:4] - source.state[t - 1, 2:4]) / CONTROL_DT))
+        pusht.block.angular_velocity = float(source.state[t, 4] - source.state[t - 1, 4]) / CONTROL_DT
+        env.step(source.action[t])
+        after.append(pusht._get_coverage())
+    after = np.array(after)
+    q = (0.0, 0.1, 0.5, 0.9, 1.0)
+    return {
+        "episodes": len(best),
+        "success_threshold": threshold,
+        "max_coverage_quantiles": dict(zip(map(str, q), np.quantile(best, q).round(4).tolist(), strict=True)),
+        "last_frame_coverage_median": float(np.median(last)),
+        "share_reaching_threshold": float((best > threshold).mean()),
+        "share_above_0.9": float((best > 0.9).mean()),
+        "after_last_action_coverage_median": float(np.median(after)),
+        "after_last_action_share_reaching_threshold": float((after > threshold).mean()),
+    }
+
+
 def start_coverage(data: dict, env, n_seeds: int, start_seed: int) -> dict:
     stats = data["stats"]
     first = data["frame_index"] == 0
@@ -184,6 +238,7 @@ def main(argv=None) -> int:
         "converter_vs_env": converter_vs_env(data, source, env, args.max_frames),
         "action_pairing": action_pairing(source, env, args.pairing_episodes),
         "start_coverage": start_coverage(data, env, args.eval_seeds, 100_000),
+        "demo_goal_coverage": demo_goal_coverage(source, env),
         "wall_s": None,
     }
     env.close()

@@ -459,9 +459,10 @@ def time_to_success_section(runs: list[dict]) -> list[str]:
     if "reward_milestones" in d:
         m = d["reward_milestones"]
         text += (
-            "; their own frames (the env put into each stored state) reach reward 0.5 / 0.9 / success at median "
-            + " / ".join(f"{m[k]['step_median']:.0f}" for k in ("0.5", "0.9", "success"))
-            + f" ({m['success']['pc_reached']:.0f} % of them reach the success coverage)"
+            "; their own stored states (the env put into each) reach reward 0.5 / 0.9 in "
+            f"{m['0.5']['pc_reached']:.0f} / {m['0.9']['pc_reached']:.0f} % of the episodes, at median frame "
+            + " / ".join("-" if m[k]["step_median"] is None else f"{m[k]['step_median']:.0f}" for k in ("0.5", "0.9"))
+            + f", and the success coverage in {m['success']['pc_reached']:.0f} %"
         )
     lines += ["", text + ".", ""]
     return lines
@@ -495,9 +496,21 @@ def data_check_section(path: Path) -> list[str]:
         f"{sc['nn_dist_demo_start_to_other_demo_start']['median']:.2f} (p90 "
         f"{sc['nn_dist_demo_start_to_other_demo_start']['p90']:.2f}) between the demonstrations' own starts: the "
         "evaluation starts are as well covered as the demonstrations cover each other.",
-        "",
     ]
-    return lines
+    if "demo_goal_coverage" in d:
+        g = d["demo_goal_coverage"]
+        q = g["max_coverage_quantiles"]
+        lines.append(
+            f"- How close the {g['episodes']} demonstrations get to the goal (gym-pusht's coverage at every stored "
+            f"state): the largest coverage per episode has median {q['0.5']:.3f} (10th-90th percentile "
+            f"{q['0.1']:.3f}-{q['0.9']:.3f}, best {q['1.0']:.3f}); {100 * g['share_reaching_threshold']:.0f} % of "
+            f"them reach the success rule's {g['success_threshold']:.2f}, {100 * g['share_above_0.9']:.0f} % exceed "
+            "0.90. One step past the data (the last stored action applied to the last stored state) the median "
+            f"coverage is {g['after_last_action_coverage_median']:.3f} and "
+            f"{100 * g['after_last_action_share_reaching_threshold']:.0f} % reach the rule. The demonstrations "
+            "stop short of gym-pusht's success: a policy must go past what it was shown to succeed."
+        )
+    return lines + [""]
 
 
 def _load_recipes(path: Path) -> dict[str, list[dict]]:

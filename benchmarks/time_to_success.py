@@ -92,37 +92,29 @@ def demo_motion(data_root: Path) -> dict:
 
 def demo_reward_milestones(zarr: Path | None = None, max_episodes: int | None = None) -> dict:
     """The demonstrations' own first frame at reward 0.5, 0.9 and success (gym-pusht's coverage of the
-    goal, computed by putting the env into each stored state): medians over the episodes that got there."""
+    goal at each stored state, `pusht_data_check.demo_coverages`): medians over the episodes that got there."""
     import gym_pusht  # noqa: F401  (registers the env)
     import gymnasium as gym
+    from pusht_data_check import demo_coverages
 
-    from lerobot_tcfmp.data.pusht_keypoints import set_env_to_state
     from lerobot_tcfmp.data.pusht_source import PushTZarr
 
-    source = PushTZarr(zarr)
     env = gym.make("gym_pusht/PushT-v0", obs_type="environment_state_agent_pos")
     env.reset(seed=0)
-    pusht = env.unwrapped
-    firsts = {**{str(m): [] for m in MILESTONES}, "success": []}
-    n = source.num_episodes if max_episodes is None else min(max_episodes, source.num_episodes)
-    for ep in range(n):
-        start, end = source.episode_bounds(ep)
-        seen = set()
-        for t in range(start, end):
-            set_env_to_state(env, source.state[t])
-            coverage = pusht._get_coverage()
-            reward = min(coverage / pusht.success_threshold, 1.0)
-            for key, hit in [(str(m), reward >= m) for m in MILESTONES] + [
-                ("success", coverage > pusht.success_threshold)
-            ]:
-                if hit and key not in seen:
-                    seen.add(key)
-                    firsts[key].append(t - start)
+    threshold = env.unwrapped.success_threshold
+    coverages = demo_coverages(PushTZarr(zarr), env, max_episodes)
     env.close()
-    return {
-        key: {"pc_reached": 100.0 * len(v) / n, "step_median": statistics.median(v) if v else None}
-        for key, v in firsts.items()
-    }
+    # gym-pusht's reward is clip(coverage / threshold, 0, 1)
+    hits = {str(m): [np.minimum(c / threshold, 1.0) >= m for c in coverages] for m in MILESTONES}
+    hits["success"] = [c > threshold for c in coverages]
+    out = {}
+    for key, per_episode in hits.items():
+        steps = [int(np.argmax(h)) for h in per_episode if h.any()]
+        out[key] = {
+            "pc_reached": 100.0 * len(steps) / len(coverages),
+            "step_median": statistics.median(steps) if steps else None,
+        }
+    return out
 
 
 def _milestone(episodes: list[dict], key: str) -> dict:

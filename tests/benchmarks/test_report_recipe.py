@@ -70,9 +70,9 @@ def test_time_to_success_table_has_a_row_per_seed_and_the_mean():
                 "lead_mean": 23.3,
                 "speed_mean": 9.46,
                 "reward_milestones": {
-                    "0.5": {"step_median": 30},
-                    "0.9": {"step_median": 90},
-                    "success": {"step_median": 120, "pc_reached": 97.0},
+                    "0.5": {"step_median": 30, "pc_reached": 100.0},
+                    "0.9": {"step_median": None, "pc_reached": 0.0},
+                    "success": {"step_median": None, "pc_reached": 0.0},
                 },
             },
         }
@@ -83,6 +83,6 @@ def test_time_to_success_table_has_a_row_per_seed_and_the_mean():
     assert "| **drop0**, mean ± std | 2 seeds | 75 ± 7 | 100 ± 0 | 50 ± 0 / 150 ± 14 / 210 ± 14 |" in text
     assert (
         "median length 122 steps" in text
-        and "success at median 30 / 90 / 120 (97 % of them" in text
+        and "0.9 in 100 / 0 % of the episodes, at median frame 30 / -, and the success coverage in 0 %" in text
         and time_to_success_section([]) == []
     )
