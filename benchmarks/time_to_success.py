@@ -2,10 +2,12 @@
 
 gym-pusht ends an episode at 300 steps (LeRobot's `episode_length`). This rolls the main job's last
 checkpoint out through LeRobot's eval code with a longer limit (default 1000 steps) and records, per
-episode, the first step at which the block covers the goal (> 95 %, gym-pusht's success rule), the mean
+episode, the first step at which the block covers the goal (> 95 %, gym-pusht's success rule) and at
+which gym-pusht's reward (coverage / 0.95) first reaches 0.5 and 0.9, the mean
 distance between the commanded target and the agent (`|action_t - agent_pos_t|`, px: how far the PD
 target leads the agent) and the mean agent speed (px per step). The demonstrations the run was trained on
-(`<run>/data`) give the same two motion numbers and their episode lengths. A policy that reaches the goal
+(`<run>/data`) give the same two motion numbers and their episode lengths, and the PushT zarr their own
+reward milestones (the env put into each stored state). A policy that reaches the goal
 in every episode given time, but needs more than 300 steps in some, fails those by time-out, not by
 pushing the block somewhere else.
 
