@@ -109,20 +109,16 @@ def demo_reward_milestones(zarr: Path | None = None, max_episodes: int | None = 
     # gym-pusht's reward is clip(coverage / threshold, 0, 1)
     hits = {str(m): [np.minimum(c / threshold, 1.0) >= m for c in coverages] for m in MILESTONES}
     hits["success"] = [c > threshold for c in coverages]
-    out = {}
-    for key, per_episode in hits.items():
-        steps = [int(np.argmax(h)) for h in per_episode if h.any()]
-        out[key] = {
-            "pc_reached": 100.0 * len(steps) / len(coverages),
-            "step_median": statistics.median(steps) if steps else None,
-        }
-    return out
+    return {
+        key: _reached([int(np.argmax(h)) if h.any() else None for h in per_episode])
+        for key, per_episode in hits.items()
+    }
 
 
-def _milestone(episodes: list[dict], key: str) -> dict:
-    """The share of episodes whose reward reached the milestone, and the median first step over those."""
-    hit = [e["reward_steps"][key] for e in episodes if e["reward_steps"][key] is not None]
-    return {"pc_reached": 100.0 * len(hit) / len(episodes), "step_median": statistics.median(hit) if hit else None}
+def _reached(first_steps: list[int | None]) -> dict:
+    """Per episode the first step at a milestone (None: never): the share that got there, their median step."""
+    hit = [s for s in first_steps if s is not None]
+    return {"pc_reached": 100.0 * len(hit) / len(first_steps), "step_median": statistics.median(hit) if hit else None}
 
 
 def summarise(episodes: list[dict], episode_length: int) -> dict:
@@ -133,7 +129,7 @@ def summarise(episodes: list[dict], episode_length: int) -> dict:
             str(lim): 100.0 * sum(s <= lim for s in reached) / len(steps) for lim in LIMITS if lim <= episode_length
         },
         "success_step_median": statistics.median(reached) if reached else None,
-        "reward_milestones": {str(m): _milestone(episodes, str(m)) for m in MILESTONES},
+        "reward_milestones": {str(m): _reached([e["reward_steps"][str(m)] for e in episodes]) for m in MILESTONES},
         "lead_mean": float(np.mean([e["lead_sum"] / max(e["steps"], 1) for e in episodes])),
         "speed_mean": float(np.mean([e["speed_sum"] / max(e["steps"], 1) for e in episodes])),
     }
