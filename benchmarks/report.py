@@ -33,13 +33,14 @@ def embedded_markdown(path: Path, title: str) -> list[str]:
     return [f"## {title}", "", f"(embedded from `{path.as_posix()}`)", "", *text, ""]
 
 
-def two_goal_section(results_dir: Path) -> list[str]:
-    """The two-goal PushT table (`two_goal.py`'s result files), if any run is complete."""
-    from two_goal import DEFAULT_EPISODES, report_markdown
+def two_goal_section(results_dir: Path, md_path: Path) -> list[str]:
+    """The two-goal PushT tables and guidance plot (`two_goal.py`'s result files), if any run is complete."""
+    from two_goal import DEFAULT_EPISODES, plot_guidance, report_markdown
 
     table = report_markdown(results_dir)
-    if len(table.splitlines()) <= 2:
+    if not table:
         return []
+    plot = plot_guidance(results_dir, results_dir / "two_goal" / "guidance.png")
     return [
         "# Two-goal PushT: the instruction is the only goal signal",
         "",
@@ -49,9 +50,12 @@ def two_goal_section(results_dir: Path) -> list[str]:
         "goal (seeds 100000...), mean ± std over training seeds. Instruction kinds: `matching` names the env's "
         "goal, `swapped` the other goal, `paraphrase<i>` the env's goal in words never seen in training, "
         "`empty` the null condition. 'Reached other goal': episodes whose block covered the other goal (> 0.95) "
-        "at some step. `python benchmarks/two_goal.py --method tcfmp --seed S`.",
+        "at some step. One table per training recipe: runs of different recipes are never averaged. "
+        "`python benchmarks/two_goal.py --method tcfmp --seed S` (the state config's current recipe).",
         "",
         table,
+        "",
+        f"![two-goal success against w]({os.path.relpath(plot, md_path.parent)})",
         "",
     ]
 
@@ -83,7 +87,7 @@ def build_report(results_dir: Path, out: Path, include_quick: bool = False, plot
     expert = results_dir / "insertion_expert.md"
     if expert.is_file():
         lines += embedded_markdown(expert, "Bimanual insertion: scripted expert")
-    lines += two_goal_section(results_dir)
+    lines += two_goal_section(results_dir, out)
     text = "\n".join(lines).rstrip() + "\n"
     write_text_atomic(out, text)
     logger.info("Wrote %s (%d result files) and %s", out, len(runs), plot)

@@ -73,6 +73,9 @@ logger = logging.getLogger("two_goal")
 
 METHODS = ("tcfmp", "fmp")
 GUIDANCE = (1.0, 2.0, 3.0, 5.0)
+# The controls (swapped instruction, paraphrases) at w = 1 only: on the first run (widths 32/64/128) every w gave
+# 0-2 % success for them, and 24 of its 42 cells were controls (41 min of evaluation in all).
+CONTROL_GUIDANCE = (1.0,)
 DEFAULT_EPISODES = 100  # per goal, per instruction, per checkpoint
 SUCCESS_COVERAGE = 0.95  # gym-pusht's success rule, applied to each goal
 RESULT_SCHEMA_VERSION = 1
@@ -117,8 +120,16 @@ def make_recording_envs(env_cfg, n_envs: int, *, recorders: list[GoalCoverageRec
     return make_recording_vector_env(env_cfg, n_envs, wrap=GoalCoverageRecorder, recorders=recorders)
 
 
-def eval_cells(method: str, guidance: list[float], n_paraphrases: int | None = None) -> list[dict]:
-    """Every (env goal, instruction kind, w) to evaluate; `w` None = the checkpoint's own (no text / empty)."""
+def eval_cells(
+    method: str,
+    guidance: list[float],
+    n_paraphrases: int | None = None,
+    control_guidance: list[float] | None = None,
+) -> list[dict]:
+    """Every (env goal, instruction kind, w) to evaluate; `w` None = the checkpoint's own (no text / empty).
+    The matching instruction at every w of `guidance`; the controls (swapped, paraphrases) at every w of
+    `control_guidance` (default: `guidance`)."""
+    control_guidance = guidance if control_guidance is None else control_guidance
     cells = []
     for goal in GOAL_NAMES:
         if method == "fmp":  # no text: the instruction cannot matter
@@ -132,9 +143,17 @@ def eval_cells(method: str, guidance: list[float], n_paraphrases: int | None = N
         ]
         prompts += [(f"paraphrase{i}", text, goal) for i, text in enumerate(PARAPHRASES[goal][:n_paraphrases])]
         for kind, text, named in prompts:
-            cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in guidance]
+            ws = guidance if kind == "matching" else control_guidance
+            cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in ws]
         cells.append({"goal": goal, "kind": "empty", "instruction": "", "named_goal": None, "w": None})
     return cells
+
+
+def recipe_tag(down_dims: list[int], batch_size: int, steps: int) -> str:
+    """The training budget's name in result paths and the report, e.g. `w64_b128_10k`: runs of different
+    recipes are never averaged together."""
+    step_tag = f"{steps // 1000}k" if steps % 1000 == 0 else str(steps)
+    return f"w{down_dims[0]}_b{batch_size}_{step_tag}"
 
 
 def cell_key(cell: dict) -> str:
@@ -273,6 +292,13 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--checkpoints", type=int, default=1, help="evenly spaced checkpoints evaluated (default 1)")
     p.add_argument("--episodes", type=int, default=None, help=f"episodes per cell (default {DEFAULT_EPISODES})")
     p.add_argument("--guidance", type=float, nargs="+", default=None, help=f"TC-FMP w values (default {GUIDANCE})")
+    p.add_argument(
+        "--control-guidance",
+        type=float,
+        nargs="+",
+        default=None,
+        help=f"w values of the swapped and paraphrased instructions (default {CONTROL_GUIDANCE})",
+    )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE)
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
@@ -295,18 +321,20 @@ def run(args: argparse.Namespace) -> Path:
     down_dims = QUICK["down_dims"] if quick else defaults["down_dims"]
     episodes = args.episodes or (QUICK["eval_episodes"] if quick else DEFAULT_EPISODES)
     guidance = args.guidance or (QUICK["guidance"] if quick else list(GUIDANCE))
+    control_guidance = args.control_guidance or (QUICK["guidance"] if quick else list(CONTROL_GUIDANCE))
     n_paraphrases = QUICK["paraphrases"] if quick else None
     episode_length = QUICK["max_episode_steps"] if quick else PUSHT_EPISODE_LENGTH
     if args.checkpoints < 1 or steps % args.checkpoints:
         raise SystemExit(f"--steps ({steps}) must be a positive multiple of --checkpoints ({args.checkpoints})")
 
-    result_path = args.out / "two_goal" / "state" / args.method / f"seed{args.seed}.json"
+    tag = recipe_tag(down_dims, batch_size, steps)
+    result_path = args.out / "two_goal" / "state" / tag / args.method / f"seed{args.seed}.json"
     partial_path = result_path.with_name(f"seed{args.seed}.partial.json")
     if result_path.is_file():
         logger.info("%s exists: nothing to do", result_path)
         return result_path
     work_dir = args.work_dir or (args.out / "_work" if quick else REPO_ROOT / "outputs/bench_runs")
-    train_dir = (work_dir / "two_goal" / args.method / f"seed{args.seed}").resolve()
+    train_dir = (work_dir / "two_goal" / tag / args.method / f"seed{args.seed}").resolve()
     dataset_root = ensure_two_goal_dataset(args.data_root, QUICK["episodes_per_goal"] if quick else None)
 
     train_cmd = [
@@ -352,6 +380,7 @@ def run(args: argparse.Namespace) -> Path:
             "steps": steps,
             "batch_size": batch_size,
             "down_dims": list(down_dims),
+            "recipe": tag,
             "policy_config": json.loads((checkpoints[-1][1] / "config.json").read_text()),
             "train_command": ["tcfmp-train", *train_cmd[len(tcfmp_train_command()) :]],
             "train_wall_s": train_s,
@@ -368,16 +397,18 @@ def run(args: argparse.Namespace) -> Path:
                 "env": "lerobot_tcfmp/PushTGoal-v0 via lerobot.envs (SyncVectorEnv)",
                 "obs_type": "environment_state_agent_pos",
                 "episodes_per_cell": episodes,
+                "envs_per_batch": args.eval_batch_size,
                 "start_seed": EVAL_START_SEED,
                 "max_episode_steps": episode_length,
                 "guidance": guidance,
+                "control_guidance": control_guidance,
                 "success_coverage": SUCCESS_COVERAGE,
                 "code": "lerobot.scripts.lerobot_eval.eval_policy_all (in-process), max_episodes_rendered=0",
             },
             "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
         }
     )
-    cells = eval_cells(args.method, guidance, n_paraphrases)
+    cells = eval_cells(args.method, guidance, n_paraphrases, control_guidance)
 
     def evaluate(model_dir: Path, cell: dict) -> dict:
         return evaluate_cell(
@@ -427,31 +458,108 @@ def summary_rows(results: list[dict]) -> list[dict]:
     return rows
 
 
+def result_recipe(r: dict) -> str:
+    """A result file's recipe tag (files written before tags existed carry none: computed from its budget)."""
+    return r.get("recipe") or recipe_tag(r["down_dims"], r["batch_size"], r["steps"])
+
+
+def load_results(out: Path) -> dict[str, list[dict]]:
+    """Complete, non-quick result files under `<out>/two_goal/state/<recipe>/<method>/`, by recipe tag."""
+    by_recipe: dict[str, list[dict]] = {}
+    for f in sorted((out / "two_goal" / "state").glob("*/*/seed*.json")):
+        if ".partial" in f.name:
+            continue
+        r = json.loads(f.read_text())
+        if r.get("complete") and not r.get("quick"):
+            by_recipe.setdefault(result_recipe(r), []).append(r)
+    return by_recipe
+
+
 def report_markdown(out: Path) -> str:
-    """Markdown table of every complete result file under `<out>/two_goal/state/`."""
-    files = sorted((out / "two_goal" / "state").glob("*/seed*.json"))
-    results = [
-        r
-        for r in (json.loads(f.read_text()) for f in files if ".partial" not in f.name)
-        if r.get("complete") and not r.get("quick")
-    ]
+    """Markdown: one table per recipe (the state config's current one first) of every complete result file
+    under `<out>/two_goal/state/`; "" when there is none."""
 
     def fmt(mean_std, scale=1.0):
         mean, std = mean_std
         return "-" if mean is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
 
-    lines = [
-        "| method | env goal | instruction | w | seeds | success % | avg max reward x 100 | "
-        "reached other goal % | successes at named goal % |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for row in summary_rows(results):
-        lines.append(
-            f"| {row['method']} | {row['goal']} | {row['kind']} | {row['w'] if row['w'] is not None else '-'} "
-            f"| {row['seeds']} | {fmt(row['pc_success'])} | {fmt(row['avg_max_reward'], 100)} "
-            f"| {fmt(row['pc_reached_other_goal'])} | {fmt(row['share_at_named_goal'])} |"
-        )
+    defaults = mode_defaults("state")
+    current = recipe_tag(defaults["down_dims"], defaults["batch_size"], defaults["steps"])
+    by_recipe = load_results(out)
+    lines: list[str] = []
+    for tag in sorted(by_recipe, key=lambda t: (t != current, t)):
+        results = by_recipe[tag]
+        r0 = results[0]
+        mark = " (the current default of `configs/pusht_state_cpu.json`)" if tag == current else ""
+        lines += [
+            f"### Recipe `{tag}`{mark}",
+            "",
+            f"U-Net widths {tuple(r0['down_dims'])}, batch {r0['batch_size']}, {r0['steps']} steps, lr "
+            f"{r0['policy_config'].get('optimizer_lr')}; swapped and paraphrased instructions at w = "
+            f"{', '.join(str(w) for w in r0['eval'].get('control_guidance', r0['eval']['guidance']))}.",
+            "",
+            "| method | env goal | instruction | w | seeds | success % | avg max reward x 100 | "
+            "reached other goal % | successes at named goal % |",
+            "|---|---|---|---|---|---|---|---|---|",
+        ]
+        for row in summary_rows(results):
+            lines.append(
+                f"| {row['method']} | {row['goal']} | {row['kind']} | {row['w'] if row['w'] is not None else '-'} "
+                f"| {row['seeds']} | {fmt(row['pc_success'])} | {fmt(row['avg_max_reward'], 100)} "
+                f"| {fmt(row['pc_reached_other_goal'])} | {fmt(row['share_at_named_goal'])} |"
+            )
+        lines.append("")
     return "\n".join(lines)
+
+
+def plot_guidance(out: Path, path: Path) -> Path | None:
+    """One panel per env goal: TC-FMP's success with the matching instruction against w (mean ± std over
+    training seeds, one line per recipe), the empty instruction and FMP as horizontal lines. None without data."""
+    by_recipe = load_results(out)
+    if not by_recipe:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, len(GOAL_NAMES), figsize=(5 * len(GOAL_NAMES), 4), sharey=True)
+    for color, (tag, results) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], sorted(by_recipe.items())):
+        rows = summary_rows(results)
+        for ax, goal in zip(axes, GOAL_NAMES, strict=True):
+            pts = sorted(
+                (r["w"], *r["pc_success"], r["seeds"])
+                for r in rows
+                if r["method"] == "tcfmp" and r["goal"] == goal and r["kind"] == "matching" and r["w"] is not None
+            )
+            if pts:
+                ax.errorbar(
+                    [p[0] for p in pts],
+                    [p[1] for p in pts],
+                    yerr=[p[2] for p in pts],
+                    marker="o",
+                    capsize=3,
+                    color=color,
+                    label=f"TC-FMP, matching ({tag}, {max(p[3] for p in pts)} seeds)",
+                )
+            for r in rows:
+                if r["goal"] != goal or r["pc_success"][0] is None:
+                    continue
+                if r["method"] == "fmp":
+                    ax.axhline(r["pc_success"][0], color=color, linestyle="--", label=f"FMP ({tag})")
+                elif r["method"] == "tcfmp" and r["kind"] == "empty":
+                    ax.axhline(r["pc_success"][0], color=color, linestyle=":", label=f"TC-FMP, empty text ({tag})")
+    for ax, goal in zip(axes, GOAL_NAMES, strict=True):
+        ax.set_title(f"env goal: {goal}")
+        ax.set_xlabel("guidance scale w")
+        ax.grid(alpha=0.3)
+    axes[0].set_ylabel("success % (100 episodes per seed)")
+    axes[-1].legend(fontsize=7, loc="best")
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -33,6 +33,59 @@ def test_cells_cover_every_instruction_kind_and_guidance():
     ]
 
 
+def test_controls_can_run_at_fewer_guidance_scales_than_the_matching_instruction():
+    cells = two_goal.eval_cells("tcfmp", [1.0, 2.0, 3.0, 5.0], control_guidance=[1.0])
+    n_controls = 1 + len(PARAPHRASES["centre"])  # swapped + paraphrases, per goal
+    assert len(cells) == 2 * (4 + n_controls + 1)
+    assert {c["w"] for c in cells if c["kind"] == "matching"} == {1.0, 2.0, 3.0, 5.0}
+    assert {c["w"] for c in cells if c["kind"] not in ("matching", "empty")} == {1.0}
+
+
+def test_recipe_tag_names_the_budget():
+    assert two_goal.recipe_tag([64, 128, 256], 128, 10000) == "w64_b128_10k"
+    assert two_goal.recipe_tag([16, 32], 8, 4) == "w16_b8_4"
+
+
+def _result(method: str, seed: int, down_dims: list[int], steps: int, success: float) -> dict:
+    cell = {"goal": "centre", "kind": "matching", "w": 1.0, "pc_success": success, "avg_max_reward": 0.9}
+    cell |= {"pc_reached_other_goal": 0.0, "share_of_successes_at_named_goal": 100.0}
+    return {
+        "method": method,
+        "seed": seed,
+        "complete": True,
+        "quick": False,
+        "down_dims": down_dims,
+        "batch_size": 64,
+        "steps": steps,
+        "policy_config": {"optimizer_lr": 1e-3},
+        "eval": {"guidance": [1.0]},
+        "checkpoints": [{"step": steps, "cells": {"centre/matching/w1.0": cell}}],
+    }
+
+
+def test_report_never_averages_runs_of_different_recipes(tmp_path):
+    runs = {
+        "w32_b64_20k/tcfmp/seed0.json": _result("tcfmp", 0, [32, 64], 20000, 40.0),
+        "w32_b64_20k/tcfmp/seed1.json": _result("tcfmp", 1, [32, 64], 20000, 60.0),
+        "w64_b64_10k/tcfmp/seed0.json": _result("tcfmp", 0, [64, 128], 10000, 90.0),
+    }
+    for rel, r in runs.items():
+        path = tmp_path / "two_goal/state" / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(r))
+    assert set(two_goal.load_results(tmp_path)) == {"w32_b64_20k", "w64_b64_10k"}
+    text = two_goal.report_markdown(tmp_path)
+    assert "### Recipe `w32_b64_20k`" in text and "### Recipe `w64_b64_10k`" in text
+    rows = [line for line in text.splitlines() if line.startswith("| tcfmp")]
+    assert rows == [
+        "| tcfmp | centre | matching | 1.0 | 2 | 50.0 ± 10.0 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
+        "| tcfmp | centre | matching | 1.0 | 1 | 90.0 ± 0.0 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
+    ]
+    plot = two_goal.plot_guidance(tmp_path, tmp_path / "guidance.png")
+    assert plot is not None and plot.stat().st_size > 0
+    assert two_goal.plot_guidance(tmp_path / "none", tmp_path / "none.png") is None
+
+
 def _episode(centre: float, lower_right: float) -> dict:
     cov = {"centre": centre, "lower_right": lower_right}
     return {"max_coverage": cov, "final_coverage": cov}
@@ -113,7 +166,7 @@ def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
     ]
     proc = run_script(cmd, timeout=300)
     assert proc.returncode == 0, proc.stderr[-5000:]
-    path = out / "two_goal/state/tcfmp/seed0.json"
+    path = out / "two_goal/state/w16_b8_4/tcfmp/seed0.json"  # the recipe tag of the --quick budget
     assert sorted(p.name for p in path.parent.iterdir()) == ["seed0.json"]  # the partial file is gone
     r = json.loads(path.read_text())
     assert r["complete"] and r["quick"] and r["data"]["episodes"] == 4
@@ -129,4 +182,4 @@ def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
     assert ckpt["cells"]["lower_right/swapped/w3.0"]["instruction"] == INSTRUCTIONS["centre"]
     again = run_script(cmd, timeout=300)
     assert again.returncode == 0 and "nothing to do" in again.stderr
-    assert len(two_goal.report_markdown(out).splitlines()) == 2  # header only: quick results are never numbers
+    assert two_goal.report_markdown(out) == ""  # quick results are never numbers

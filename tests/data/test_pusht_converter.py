@@ -263,8 +263,8 @@ def test_error_mid_write_leaves_no_root(tmp_path, monkeypatch):
             raise OSError("disk full")
         real_write(dataset, episode, instruction, environment_state)
 
-    real_write = pusht_converter._write_episode
-    monkeypatch.setattr(pusht_converter, "_write_episode", failing_write)
+    real_write = pusht_converter.write_episode
+    monkeypatch.setattr(pusht_converter, "write_episode", failing_write)
     root = tmp_path / "data"
     with pytest.raises(OSError, match="disk full"):
         convert_pusht(root, num_episodes=3, images=False, progress=False)

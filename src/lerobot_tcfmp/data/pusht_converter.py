@@ -172,7 +172,7 @@ def convert_pusht(
         )
         try:
             for index in tqdm(range(num_episodes), desc="episodes", unit="ep", disable=not progress):
-                _write_episode(dataset, source.episode(index, images=images), instruction, environment_state)
+                write_episode(dataset, source.episode(index, images=images), instruction, environment_state)
         finally:
             dataset.finalize()  # closes the writers; on an error the partial root is deleted after it
     logger.info(
@@ -185,7 +185,9 @@ def convert_pusht(
     return root
 
 
-def _write_episode(dataset, episode, instruction: str, environment_state: bool) -> None:
+def write_episode(dataset, episode, instruction: str, environment_state: bool) -> None:
+    """Add one `PushTEpisode` (state, action, optional frames) to `dataset` as an episode whose every frame has
+    the task `instruction`; the block keypoints come from its states (`pusht_keypoints`)."""
     env_state = keypoints_from_state(episode.state) if environment_state else None  # (T, 16)
     for t in range(len(episode)):
         frame = {OBS_STATE: episode.state[t, :2], ACTION: episode.action[t], "task": instruction}
