@@ -518,17 +518,23 @@ def _load_recipes(path: Path) -> dict[str, list[dict]]:
 
 
 def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str | None:
-    """The recipe whose policy/training settings equal the committed state config's, if any."""
+    """The recipe whose policy/training settings equal the committed state config's, if any; of several (the
+    config's settings run as flags and as the config itself), the one with the most training seeds. A run
+    on another dataset (`--dataset.*` flags) is never the default."""
     if not config_path.is_file():
         return None
     cfg = json.loads(config_path.read_text())
     keys = ("down_dims", "optimizer_lr", "solver", "num_inference_steps", "guidance_scale", "n_action_steps", "use_ema")
+    matching = []
     for recipe, runs in by_recipe.items():
         r = runs[0]
         same_policy = all(r["policy_config"].get(k) == cfg["policy"].get(k) for k in keys)
-        if same_policy and r["train_config"]["steps"] == cfg["steps"]:
-            return recipe
-    return None
+        train = r["train_config"]
+        same_training = (train["steps"], train["batch_size"]) == (cfg["steps"], cfg["batch_size"])
+        other_data = "--dataset." in r.get("command", "")  # e.g. fbc: the config's settings on other data
+        if same_policy and same_training and not other_data:
+            matching.append((-len(runs), recipe))
+    return min(matching)[1] if matching else None
 
 
 def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None = None) -> list[str]:

@@ -554,7 +554,12 @@ def plot_guidance(out: Path, path: Path) -> Path | None:
         ax.set_xlabel("guidance scale w")
         ax.grid(alpha=0.3)
     axes[0].set_ylabel("success % (100 episodes per seed)")
-    axes[-1].legend(fontsize=7, loc="best")
+    legend = {}
+    for ax in axes:
+        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
+            legend.setdefault(label, handle)
+    if legend:
+        axes[-1].legend(list(legend.values()), list(legend), fontsize=7, loc="best")
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=100)

@@ -86,3 +86,36 @@ def test_time_to_success_table_has_a_row_per_seed_and_the_mean():
         and "0.9 in 100 / 0 % of the episodes, at median frame 30 / -, and the success coverage in 0 %" in text
         and time_to_success_section([]) == []
     )
+
+
+def _main_job_run(recipe: str, seed: int, steps: int, command: str = "bash examples/pusht_main.sh") -> dict:
+    policy = {"down_dims": [64, 128, 256], "optimizer_lr": 0.0014, "solver": "euler", "num_inference_steps": 10}
+    policy |= {"guidance_scale": 5.0, "n_action_steps": 8, "use_ema": False}
+    return {
+        "recipe": recipe,
+        "seed": seed,
+        "command": command,
+        "policy_config": policy,
+        "train_config": {"steps": steps, "batch_size": 128},
+    }
+
+
+def test_the_default_recipe_is_the_config_match_with_most_seeds_and_the_demonstrations(tmp_path):
+    import json
+
+    sys.path.insert(0, str(BENCH))
+    import report_recipe
+
+    config = tmp_path / "config.json"
+    policy = _main_job_run("x", 0, 10000)["policy_config"]
+    config.write_text(json.dumps({"policy": policy, "steps": 10000, "batch_size": 128}))
+    by_recipe = {
+        "config": [_main_job_run("config", 0, 10000)],
+        "fbc": [_main_job_run("fbc", s, 10000, "TRAIN_FLAGS='--dataset.root=/x' bash ...") for s in range(4)],
+        "steps20k": [_main_job_run("steps20k", s, 20000) for s in range(5)],
+        "w64_b128": [_main_job_run("w64_b128", s, 10000) for s in range(3)],
+    }
+    assert report_recipe.default_recipe(by_recipe, config) == "w64_b128"
+    del by_recipe["w64_b128"]
+    assert report_recipe.default_recipe(by_recipe, config) == "config"
+    assert report_recipe.default_recipe({"fbc": by_recipe["fbc"]}, config) is None
