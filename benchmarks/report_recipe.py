@@ -513,6 +513,33 @@ def data_check_section(path: Path) -> list[str]:
     return lines + [""]
 
 
+def filtered_bc_section(summaries: list[dict]) -> list[str]:
+    """The filtered BC datasets (`benchmarks/filtered_bc.py`): which run's rollouts, how many kept."""
+    if not summaries:
+        return []
+    lines = [
+        "## Filtered BC data: the policy's own successful episodes",
+        "",
+        "The demonstrations never show the finish (see the data check below), so the recipe `fbc` trains the "
+        "default recipe on the demonstrations followed by the successful episodes of a finished run's own "
+        "rollouts (gym-pusht's 300-step limit; seeds disjoint from every evaluation), merged with LeRobot's "
+        "`merge_datasets` (`python benchmarks/filtered_bc.py --run R --root D --summary S`; its main-job row "
+        "is in the table above).",
+        "",
+        "| source run | rollouts (seeds) | rollout success % | kept episodes | median kept length | demos | "
+        "merged episodes / frames | commit |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for d in summaries:
+        seeds = f"{d['rollout_episodes']} ({d['rollout_start_seed']}...)"
+        median = statistics.median(d["kept_lengths"]) if d["kept_lengths"] else "-"
+        lines.append(
+            f"| `{d['run']}` | {seeds} | {d['rollout_pc_success']:.1f} | {d['kept_episodes']} | {median} | "
+            f"{d['demo_episodes']} | {d['merged_episodes']} / {d['merged_frames']} | {d['git']['commit'][:7]} |"
+        )
+    return lines + [""]
+
+
 def _load_recipes(path: Path) -> dict[str, list[dict]]:
     return {d.name: runs for d in sorted(path.glob("*")) if d.is_dir() and (runs := _load_dir(d))}
 
@@ -555,6 +582,7 @@ def recipe_sections(results_dir: Path, md_path: Path, config_path: Path | None =
     lines += heldout_section(_load_dir(recipe_dir / "heldout"))
     timing = [r for runs in _load_recipes(recipe_dir / "time_to_success").values() for r in runs]
     lines += time_to_success_section(timing)
+    lines += filtered_bc_section(_load_dir(recipe_dir / "filtered_bc"))
     lines += data_check_section(results_dir / "pusht_data_check.json")
     return lines
 
