@@ -190,6 +190,10 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="TC-FMP/FMP: scale of the sampler's starting noise (default: the config's; 0 = from the mean)",
     )
+    p.add_argument("--lr", type=float, default=None, help="TC-FMP/FMP: peak learning rate (default: the config's)")
+    p.add_argument(
+        "--guidance-scale", type=float, default=None, help="TC-FMP: guidance w at evaluation (default: the config's)"
+    )
     p.add_argument(
         "--data-episodes", type=int, default=None, help=f"demonstrations to record (default {DATA_EPISODES})"
     )
@@ -230,6 +234,10 @@ def run(args: argparse.Namespace) -> Path:
     flow_method = args.method in PROMPTS or args.method == "fmp"
     if args.noise_temperature is not None and not flow_method:
         raise SystemExit("--noise-temperature applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
+    if args.lr is not None and not flow_method:
+        raise SystemExit("--lr applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
+    if args.guidance_scale is not None and args.method not in PROMPTS:
+        raise SystemExit("--guidance-scale applies to the TC-FMP methods (tcfmp_p1..p4) only")
 
     data = ensure_datasets(args.data_root, args.noise, data_episodes)
     check_seeds_disjoint(data["record"]["seeds"], eval_seeds)
@@ -253,6 +261,8 @@ def run(args: argparse.Namespace) -> Path:
     if flow_method:  # the config file holds TC-FMP's horizons; the flags override it
         flags += horizon_flags(horizons) if args.horizons is not None else []
         flags += [] if args.noise_temperature is None else [f"--policy.noise_temperature={args.noise_temperature}"]
+        flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]
+        flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
     train_cmd = [
         *tcfmp_train_command(),
         *flags,

@@ -26,12 +26,18 @@ def _run(cmd: list[str], timeout: int = 600) -> None:
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory) -> dict:
-    """Two quick runs (tcfmp_p2 with its horizons and noise temperature given, diffusion with the config's) and a
+    """Two quick runs (tcfmp_p2 with its horizons, noise temperature, lr and w given, diffusion with the config's) and a
     quick reference; paths of their files."""
     root = tmp_path_factory.mktemp("insertion_bench")
     out = root / "results"
     files = {}
-    for method, extra in (("tcfmp_p2", ["--horizons", "2", "8", "4", "--noise-temperature", "0.5"]), ("diffusion", [])):
+    for method, extra in (
+        (
+            "tcfmp_p2",
+            ["--horizons", "2", "8", "4", "--noise-temperature", "0.5", "--lr", "0.002", "--guidance-scale", "1.5"],
+        ),
+        ("diffusion", []),
+    ):
         _run(
             [
                 sys.executable,
@@ -95,6 +101,7 @@ def _check_run(path: Path, method: str, horizons: tuple[int, int, int] = (4, 16,
 def test_quick_tcfmp_p2_trains_on_the_p2_dataset_and_is_evaluated_with_p2(bench):
     r = _check_run(bench["tcfmp_p2"], "tcfmp_p2", horizons=(2, 8, 4))
     assert r["noise_temperature"] == 0.5 and r["policy_config"]["noise_temperature"] == 0.5
+    assert r["policy_config"]["optimizer_lr"] == 0.002 and r["policy_config"]["guidance_scale"] == 1.5
     assert r["policy_config"]["type"] == "tcfmp" and r["policy_config"]["instruction"] is None  # the dataset's task
     assert r["instruction"] == P2 and r["eval"]["env_config"]["instruction"] == P2
     assert r["eval"]["env_config"]["obs_type"] == "state"
