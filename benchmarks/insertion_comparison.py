@@ -203,6 +203,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="diffusion only: sample with DDIM in N steps instead of DDPM-100",
     )
+    p.add_argument(
+        "--train-data",
+        type=Path,
+        default=None,
+        help="tcfmp_p1/fmp: train on this dataset (insertion_dagger.py's merged one) instead of the demos",
+    )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together (default 10)")
     p.add_argument("--eval-start-seed", type=int, default=EVAL_START_SEED)
     p.add_argument("--device", default="cpu")
@@ -241,7 +247,16 @@ def run(args: argparse.Namespace) -> Path:
 
     data = ensure_datasets(args.data_root, args.noise, data_episodes)
     check_seeds_disjoint(data["record"]["seeds"], eval_seeds)
-    dataset_root = data["roots"][dataset_variant(args.method)]
+    dataset_root, repo_id = data["roots"][dataset_variant(args.method)], data["repo_id"]
+    train_data = None
+    if args.train_data is not None:
+        if dataset_variant(args.method) != "base":
+            raise SystemExit("--train-data holds the P1 demonstrations' features and task: use it with tcfmp_p1 or fmp")
+        if not (args.train_data / "meta" / "info.json").is_file():
+            raise SystemExit(f"--train-data {args.train_data} is not a LeRobotDataset (no meta/info.json)")
+        dataset_root, repo_id = args.train_data.resolve(), f"local/{args.train_data.name}"
+        info = json.loads((dataset_root / "meta" / "info.json").read_text())
+        train_data = {"root": str(dataset_root), "episodes": info["total_episodes"], "frames": info["total_frames"]}
 
     name = run_name(args.seed)
     result_path = args.out / "insertion" / args.noise / args.method / f"{name}.json"
@@ -266,7 +281,7 @@ def run(args: argparse.Namespace) -> Path:
     train_cmd = [
         *tcfmp_train_command(),
         *flags,
-        f"--dataset.repo_id={data['repo_id']}",
+        f"--dataset.repo_id={repo_id}",
         f"--dataset.root={dataset_root}",
         f"--output_dir={train_dir}",
         f"--job_name={args.method}_insertion_{args.noise}_seed{args.seed}",
@@ -288,10 +303,11 @@ def run(args: argparse.Namespace) -> Path:
         "instruction": instruction,
         "data": {
             "dataset_root": str(dataset_root),
-            "variant": dataset_variant(args.method),
+            "variant": "train_data" if train_data else dataset_variant(args.method),
             "episodes": data["record"]["kept"],
             "generation": data["record"],
             "description": f"scripted expert demonstrations, noise {args.noise}, state only (36-D agent_pos)",
+            "train_data": train_data,
         },
         "eval": {
             "env": "lerobot_tcfmp/BimanualInsertion-v0 via lerobot.envs (SyncVectorEnv)",

@@ -235,24 +235,119 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         "### Recipe trials (TC-FMP P1, noise low)",
         "",
         "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
-        "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean).",
+        "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean), "
+        "w = guidance scale at evaluation (1: no guidance, one network pass per step).",
         "",
-        "| recipe | seed | H_o / H_p / H_a | temperature | steps | episodes | success % per checkpoint | best | "
-        "train min | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| recipe | seed | widths | batch | lr | H_o / H_p / H_a | temperature | w | steps | episodes | "
+        "success % per checkpoint | best | train min | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         h = r["horizons"]
         temp = r.get("noise_temperature")
-        temp = (r.get("policy_config") or {}).get("noise_temperature", 1.0) if temp is None else temp
+        cfg = r.get("policy_config") or {}
+        temp = cfg.get("noise_temperature", 1.0) if temp is None else temp
+        widths = "/".join(str(d) for d in r.get("down_dims") or cfg.get("down_dims") or []) or "?"
+        lr, w = (("?" if v is None else f"{v:g}") for v in (cfg.get("optimizer_lr"), cfg.get("guidance_scale")))
         curve = " / ".join(f"{c['pc_success']:.0f}" for c in r["checkpoints"])
         steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
         commit = ((r.get("git") or {}).get("commit") or "?")[:7]
         lines.append(
-            f"| {name} | {r['seed']} | {h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | "
+            f"| {name} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | "
+            f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
             f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
         )
+    return [*lines, ""]
+
+
+def dagger_table(results_dir: Path) -> list[str]:
+    """The DAgger rounds' data (`benchmarks/insertion_dagger.py` summaries): which policy was rolled out, how
+    it did on those rollouts, and how many expert-labelled frames joined the demonstrations."""
+    files = sorted((results_dir / "insertion" / "dagger").glob("*.json"))
+    if not files:
+        return []
+    lines = [
+        "DAgger data (`benchmarks/insertion_dagger.py`): the policy rolled out on seeds 300000..., every visited "
+        "state labelled with the scripted expert's action, merged after the demonstrations; the recipe rows "
+        "named `dagger*` train on it (`insertion_comparison.py --train-data`).",
+        "",
+        "| round | policy rolled out | noise | rollouts | success % | labelled frames | merged episodes, frames |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for path in files:
+        r = json.loads(path.read_text())
+        parts = Path(r["checkpoint"]).parts  # .../<method>/<run>/checkpoints/<step>/pretrained_model
+        policy = f"{'/'.join(parts[-5:-3])}, step {parts[-2]}" if len(parts) >= 5 else r["checkpoint"]
+        lines.append(
+            f"| {path.stem} | {policy} | {r['noise']} | {r['rollout_episodes']} | {r['rollout_pc_success']:.0f} | "
+            f"{r['labelled_frames']} | {r['merged_episodes']}, {r['merged_frames']} |"
+        )
+    return [*lines, ""]
+
+
+def predictability_table(results_dir: Path) -> list[str]:
+    """The diagnostic of `benchmarks/insertion_predictability.py`: held-out error of a ridge regression from the
+    last H_o observations to the expert's action, per noise level that has a result file."""
+    lines = []
+    for noise in NOISES:
+        path = results_dir / "insertion" / f"predictability_{noise}.json"
+        if not path.is_file():
+            continue
+        r = json.loads(path.read_text())
+        if not lines:
+            lines += [
+                "### How predictable the expert's action is (diagnostic)",
+                "",
+                "Ridge regression from the last H_o observations to the expert's action, fitted on expert "
+                "rollouts and scored on held-out episodes: mean |error| of the position deltas dp in mm (x / y / z), "
+                "the mean |dp| beside it. noisy = the observation the policy gets; noise-free = the same state "
+                "without observation noise; + step = also the step index (the expert follows a clock-driven "
+                "reference the observation does not contain). "
+                "Command: `python benchmarks/insertion_predictability.py --noise <level>`.",
+                "",
+            ]
+        lines += [
+            f"Noise {noise}: {r['episodes']} expert episodes ({r['frames']} frames), the last {r['test_episodes']} "
+            f"held out, commit {(r.get('git') or {}).get('commit', '?')[:7]}.",
+            "",
+            "| phase | observation | H_o | dp error x / y / z (mm) | mean abs dp (mm) | 6D error |",
+            "|---|---|---|---|---|---|",
+        ]
+        for row in sorted(r["rows"], key=lambda x: (x["phase"] != "carry", x["source"], x["n_obs_steps"])):
+            x, y, z = row["dp_abs_err_mm_xyz"]
+            lines.append(
+                f"| {row['phase']} | {row['source']} | {row['n_obs_steps']} | {x:.2f} / {y:.2f} / {z:.2f} | "
+                f"{row['dp_abs_mm']:.2f} | {row['rot6d_abs_err']:.4f} |"
+            )
+        lines.append("")
+    return lines
+
+
+def noise_split_table(results_dir: Path) -> list[str]:
+    """`benchmarks/insertion_noise_split.py`'s results: one checkpoint per row, success % (mean return) with no
+    noise, the action half, the observation half and the full level, on the same seeds."""
+    files = sorted((results_dir / "insertion" / "noise_split").glob("*.json"))
+    if not files:
+        return []
+    lines = [
+        "### Which noise costs the policy (diagnostic)",
+        "",
+        "One checkpoint per row, rolled out on the same seeds in envs that differ only in the noise: none, the "
+        "level's action noise alone, its observation noise alone (F/T included), both. Cells: success % "
+        "(mean return). Command: `python benchmarks/insertion_noise_split.py --checkpoint <dir> --name <row>`.",
+        "",
+        "| checkpoint | level | episodes | evaluation overrides | none | action only | observation only | both |",
+        "|---|---|---|---|---|---|---|---|",
+    ]
+    for path in files:
+        r = json.loads(path.read_text())
+        over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
+        cells = []
+        for condition in ("none", "action", "observation", "both"):
+            c = r["conditions"].get(condition)
+            cells.append("not run" if c is None else f"{c['pc_success']:.0f} ({c['avg_sum_reward']:.1f})")
+        lines.append(f"| {path.stem} | {r['level']} | {r['episodes']} | {over} | " + " | ".join(cells) + " |")
     return [*lines, ""]
 
 
@@ -274,6 +369,9 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
         lines += noise_table(noise, grouped.get(noise, {}), references[noise])
         lines.append("")
     lines += recipe_table(results_dir, grouped.get("low", {}).get("tcfmp_p1", []))
+    lines += dagger_table(results_dir)
+    lines += noise_split_table(results_dir)
+    lines += predictability_table(results_dir)
     lines += paper_table()
     plot = results_dir / "insertion" / "table2.png"
     cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in grouped.items()}

@@ -194,7 +194,9 @@ def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
             "seed": seed,
             "horizons": dict(zip(("n_obs_steps", "horizon", "n_action_steps"), horizons, strict=True)),
             "noise_temperature": temperature,
-            "policy_config": {},
+            "down_dims": [32, 64, 128],
+            "batch_size": 64,
+            "policy_config": {"optimizer_lr": 0.001, "guidance_scale": 3.0},
             "checkpoints": [{"step": 1000 * (i + 1), "pc_success": s} for i, s in enumerate(successes)],
             "eval": {"episodes_per_checkpoint": 50},
             "train_wall_s": 600.0,
@@ -207,7 +209,65 @@ def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
     lines = report_insertion.recipe_table(tmp_path, [run(0, (4, 16, 8), None, [0.0, 2.0])])
     rows = [line for line in lines if line.startswith("| config") or line.startswith("| h8_t0")]
     assert rows == [
-        "| config | 0 | 4 / 16 / 8 | 1 | 1k, 2k | 50 | 0 / 2 | 2 | 10.0 | abcdef0 |",
-        "| h8_t0 | 1 | 8 / 16 / 4 | 0 | 1k, 2k | 50 | 10 / 40 | 40 | 10.0 | abcdef0 |",
+        "| config | 0 | 32/64/128 | 64 | 0.001 | 4 / 16 / 8 | 1 | 3 | 1k, 2k | 50 | 0 / 2 | 2 | 10.0 | abcdef0 |",
+        "| h8_t0 | 1 | 32/64/128 | 64 | 0.001 | 8 / 16 / 4 | 0 | 3 | 1k, 2k | 50 | 10 / 40 | 40 | 10.0 | abcdef0 |",
     ]
     assert report_insertion.recipe_table(tmp_path / "none", []) == []
+
+
+def test_noise_split_rolls_one_checkpoint_out_under_each_half_of_the_noise(bench, tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import insertion_noise_split as ns
+    import report_insertion
+
+    model = json.loads(bench["tcfmp_p2"].read_text())["checkpoints"][-1]["path"]
+    argv = ["--checkpoint", model, "--name", "quick", "--episodes", "2", "--eval-batch-size", "2",
+            "--episode-length", "10", "--instruction", "P2", "--override", "n_action_steps=2",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert ns.main(argv) == 0
+    r = json.loads((tmp_path / "insertion" / "noise_split" / "quick.json").read_text())
+    assert list(r["conditions"]) == ["none", "action", "observation", "both"]
+    assert r["policy_overrides"] == {"n_action_steps": 2}
+    for c in r["conditions"].values():
+        assert c["seeds"] == [100000, 100001] and len(c["sum_rewards"]) == 2 and c["pc_success"] == 0.0
+    rows = [line for line in report_insertion.noise_split_table(tmp_path) if line.startswith("| quick |")]
+    assert len(rows) == 1 and "n_action_steps=2" in rows[0]
+    with pytest.raises(SystemExit, match="no config.json"):
+        ns.main(["--checkpoint", str(tmp_path), "--name", "x", "--out", str(tmp_path)])
+
+
+def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_path):
+    """insertion_dagger.py rolls a quick checkpoint out, merges the labelled frames after the demonstrations;
+    insertion_comparison.py --train-data trains FMP on the merged set and records it."""
+    model = json.loads(bench["tcfmp_p2"].read_text())["checkpoints"][-1]["path"]
+    demos = next(bench["data"].glob("insertion_low*/base"))
+    merged, summary = tmp_path / "dagger" / "data", tmp_path / "dagger.json"
+    dagger = [sys.executable, str(BENCH / "insertion_dagger.py"), "--checkpoint", model, "--demos", str(demos),
+              "--noise", "low", "--root", str(merged), "--summary", str(summary), "--episodes", "2",
+              "--max-steps", "6", "--batch-size", "2"]  # fmt: skip
+    _run(dagger)
+    s = json.loads(summary.read_text())
+    assert s["demo_episodes"] == 3 and s["merged_episodes"] == 5 and s["labelled_lengths"] == [6, 6]
+    assert s["merged_frames"] == json.loads((demos / "meta/info.json").read_text())["total_frames"] + 12
+    assert s["rollout_start_seed"] == 300000
+    sys.path.insert(0, str(BENCH))
+    import report_insertion
+
+    (tmp_path / "res" / "insertion" / "dagger").mkdir(parents=True)
+    (tmp_path / "res" / "insertion" / "dagger" / "r1.json").write_text(summary.read_text())
+    rows = [line for line in report_insertion.dagger_table(tmp_path / "res") if line.startswith("| r1 |")]
+    assert len(rows) == 1 and "| 2 | 0 | 12 | 5, " in rows[0], rows
+    _run(dagger)  # resumable: both outputs exist, nothing to do
+    clash = [sys.executable, str(BENCH / "insertion_dagger.py"), "--checkpoint", model, "--demos", str(demos),
+             "--noise", "low", "--root", str(tmp_path / "other"), "--summary", str(tmp_path / "other.json"),
+             "--start-seed", "100010"]  # fmt: skip
+    proc = run_script(clash, timeout=120)
+    assert proc.returncode != 0 and "evaluation seeds" in proc.stderr and not (tmp_path / "other").exists()
+    out = tmp_path / "results"
+    _run([sys.executable, str(BENCH / "insertion_comparison.py"), "--method", "fmp", "--noise", "low", "--seed", "0",
+          "--quick", "--out", str(out), "--data-root", str(bench["data"]), "--work-dir", str(tmp_path / "work"),
+          "--train-data", str(merged)])  # fmt: skip
+    r = json.loads(next((out / "insertion" / "low" / "fmp").glob("*.json")).read_text())
+    assert r["data"]["variant"] == "train_data" and r["data"]["train_data"]["episodes"] == 5
+    trained_on = json.loads((Path(r["checkpoints"][0]["path"]) / "train_config.json").read_text())["dataset"]["root"]
+    assert Path(trained_on) == merged.resolve()

@@ -67,3 +67,41 @@ def make_recording_vector_env(
 
     vec = gym.vector.SyncVectorEnv([make_one] * n_envs, autoreset_mode=AutoresetMode.SAME_STEP)
     return {env_cfg.type: {0: vec}}
+
+
+def record_rollouts(
+    pretrained_dir,
+    env_cfg,
+    wrap: Callable[[gym.Env], SeededEpisodeRecorder],
+    *,
+    n_episodes: int,
+    start_seed: int,
+    batch_size: int,
+    device: str = "cpu",
+) -> tuple[list[dict], dict]:
+    """Roll the policy in `pretrained_dir` out through LeRobot's eval code (`checkpoint_eval.evaluate_in_env`)
+    in `env_cfg`'s envs wrapped by `wrap`; return each seed's record in seed order and LeRobot's numbers.
+
+    Raises:
+        RuntimeError: if a record's `success` (when the wrapper keeps one) disagrees with LeRobot's.
+    """
+    from lerobot_tcfmp.benchmarking.checkpoint_eval import evaluate_in_env
+
+    recorders: list[SeededEpisodeRecorder] = []
+    numbers = evaluate_in_env(
+        pretrained_dir,
+        env_cfg,
+        n_episodes=n_episodes,
+        batch_size=batch_size,
+        start_seed=start_seed,
+        device=device,
+        make_envs=lambda cfg, n_envs: make_recording_vector_env(cfg, n_envs, wrap=wrap, recorders=recorders),
+    )
+    recorded = {seed: rec for r in recorders for seed, rec in r.episodes.items()}
+    records = []
+    for seed, success in zip(numbers["seeds"], numbers["successes"], strict=True):
+        rec = recorded[seed]
+        if "success" in rec and rec["success"] != bool(success):
+            raise RuntimeError(f"seed {seed}: the recorded success {rec['success']} disagrees with LeRobot's {success}")
+        records.append(rec)
+    return records, numbers

@@ -159,7 +159,7 @@ def generate(
                     failures[key] = failures.get(key, 0) + 1
                     bar.set_postfix(discarded=discarded)
                     continue
-                _write_episode(dataset, frames, task, cams, kept, seed + attempts - 1)
+                write_episode(dataset, frames, task, cams, kept, seed + attempts - 1)
                 kept += 1
                 bar.update(1)
         finally:
@@ -179,7 +179,7 @@ def generate(
     return summary
 
 
-def _write_episode(dataset, frames: list[dict], task: str, cams: tuple[str, ...], episode: int, seed: int) -> None:
+def write_episode(dataset, frames: list[dict], task: str, cams: tuple[str, ...], episode: int, seed: int) -> None:
     """Add one recorded episode, after refusing NaN/inf states and actions."""
     arrays = {
         "observation.state": np.stack([fr["state"] for fr in frames]),

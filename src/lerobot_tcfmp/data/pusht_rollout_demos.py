@@ -16,19 +16,19 @@ human demonstrations with LeRobot's own `merge_datasets`.
 from __future__ import annotations
 
 import logging
-import shutil
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
-from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder, make_recording_vector_env
+from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder, record_rollouts
 from lerobot_tcfmp.data.atomic import atomic_dataset_root
+from lerobot_tcfmp.data.merge import merge_new_episodes, merge_two_datasets, single_task
 from lerobot_tcfmp.data.pusht_converter import PUSHT_FPS, pusht_features, write_episode
 from lerobot_tcfmp.data.pusht_source import PushTEpisode
 
 logger = logging.getLogger(__name__)
 
+PUSHT_FEATURE_HINT = "convert the demonstrations with `tcfmp-convert-pusht --no-images --environment-state`"
 ROLLOUT_OBS_TYPE = "environment_state_agent_pos"  # the state-mode observation the episodes are written with
 
 
@@ -71,29 +71,18 @@ def collect_successful_episodes(
     """Roll the policy in `pretrained_dir` out for `n_episodes` state-mode gym-pusht episodes (seeds
     `start_seed`...; at most `max_steps` steps each) and return its successful episodes, in seed order, with
     LeRobot's numbers of the rollout (`checkpoint_eval.evaluate_in_env`)."""
-    from lerobot_tcfmp.benchmarking.checkpoint_eval import evaluate_in_env
     from lerobot_tcfmp.compat import pusht_env_config
 
-    recorders: list[PushTTrajectoryRecorder] = []
-    numbers = evaluate_in_env(
+    records, numbers = record_rollouts(
         pretrained_dir,
         pusht_env_config(ROLLOUT_OBS_TYPE, episode_length=max_steps),
+        PushTTrajectoryRecorder,
         n_episodes=n_episodes,
-        batch_size=batch_size,
         start_seed=start_seed,
+        batch_size=batch_size,
         device=device,
-        make_envs=lambda cfg, n_envs: make_recording_vector_env(
-            cfg, n_envs, wrap=PushTTrajectoryRecorder, recorders=recorders
-        ),
     )
-    recorded = {seed: rec for r in recorders for seed, rec in r.episodes.items()}
-    episodes = []
-    for seed, success in zip(numbers["seeds"], numbers["successes"], strict=True):
-        rec = recorded[seed]
-        if rec["success"] != bool(success):
-            raise RuntimeError(f"seed {seed}: the recorded success {rec['success']} disagrees with LeRobot's {success}")
-        if success:
-            episodes.append(to_episode(rec))
+    episodes = [to_episode(rec) for rec in records if rec["success"]]
     return episodes, numbers
 
 
@@ -132,35 +121,18 @@ def merge_with_demonstrations(
 ) -> Path:
     """The human demonstrations in `demos_root` followed by the rollout episodes in `rollouts_root`, merged
     by LeRobot's `merge_datasets` into the new directory `root` (written atomically)."""
-    from lerobot.datasets.dataset_tools import merge_datasets
-    from lerobot.datasets.lerobot_dataset import LeRobotDataset
-
-    root = Path(root).expanduser().resolve()
-    if root.exists():
-        raise FileExistsError(f"Output root {root} already exists; delete it or pass another root.")
-    parts = [
-        LeRobotDataset("local/pusht_demos", root=Path(demos_root).resolve()),
-        LeRobotDataset("local/pusht_rollouts", root=Path(rollouts_root).resolve()),
-    ]
-    features = [set(p.meta.features) for p in parts]
-    if features[0] != features[1]:
-        raise ValueError(
-            f"the demonstrations ({sorted(features[0])}) and the rollouts ({sorted(features[1])}) have other "
-            "features: convert the demonstrations with `tcfmp-convert-pusht --no-images --environment-state`"
-        )
-    with atomic_dataset_root(root) as tmp_root:
-        merge_datasets(parts, output_repo_id=repo_id, output_dir=tmp_root)
-    return root
+    return merge_two_datasets(
+        demos_root,
+        rollouts_root,
+        root,
+        repo_id=repo_id,
+        feature_hint=PUSHT_FEATURE_HINT,
+    )
 
 
 def demonstrations_task(demos_root: str | Path) -> str:
     """The one task string of the demonstrations in `demos_root`."""
-    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
-
-    tasks = list(LeRobotDatasetMetadata("local/pusht_demos", root=Path(demos_root).resolve()).tasks.index)
-    if len(tasks) != 1:
-        raise ValueError(f"{demos_root} holds {len(tasks)} tasks {tasks}; filtered BC here expects one")
-    return tasks[0]
+    return single_task(demos_root, "filtered BC here")
 
 
 def build_filtered_bc_dataset(
@@ -186,14 +158,13 @@ def build_filtered_bc_dataset(
         batch_size=batch_size,
         device=device,
     )
-    root = Path(root).expanduser().resolve()
-    root.parent.mkdir(parents=True, exist_ok=True)
-    scratch = Path(tempfile.mkdtemp(prefix=f".{root.name}.rollouts", dir=root.parent))
-    try:
-        rollouts = write_rollout_dataset(scratch / "rollouts", episodes, instruction=instruction)
-        merge_with_demonstrations(demos_root, rollouts, root)
-    finally:
-        shutil.rmtree(scratch, ignore_errors=True)
+    root = merge_new_episodes(
+        demos_root,
+        root,
+        lambda scratch: write_rollout_dataset(scratch, episodes, instruction=instruction),
+        repo_id="local/pusht_fbc",
+        feature_hint=PUSHT_FEATURE_HINT,
+    )
     lengths = [len(e) for e in episodes]
     logger.info("Kept %d of %d rollouts (lengths %s) and merged them into %s", len(episodes), n_episodes, lengths, root)
     return {

@@ -10,7 +10,7 @@ import pytest
 from lerobot_tcfmp import compat
 from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
 from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
-from lerobot_tcfmp.envs.bimanual_insertion.noise import NoiseSpec
+from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS, NoiseSpec, split_noise
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P3
 from lerobot_tcfmp.envs.bimanual_insertion.rotations import sixd_to_matrix
 
@@ -49,6 +49,46 @@ def test_noise_off_is_bit_identical():
         np.testing.assert_array_equal(x, y)
         np.testing.assert_array_equal(x, z)
     assert not np.array_equal(t_plain[-1], t_low[-1])
+
+
+def test_noise_free_state_is_the_observation_without_its_noise_and_draws_nothing():
+    clean_env = BimanualInsertionEnv(obs_type="state")
+    obs, _ = clean_env.reset(seed=5)
+    np.testing.assert_array_equal(clean_env.noise_free_state(), obs["agent_pos"])  # no noise: the same numbers
+    probed, plain = (BimanualInsertionEnv(obs_type="state", noise="low") for _ in range(2))
+    expert = InsertionExpert()
+    obs_p, _ = probed.reset(seed=5)
+    obs_q, _ = plain.reset(seed=5)
+    gaps = []
+    for _ in range(10):
+        clean = probed.noise_free_state()
+        gaps.append(np.abs(clean - obs_p["agent_pos"]).max())
+        # The state behind the noisy observation: the peg-hole part before the cube root equals the env's own.
+        np.testing.assert_allclose(clean[9:12] ** 3, probed.peg_errors()[0], rtol=1e-5, atol=1e-6)
+        action = expert.act(probed)
+        obs_p, *_ = probed.step(action)
+        obs_q, *_ = plain.step(action)
+        np.testing.assert_array_equal(obs_p["agent_pos"], obs_q["agent_pos"])  # the noise sequence is untouched
+    assert min(gaps) > 0  # the observation is noisy, the noise-free state is not
+
+
+def test_split_noise_separates_the_action_and_the_observation_halves():
+    action_only, obs_only = split_noise(NOISE_LEVELS["low"])
+    assert action_only.action_bias == NOISE_LEVELS["low"].action_bias and action_only.obs_bias == 0
+    assert obs_only.obs_bias == NOISE_LEVELS["low"].obs_bias and obs_only.ft_bias == NOISE_LEVELS["low"].ft_bias
+    assert obs_only.action_scale == obs_only.action_bias == obs_only.action_rot_deg == 0
+    envs = {k: BimanualInsertionEnv(obs_type="state", noise=v) for k, v in
+            (("none", "none"), ("action", action_only), ("obs", obs_only))}  # fmt: skip
+    for env in envs.values():
+        env.reset(seed=3)
+    expert = {k: InsertionExpert() for k in envs}
+    for _ in range(8):
+        obs = {k: env.step(expert[k].act(env))[0]["agent_pos"] for k, env in envs.items()}
+        # Action noise alone: the observation is exact; observation noise alone: the physics is untouched.
+        np.testing.assert_array_equal(obs["action"], envs["action"].noise_free_state())
+        np.testing.assert_array_equal(envs["obs"].peg_errors(), envs["none"].peg_errors())
+        assert not np.array_equal(obs["obs"], obs["none"])
+    assert not np.allclose(envs["action"].peg_errors(), envs["none"].peg_errors())
 
 
 @pytest.mark.parametrize(

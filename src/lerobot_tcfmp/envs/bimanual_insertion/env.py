@@ -210,6 +210,16 @@ class BimanualInsertionEnv(gym.Env):
     def is_success(self) -> bool:
         return T.is_seated(self.peg_errors())
 
+    def noise_free_state(self) -> np.ndarray:
+        """The 36-D `agent_pos` of the current state without observation noise (diagnostics: what the policy
+        would see from a perfect sensor). Draws nothing from `np_random`, so calling it leaves the episode's
+        noise sequence unchanged."""
+        noise, self._noise = self._noise, None
+        try:
+            return self._state()
+        finally:
+            self._noise = noise
+
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)

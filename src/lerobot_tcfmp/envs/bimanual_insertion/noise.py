@@ -11,7 +11,7 @@ floating grippers low-pass filter their commanded pose (`FloatingGrippers.comman
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,6 +55,14 @@ def get_noise_spec(level: str | NoiseSpec) -> NoiseSpec | None:
     if level not in NOISE_LEVELS:
         raise ValueError(f"noise must be one of {list(NOISE_LEVELS)}, got {level!r}")
     return NOISE_LEVELS[level]
+
+
+def split_noise(spec: NoiseSpec) -> tuple[NoiseSpec, NoiseSpec]:
+    """(action noise only, observation noise only) of `spec`: the two halves of a level, to measure which one
+    costs a policy more. The observation half keeps the F/T noise (the F/T reading is part of the observation)."""
+    action = NoiseSpec(action_scale=spec.action_scale, action_bias=spec.action_bias, action_rot_deg=spec.action_rot_deg)
+    observation = replace(spec, action_scale=0.0, action_bias=0.0, action_rot_deg=0.0)
+    return action, observation
 
 
 def perturb_vector(x: np.ndarray, scale: float, bias: float, rng: np.random.Generator) -> np.ndarray:
