@@ -106,11 +106,15 @@ def ensure_datasets(data_root: Path, noise: str, episodes: int) -> dict:
     no half-written cache; variants are derived on first use, atomically too.
     """
     from lerobot_tcfmp.data.dataset_variants import derive_dataset
-    from lerobot_tcfmp.data.insertion_demos import generate
+    from lerobot_tcfmp.data.insertion_demos import DEMO_FORMAT, generate
 
     name = f"insertion_{noise}" if episodes == DATA_EPISODES else f"insertion_{noise}_{episodes}ep"
     folder = (data_root / name).resolve()
     base, record_path = folder / "base", folder / "generation.json"
+    stale = record_path.is_file() and json.loads(record_path.read_text()).get("format") != DEMO_FORMAT
+    if stale:  # recorded by an older generator (e.g. unclipped actions): record again, variants included
+        logger.info("%s holds demonstrations of another format than %d: recording them again", folder, DEMO_FORMAT)
+        shutil.rmtree(folder)
     if not record_path.is_file():
         shutil.rmtree(base, ignore_errors=True)
         logger.info("Recording %d expert demonstrations (noise %s) -> %s", episodes, noise, base)

@@ -271,3 +271,18 @@ def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_p
     assert r["data"]["variant"] == "train_data" and r["data"]["train_data"]["episodes"] == 5
     trained_on = json.loads((Path(r["checkpoints"][0]["path"]) / "train_config.json").read_text())["dataset"]["root"]
     assert Path(trained_on) == merged.resolve()
+
+
+def test_demonstrations_of_an_older_format_are_recorded_again(tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import insertion_comparison
+
+    from lerobot_tcfmp.data.insertion_demos import DEMO_FORMAT
+
+    old = tmp_path / "insertion_low_2ep"
+    (old / "base").mkdir(parents=True)
+    (old / "generation.json").write_text(json.dumps({"seeds": [0, 1], "kept": 2}))  # no "format": raw actions
+    data = insertion_comparison.ensure_datasets(tmp_path, "low", 2)
+    assert data["record"]["format"] == DEMO_FORMAT and data["record"]["kept"] == 2
+    assert json.loads((old / "generation.json").read_text())["format"] == DEMO_FORMAT
+    assert (data["roots"]["p3"] / "meta" / "info.json").is_file()

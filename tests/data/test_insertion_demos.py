@@ -9,6 +9,7 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot_tcfmp.data import insertion_demos
 from lerobot_tcfmp.data.atomic import partial_root
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P3
+from lerobot_tcfmp.envs.bimanual_insertion.rotations import matrix_to_axis_angle, sixd_to_matrix
 
 
 def test_generated_dataset_loads(tmp_path):
@@ -40,6 +41,11 @@ def test_generated_dataset_loads(tmp_path):
     assert item["action"].shape == (18,)
     assert item["observation.images.front"].shape == (3, 32, 32)
     assert item["task"] == P3
+    # Stored actions are what the robot executes: every arm's dp and rotation within the env's per-step limits.
+    actions = np.stack([ds[i]["action"].numpy() for i in range(len(ds))]).reshape(-1, 2, 9).astype(np.float64)
+    assert np.linalg.norm(actions[:, :, 6:9], axis=-1).max() <= 0.03 + 1e-6
+    angles = [np.linalg.norm(matrix_to_axis_angle(sixd_to_matrix(a[:6]))) for a in actions.reshape(-1, 9)]
+    assert max(angles) <= 0.2 + 1e-5
 
 
 def _fake_rollout(bad_episode: int | None = None, interrupt_at: int | None = None):

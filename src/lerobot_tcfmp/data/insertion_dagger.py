@@ -49,7 +49,8 @@ class ExpertLabelRecorder(SeededEpisodeRecorder):
         rec = self._current
         if rec is not None and not rec["done"]:  # label the state before the policy's action moves it
             rec["states"].append(rec["_obs"])
-            rec["labels"].append(self.expert.act(self.env.unwrapped))
+            env = self.env.unwrapped
+            rec["labels"].append(env.clip_action(self.expert.act(env)))  # as the demonstrations store actions
         return super().step(action)
 
     def record_step(self, rec: dict, action, obs, reward: float, info: dict) -> None:

@@ -34,6 +34,13 @@ from lerobot_tcfmp.envs.bimanual_insertion.constants import (
 )
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS, resolve_instruction
 
+# Version of what a recorded dataset holds; consumers that cache recordings re-record on a mismatch.
+# 1: the expert's raw action. 2: the action within the env's per-step limits (`clip_action`). The raw expert
+# asks for up to 0.24 m per step in the carry (31 % of the noise-low frames above the 3 cm the robot
+# executes), which stretched the action normalisation 4-fold in x (-8..234 mm instead of -30..30 mm) and
+# left the insertion's ~3 mm steps a sliver of its range.
+DEMO_FORMAT = 2
+
 ARM_STATE_NAMES = [
     *(f"rot6d_{i}" for i in range(6)),
     "dpos_x", "dpos_y", "dpos_z",
@@ -74,7 +81,7 @@ def rollout(env, expert, seed: int, max_steps: int) -> tuple[list[dict], bool, s
     frames = []
     info: dict = {}
     for _ in range(max_steps):
-        action = expert.act(env)
+        action = env.clip_action(expert.act(env))  # what the robot executes; stored and stepped alike
         frames.append({"state": obs["agent_pos"], "action": action, "images": obs.get("pixels", {})})
         obs, _, terminated, truncated, info = env.step(action)
         if terminated or truncated:
@@ -168,6 +175,7 @@ def generate(
             env.close()
     elapsed = time.perf_counter() - t0
     summary = {
+        "format": DEMO_FORMAT,
         "kept": kept,
         "discarded": discarded,
         "attempts": attempts,

@@ -12,7 +12,12 @@ from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
 from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
 from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS, NoiseSpec, split_noise
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P3
-from lerobot_tcfmp.envs.bimanual_insertion.rotations import sixd_to_matrix
+from lerobot_tcfmp.envs.bimanual_insertion.rotations import (
+    axis_angle_to_matrix,
+    matrix_to_axis_angle,
+    matrix_to_sixd,
+    sixd_to_matrix,
+)
 
 IDENTITY = np.tile(np.r_[1.0, 0, 0, 1, 0, 0, 0, 0, 0], 2)  # hold still: dR = I, dp = 0
 
@@ -70,6 +75,31 @@ def test_noise_free_state_is_the_observation_without_its_noise_and_draws_nothing
         obs_q, *_ = plain.step(action)
         np.testing.assert_array_equal(obs_p["agent_pos"], obs_q["agent_pos"])  # the noise sequence is untouched
     assert min(gaps) > 0  # the observation is noisy, the noise-free state is not
+
+
+def test_clip_action_keeps_what_the_robot_executes():
+    env = BimanualInsertionEnv(obs_type="state")
+    env.reset(seed=2)
+    small = IDENTITY.copy()
+    small[6:9] = [0.01, -0.005, 0.002]
+    np.testing.assert_array_equal(env.clip_action(small), small.astype(np.float32))  # within limits: untouched
+    big = IDENTITY.copy()
+    big[6:9] = [0.2, 0.1, 0.0]  # 22 cm: scaled to 3 cm, same direction
+    rot = axis_angle_to_matrix(np.array([0.0, 0.0, 0.6]))  # 0.6 rad about z: limited to 0.2 rad
+    big[9:15] = matrix_to_sixd(rot)
+    out = env.clip_action(big)
+    assert out.dtype == np.float32 and np.isclose(np.linalg.norm(out[6:9]), 0.03, rtol=1e-6)
+    np.testing.assert_allclose(out[6:9] / np.linalg.norm(out[6:9]), big[6:9] / np.linalg.norm(big[6:9]), rtol=1e-6)
+    np.testing.assert_allclose(matrix_to_axis_angle(sixd_to_matrix(out[9:15])), [0, 0, 0.2], atol=1e-6)
+    np.testing.assert_array_equal(out[:6], big[:6].astype(np.float32))  # the other parts keep their numbers
+    np.testing.assert_array_equal(out[15:], big[15:].astype(np.float32))
+    # Without noise, stepping the clipped action moves the robot as stepping the raw one (step limits it too).
+    twin = BimanualInsertionEnv(obs_type="state")
+    twin.reset(seed=2)
+    a, b = env.step(out)[0]["agent_pos"], twin.step(big)[0]["agent_pos"]
+    np.testing.assert_allclose(a, b, atol=1e-5)
+    with pytest.raises(ValueError, match="shape"):
+        env.clip_action(np.zeros(17))
 
 
 def test_split_noise_separates_the_action_and_the_observation_halves():

@@ -254,6 +254,39 @@ class BimanualInsertionEnv(gym.Env):
         self._last_obs = obs
         return obs, {"is_success": False}
 
+    def _limit(self, d_rot: np.ndarray, dp: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[bool, bool]]:
+        """One arm's delta within the per-step limits: |dp| scaled down to `max_delta_pos`, the rotation angle to
+        `max_delta_rot` (same axis); also whether each was limited."""
+        n = np.linalg.norm(dp)
+        pos_limited = n > self.max_delta_pos
+        if pos_limited:
+            dp = dp * (self.max_delta_pos / n)
+        rotvec = matrix_to_axis_angle(d_rot)
+        angle = np.linalg.norm(rotvec)
+        rot_limited = angle > self.max_delta_rot
+        if rot_limited:
+            d_rot = axis_angle_to_matrix(rotvec * (self.max_delta_rot / angle))
+        return d_rot, dp, (pos_limited, rot_limited)
+
+    def clip_action(self, action) -> np.ndarray:
+        """`action` (float32) with each arm's delta brought within the limits `step` applies: what the robot can
+        execute in one step. An arm within both limits keeps its numbers exactly; a limited part is rewritten
+        (dp scaled; the rotation as the 6D of the limited matrix). `step` limits again after the action noise.
+        Demonstrations store this, so labels stay in the range the robot can act on.
+
+        Raises:
+            ValueError: for a malformed action (as `step`).
+        """
+        out = np.array(action, dtype=np.float32)
+        for k, (d_rot, dp) in enumerate(self._decode_action(out)):
+            d_rot, dp, (pos_limited, rot_limited) = self._limit(d_rot, dp)
+            base = k * ACTION_DIM_PER_ARM
+            if pos_limited:
+                out[base + 6 : base + 9] = dp
+            if rot_limited:
+                out[base : base + 6] = matrix_to_sixd(d_rot)
+        return out
+
     def _decode_action(self, action) -> list[tuple[np.ndarray, np.ndarray]]:
         try:
             act = np.asarray(action, dtype=np.float64)
@@ -289,13 +322,7 @@ class BimanualInsertionEnv(gym.Env):
             if ns is not None:
                 dp = perturb_vector(dp, ns.action_scale, ns.action_bias, rng)
                 d_rot = random_rotation(ns.action_rot_deg, rng) @ d_rot
-            n = np.linalg.norm(dp)
-            if n > self.max_delta_pos:
-                dp = dp * (self.max_delta_pos / n)
-            rotvec = matrix_to_axis_angle(d_rot)
-            angle = np.linalg.norm(rotvec)
-            if angle > self.max_delta_rot:
-                d_rot = axis_angle_to_matrix(rotvec * (self.max_delta_rot / angle))
+            d_rot, dp, _ = self._limit(d_rot, dp)
             p, r = self.robot.ee_pose(arm)
             self.robot.command(arm, p + dp, d_rot @ r)
         mujoco.mj_step(m, d, nstep=self.frame_skip)
