@@ -34,7 +34,7 @@ def expert_success(noise: str, seeds: int, max_steps: int = 300) -> dict:
         expert.reset()
         info, n = {}, 0
         while n < max_steps:
-            _, _, terminated, truncated, info = env.step(expert.act(env))
+            _, _, terminated, truncated, info = env.step(env.clip_action(expert.act(env)))
             n += 1
             if terminated or truncated:
                 break

@@ -2,7 +2,8 @@
 
 Rolls the scripted expert out on the demonstration seeds (0, 1, ...) at a noise level, recording at every step
 the observation the env emits (noisy), the same state without observation noise
-(`BimanualInsertionEnv.noise_free_state`), the step index and the expert's action. Then fits, on the first
+(`BimanualInsertionEnv.noise_free_state`), the step index and the expert's action as the demonstrations store
+it (within the per-step limits, `clip_action`). Then fits, on the first
 episodes, a ridge regression from the last H_o observations (stacked, episode start padded by repetition as
 LeRobot's dataset does) to the action, and reports the mean absolute error of the predicted position deltas dp
 on the held-out episodes, per axis, split into the carry (steps before the reference's descent) and the
@@ -50,7 +51,7 @@ def record(noise: str, episodes: int, episode_length: int) -> dict[str, np.ndarr
         obs, _ = env.reset(seed=seed)
         expert.reset()
         for t in range(episode_length):
-            action = expert.act(env)
+            action = env.clip_action(expert.act(env))  # as the demonstrations store it
             for key, value in (
                 ("noisy", obs["agent_pos"]),
                 ("clean", env.noise_free_state()),

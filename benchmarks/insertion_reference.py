@@ -6,7 +6,8 @@ of a policy evaluated on seeds S is
 so it needs both references on exactly the evaluation seeds of `insertion_comparison.py` (100000, ...),
 rolled out in the same env (`gym.make` with the eval's episode length and noise). Do-nothing = the
 all-zeros action (no motion commanded; the env's action noise still acts, as on every policy). The
-expert is privileged (it reads the simulator), so it steps the env directly, not through a policy.
+expert is privileged (it reads the simulator), so it steps the env directly, not through a policy, with its
+actions within the robot's per-step limits (`clip_action`), as the demonstrations record them.
 
     python benchmarks/insertion_reference.py --noise low            # 100 seeds, ~3 min per level on 2 cores
     python benchmarks/insertion_reference.py --noise high --quick --out /tmp/ref
@@ -53,7 +54,7 @@ def rollout_returns(noise: str, seeds: list[int], episode_length: int, policy: s
         expert.reset()
         total, info, n = 0.0, {}, 0
         while True:
-            action = expert.act(env.unwrapped) if policy == "expert" else zero
+            action = env.unwrapped.clip_action(expert.act(env.unwrapped)) if policy == "expert" else zero
             _, reward, terminated, truncated, info = env.step(action)
             total += float(reward)
             n += 1

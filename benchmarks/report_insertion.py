@@ -222,6 +222,14 @@ def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
     plt.close(fig)
 
 
+def data_label(run: dict) -> str:
+    """What a run trained on: the demonstrations' format (1: raw expert actions, 2: within the per-step
+    limits; `insertion_demos.DEMO_FORMAT`), and `+ DAgger` when it trained on a merged `--train-data` set."""
+    data = run.get("data") or {}
+    label = f"demos v{(data.get('generation') or {}).get('format', 1)}"
+    return label + (" + DAgger" if data.get("train_data") else "")
+
+
 def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
     """TC-FMP P1 recipe trials at noise low: the comparison's own runs (the config's recipe) and those under
     `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
@@ -236,11 +244,12 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         "",
         "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
         "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean), "
-        "w = guidance scale at evaluation (1: no guidance, one network pass per step).",
+        "w = guidance scale at evaluation (1: no guidance, one network pass per step); data = demonstrations v1 "
+        "(the expert's raw actions) or v2 (within the robot's per-step limits, docs/bimanual_insertion.md).",
         "",
-        "| recipe | seed | widths | batch | lr | H_o / H_p / H_a | temperature | w | steps | episodes | "
+        "| recipe | data | seed | widths | batch | lr | H_o / H_p / H_a | temperature | w | steps | episodes | "
         "success % per checkpoint | best | train min | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         h = r["horizons"]
@@ -253,7 +262,7 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
         commit = ((r.get("git") or {}).get("commit") or "?")[:7]
         lines.append(
-            f"| {name} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | "
+            f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | "
             f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
             f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"

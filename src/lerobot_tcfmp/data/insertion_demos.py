@@ -2,11 +2,12 @@
 
 Each episode starts from a seeded random start pose (seed = --seed + attempt). The env adds
 the chosen level of action and observation noise; the dataset stores the noisy observation
-and the expert's intended (clean) action, so demonstrations contain recoveries from the
-perturbations. Only successful episodes are kept; the command reports how many were
-discarded. The dataset is written into `<root>.partial` and renamed to `<root>` when complete
-(with `--overwrite` the old root is deleted only then), so an interrupted run (Ctrl-C, SIGTERM,
-an error) leaves no `<root>`; an episode with a NaN/inf state or action is refused with its
+and the expert's intended (clean) action within the robot's per-step limits (`clip_action`),
+so demonstrations contain recoveries from the perturbations. Only successful episodes are
+kept; the command reports how many were discarded. The dataset is written into
+`<root>.partial` and renamed to `<root>` when complete (with `--overwrite` the old root is
+deleted only then), so an interrupted run (Ctrl-C, SIGTERM, an error) leaves no `<root>`; an
+episode with a NaN/inf state or action is refused with its
 attempt, seed and frame named. Example:
 
     tcfmp-generate-insertion --root data/insertion_low --repo-id local/insertion_low --noise low
