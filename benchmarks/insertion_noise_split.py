@@ -28,8 +28,6 @@ from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS, split_nois
 
 logger = logging.getLogger("insertion_noise_split")
 
-CONDITIONS = ("none", "action", "observation", "both")
-
 
 def noise_conditions(level: str) -> dict:
     """Condition -> the env's `noise` argument."""
