@@ -277,19 +277,28 @@ def dagger_table(results_dir: Path) -> list[str]:
     if not files:
         return []
     lines = [
-        "DAgger data (`benchmarks/insertion_dagger.py`): the policy rolled out on seeds 300000..., every visited "
+        "DAgger data (`benchmarks/insertion_dagger.py`): the policy rolled out (rollouts: episodes (first seed...), "
+        "seeds disjoint from the recording and evaluation seeds), every visited "
         "state labelled with the scripted expert's action, merged after the demonstrations; the recipe rows "
         "named `dagger*` train on it (`insertion_comparison.py --train-data`).",
         "",
         "| round | policy rolled out | noise | rollouts | success % | labelled frames | merged episodes, frames |",
         "|---|---|---|---|---|---|---|",
     ]
+    row_of_run = {}  # training run folder -> the recipe row that evaluated its checkpoints
+    for folder in sorted((results_dir / "recipe_insertion").glob("*")):
+        for run in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json"):
+            for c in run["checkpoints"]:
+                row_of_run[Path(c["path"]).parts[-4]] = folder.name
     for path in files:
         r = json.loads(path.read_text())
         parts = Path(r["checkpoint"]).parts  # .../<method>/<run>/checkpoints/<step>/pretrained_model
         policy = f"{'/'.join(parts[-5:-3])}, step {parts[-2]}" if len(parts) >= 5 else r["checkpoint"]
+        if len(parts) >= 5 and parts[-4] in row_of_run:
+            policy = f"recipe row {row_of_run[parts[-4]]}, step {int(parts[-2]) // 1000}k"
         lines.append(
-            f"| {path.stem} | {policy} | {r['noise']} | {r['rollout_episodes']} | {r['rollout_pc_success']:.0f} | "
+            f"| {path.stem} | {policy} | {r['noise']} | {r['rollout_episodes']} ({r['rollout_start_seed']}...) | "
+            f"{r['rollout_pc_success']:.0f} | "
             f"{r['labelled_frames']} | {r['merged_episodes']}, {r['merged_frames']} |"
         )
     return [*lines, ""]

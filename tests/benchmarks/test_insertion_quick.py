@@ -260,7 +260,7 @@ def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_p
     (tmp_path / "res" / "insertion" / "dagger").mkdir(parents=True)
     (tmp_path / "res" / "insertion" / "dagger" / "r1.json").write_text(summary.read_text())
     rows = [line for line in report_insertion.dagger_table(tmp_path / "res") if line.startswith("| r1 |")]
-    assert len(rows) == 1 and "| 2 | 0 | 12 | 5, " in rows[0], rows
+    assert len(rows) == 1 and "| 2 (300000...) | 0 | 12 | 5, " in rows[0], rows
     _run(dagger)  # resumable: both outputs exist, nothing to do
     clash = [sys.executable, str(BENCH / "insertion_dagger.py"), "--checkpoint", model, "--demos", str(demos),
              "--noise", "low", "--root", str(tmp_path / "other"), "--summary", str(tmp_path / "other.json"),
