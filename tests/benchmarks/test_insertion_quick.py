@@ -290,3 +290,40 @@ def test_demonstrations_of_an_older_format_are_recorded_again(tmp_path):
     assert data["record"]["format"] == DEMO_FORMAT and data["record"]["kept"] == 2
     assert json.loads((old / "generation.json").read_text())["format"] == DEMO_FORMAT
     assert (data["roots"]["p3"] / "meta" / "info.json").is_file()
+
+
+def test_dagger_recipe_seeds_are_disjoint_across_rounds_and_training_seeds():
+    sys.path.insert(0, str(BENCH))
+    import insertion_dagger_recipe as recipe
+
+    assert recipe.rollout_start_seed(0, 1) == 300000 and recipe.rollout_start_seed(0, 2) == 301000
+    starts = [recipe.rollout_start_seed(s, k) for s in range(3) for k in range(1, 11)]
+    spans = sorted((a, a + recipe.ROUND_STRIDE) for a in starts)
+    assert all(hi <= lo for (_, hi), (lo, _) in zip(spans, spans[1:], strict=False))
+    with pytest.raises(ValueError, match="rounds are 1..10"):
+        recipe.rollout_start_seed(0, 11)
+
+
+def test_dagger_recipe_runs_its_rounds_and_resumes(bench, tmp_path):
+    """Round 0 on the demonstrations, round 1 on them plus the expert's labels of round 0's rollouts; a second
+    call finds every round done and trains nothing."""
+    out, work = tmp_path / "results", tmp_path / "work"
+    cmd = [sys.executable, str(BENCH / "insertion_dagger_recipe.py"), "--noise", "low", "--seed", "0", "--rounds", "1",
+           "--name", "quick", "--rollout-step", "last", "--rollout-episodes", "2", "--rollout-max-steps", "6",
+           "--rollout-batch-size", "2", "--data-root", str(bench["data"]), "--out", str(out),
+           "--quick", "--work-dir", str(work), "--horizons", "2", "8", "4"]  # fmt: skip
+    _run(cmd)
+    runs = {
+        k: list((out / "recipe_insertion" / f"dagger{k}_quick" / "insertion/low/tcfmp_p1").glob("*.json"))
+        for k in (0, 1)
+    }
+    assert all(len(v) == 1 for v in runs.values()), runs
+    r0, r1 = (json.loads(runs[k][0].read_text()) for k in (0, 1))
+    assert r0["data"]["train_data"] is None and r0["horizons"]["n_obs_steps"] == 2
+    summary = json.loads((out / "insertion/dagger/quick_seed0_r1.json").read_text())
+    assert summary["rollout_start_seed"] == 300000 and summary["labelled_lengths"] == [6, 6]
+    assert summary["checkpoint"] == r0["checkpoints"][-1]["path"]
+    assert r1["data"]["train_data"]["episodes"] == summary["merged_episodes"] == 5
+    proc = run_script(cmd, timeout=300)
+    assert proc.returncode == 0 and proc.stderr.count("skipped") == 2 and "training" not in proc.stderr, proc.stderr
+    assert [len(list(p.parent.glob("*.json"))) for p in (runs[0][0], runs[1][0])] == [1, 1]
