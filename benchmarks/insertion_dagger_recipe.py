@@ -103,9 +103,8 @@ def main(argv: list[str] | None = None) -> int:
     name, recipe = args.name or DEFAULT_NAME, recipe or DEFAULT_RECIPE
     if "--train-data" in recipe or "--method" in recipe:
         raise SystemExit("--train-data and --method are this script's to set (TC-FMP P1, each round's data)")
-    demos = args.data_root / f"insertion_{args.noise}" / "base"  # what insertion_comparison.py records
     common = ["--method", METHOD, "--noise", args.noise, "--seed", str(args.seed), "--data-root", str(args.data_root)]
-    train_data, previous = None, None  # round k-1's training set (None: the demonstrations) and result
+    train_data, previous = None, None  # this round's training set (None: the demonstrations); round k-1's result
     for k in range(args.rounds + 1):
         folder = args.out / "recipe_insertion" / f"dagger{k}_{name}"
         if k > 0:
@@ -115,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             if not (summary.is_file() and (root / "meta/info.json").is_file()):
                 ckpt = rollout_checkpoint(previous, args.rollout_step)
                 cmd = [sys.executable, str(BENCH / "insertion_dagger.py"), "--checkpoint", str(ckpt),
-                       "--demos", str(train_data or demos), "--noise", args.noise, "--root", str(root),
+                       "--demos", previous["data"]["dataset_root"], "--noise", args.noise, "--root", str(root),
                        "--summary", str(summary), "--episodes", str(args.rollout_episodes),
                        "--start-seed", str(rollout_start_seed(args.seed, k)),
                        "--batch-size", str(args.rollout_batch_size)]  # fmt: skip
