@@ -47,8 +47,9 @@ def two_goal_section(results_dir: Path, md_path: Path) -> list[str]:
         "State mode: 206 human episodes with the goal in the centre and 151 with it at the lower right, each "
         "episode's task naming its goal; the state holds no goal, so only the text can say where to push. "
         f"Each cell: the last checkpoint, {DEFAULT_EPISODES} episodes in `lerobot_tcfmp/PushTGoal-v0` with that "
-        "goal (seeds 100000...), mean ± std over training seeds. Instruction kinds: `matching` names the env's "
-        "goal, `swapped` the other goal, `paraphrase<i>` the env's goal in words never seen in training, "
+        "goal (seeds 100000...), mean ± sample std over training seeds (one seed: the mean alone). "
+        "Instruction kinds: `matching` names the env's goal, `swapped` the other goal, `paraphrase<i>` the env's "
+        "goal in words never seen in training, "
         "`empty` the null condition. 'Reached other goal': episodes whose block covered the other goal (> 0.95) "
         "at some step. One table per training recipe: runs of different recipes are never averaged. "
         "`python benchmarks/two_goal.py --method tcfmp --seed S` (the state config's current recipe).",

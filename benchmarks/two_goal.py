@@ -430,7 +430,7 @@ def run(args: argparse.Namespace) -> Path:
 
 
 def summary_rows(results: list[dict]) -> list[dict]:
-    """One row per (method, env goal, kind, w) of the LAST checkpoint, mean and std over training seeds."""
+    """One row per (method, env goal, kind, w) of the LAST checkpoint, mean and sample std over training seeds."""
     groups: dict[tuple, list[dict]] = {}
     for r in results:
         for cell in r["checkpoints"][-1]["cells"].values():
@@ -439,8 +439,11 @@ def summary_rows(results: list[dict]) -> list[dict]:
     for (method, goal, kind, w), cells in sorted(groups.items(), key=lambda kv: str(kv[0])):
 
         def stat(values):
+            # mean and sample std (ddof = 1, as every other table of BENCHMARKS.md); std None for one seed
             values = [v for v in values if v is not None]
-            return (float(np.mean(values)), float(np.std(values))) if values else (None, None)
+            if not values:
+                return (None, None)
+            return (float(np.mean(values)), float(np.std(values, ddof=1)) if len(values) > 1 else None)
 
         rows.append(
             {
@@ -481,7 +484,9 @@ def report_markdown(out: Path) -> str:
 
     def fmt(mean_std, scale=1.0):
         mean, std = mean_std
-        return "-" if mean is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
+        if mean is None:
+            return "-"
+        return f"{mean * scale:.1f}" if std is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
 
     defaults = mode_defaults("state")
     current = recipe_tag(defaults["down_dims"], defaults["batch_size"], defaults["steps"])
@@ -536,7 +541,7 @@ def plot_guidance(out: Path, path: Path) -> Path | None:
                 ax.errorbar(
                     [p[0] for p in pts],
                     [p[1] for p in pts],
-                    yerr=[p[2] for p in pts],
+                    yerr=[p[2] or 0.0 for p in pts],
                     marker="o",
                     capsize=3,
                     color=color,

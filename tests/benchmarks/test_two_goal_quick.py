@@ -78,8 +78,9 @@ def test_report_never_averages_runs_of_different_recipes(tmp_path):
     assert "### Recipe `w32_b64_20k`" in text and "### Recipe `w64_b64_10k`" in text
     rows = [line for line in text.splitlines() if line.startswith("| tcfmp")]
     assert rows == [
-        "| tcfmp | centre | matching | 1.0 | 2 | 50.0 ± 10.0 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
-        "| tcfmp | centre | matching | 1.0 | 1 | 90.0 ± 0.0 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
+        # sample std (ddof = 1) over seeds, none shown for one seed
+        "| tcfmp | centre | matching | 1.0 | 2 | 50.0 ± 14.1 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
+        "| tcfmp | centre | matching | 1.0 | 1 | 90.0 | 90.0 | 0.0 | 100.0 |",
     ]
     plot = two_goal.plot_guidance(tmp_path, tmp_path / "guidance.png")
     assert plot is not None and plot.stat().st_size > 0
