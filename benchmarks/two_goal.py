@@ -44,6 +44,7 @@ os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
 import numpy as np  # noqa: E402
+from report_stats import spread  # noqa: E402  (benchmarks/, the script's own folder)
 
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
 from lerobot_tcfmp.benchmarking.episode_recorder import (  # noqa: E402
@@ -436,15 +437,16 @@ def summary_rows(results: list[dict]) -> list[dict]:
         for cell in r["checkpoints"][-1]["cells"].values():
             groups.setdefault((r["method"], cell["goal"], cell["kind"], cell["w"]), []).append(cell)
     rows = []
+
+    def stat(values):
+        # report_stats.spread: mean and sample std (ddof = 1, as every other table); std None for one seed
+        values = [v for v in values if v is not None]
+        if not values:
+            return (None, None)
+        s = spread(values)
+        return (s["mean"], s["std"])
+
     for (method, goal, kind, w), cells in sorted(groups.items(), key=lambda kv: str(kv[0])):
-
-        def stat(values):
-            # mean and sample std (ddof = 1, as every other table of BENCHMARKS.md); std None for one seed
-            values = [v for v in values if v is not None]
-            if not values:
-                return (None, None)
-            return (float(np.mean(values)), float(np.std(values, ddof=1)) if len(values) > 1 else None)
-
         rows.append(
             {
                 "method": method,
