@@ -52,7 +52,8 @@ def two_goal_section(results_dir: Path, md_path: Path) -> list[str]:
         "goal in words never seen in training, "
         "`empty` the null condition. 'Reached other goal': episodes whose block covered the other goal (> 0.95) "
         "at some step. One table per training recipe: runs of different recipes are never averaged. "
-        "`python benchmarks/two_goal.py --method tcfmp --seed S` (the state config's current recipe).",
+        "`python benchmarks/two_goal.py --method tcfmp --seed S` (the benchmark's default recipe: the state "
+        "config at twice its steps, matched epochs per goal; `--steps N` for another budget).",
         "",
         table,
         "",

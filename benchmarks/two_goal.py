@@ -4,8 +4,9 @@ and per kind of instruction.
 One call = one (method, training seed) run, state mode:
 1. convert the two-goal dataset once (`tcfmp-convert-pusht --two-goal --no-images --environment-state`:
    206 centre + 151 lower-right episodes, each episode's task naming its goal) into `<data-root>`;
-2. train with `tcfmp-train` (configs/pusht_state_cpu.json, the instruction = each frame's task), K evenly
-   spaced checkpoints (default 1, the last); a finished training run is reused;
+2. train with `tcfmp-train` (configs/pusht_state_cpu.json at twice its steps, `STEPS_PER_CONFIG_STEP`; the
+   instruction = each frame's task), K evenly spaced checkpoints (default 1, the last); a finished training run
+   is reused;
 3. roll every checkpoint out in `lerobot_tcfmp/PushTGoal-v0` through LeRobot's eval code
    (`lerobot_tcfmp.benchmarking.pusht`), for each goal env and each instruction kind, on seeds 100000...:
    - `matching`: the env's goal's training instruction; `swapped`: the other goal's;
@@ -15,8 +16,9 @@ One call = one (method, training seed) run, state mode:
 4. per cell: success (the env's goal), average max reward, and for BOTH goals the share of episodes that
    reached it (coverage > 0.95 at some step, gym-pusht's success rule), the final coverage and the final
    block pose, so "pushed to the wrong goal" is visible; `named_goal` is the goal the instruction names;
-5. `<out>/two_goal/state/<method>/seed<S>.json`, written atomically; `seed<S>.partial.json` holds the
-   finished cells while it runs, and a rerun skips them (resumable; a finished file skips the run).
+5. `<out>/two_goal/state/<recipe>/<method>/seed<S>.json` (`<recipe>` as `recipe_tag`), written atomically;
+   `seed<S>.partial.json` holds the finished cells while it runs, and a rerun skips them (resumable; a finished
+   file skips the run).
 
     python benchmarks/two_goal.py --method tcfmp --seed 0
     python benchmarks/two_goal.py --method fmp --seed 0
@@ -78,6 +80,11 @@ GUIDANCE = (1.0, 2.0, 3.0, 5.0)
 # 0-2 % success for them, and 24 of its 42 cells were controls (41 min of evaluation in all).
 CONTROL_GUIDANCE = (1.0,)
 DEFAULT_EPISODES = 100  # per goal, per instruction, per checkpoint
+# Training steps = this x the state config's: the two-goal set has 50,294 frames, 1.96 x the standard set's 25,650,
+# so twice the steps give each goal the epochs the PushT recipe (issue 13) was tuned for. Measured (TC-FMP, w = 1,
+# 100 episodes per goal, 3 seeds, BENCHMARKS.md "Two-goal PushT"): centre / lower right 58.3 / 63.0 % at 1x against
+# 70.3 / 81.0 % at 2x.
+STEPS_PER_CONFIG_STEP = 2
 SUCCESS_COVERAGE = 0.95  # gym-pusht's success rule, applied to each goal
 RESULT_SCHEMA_VERSION = 1
 DATASET_REPO_ID = "local/pusht_two_goal"
@@ -148,6 +155,11 @@ def eval_cells(
             cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in ws]
         cells.append({"goal": goal, "kind": "empty", "instruction": "", "named_goal": None, "w": None})
     return cells
+
+
+def default_steps() -> int:
+    """The benchmark's default training steps: `STEPS_PER_CONFIG_STEP` x the state config's."""
+    return STEPS_PER_CONFIG_STEP * mode_defaults("state")["steps"]
 
 
 def recipe_tag(down_dims: list[int], batch_size: int, steps: int) -> str:
@@ -289,7 +301,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--method", choices=METHODS)
     p.add_argument("--seed", type=int, help="training seed (eval seeds are fixed: 100000...)")
     p.add_argument("--report", action="store_true", help="print the markdown table of every result file in --out")
-    p.add_argument("--steps", type=int, default=None, help="training steps (default: the state config's)")
+    p.add_argument(
+        "--steps",
+        type=int,
+        default=None,
+        help=f"training steps (default: {STEPS_PER_CONFIG_STEP} x the state config's, matched epochs per goal)",
+    )
     p.add_argument("--checkpoints", type=int, default=1, help="evenly spaced checkpoints evaluated (default 1)")
     p.add_argument("--episodes", type=int, default=None, help=f"episodes per cell (default {DEFAULT_EPISODES})")
     p.add_argument("--guidance", type=float, nargs="+", default=None, help=f"TC-FMP w values (default {GUIDANCE})")
@@ -317,7 +334,7 @@ def build_parser() -> argparse.ArgumentParser:
 def run(args: argparse.Namespace) -> Path:
     quick = args.quick
     defaults = mode_defaults("state")
-    steps = args.steps or (QUICK["steps"] if quick else defaults["steps"])
+    steps = args.steps or (QUICK["steps"] if quick else default_steps())
     batch_size = QUICK["batch_size"] if quick else defaults["batch_size"]
     down_dims = QUICK["down_dims"] if quick else defaults["down_dims"]
     episodes = args.episodes or (QUICK["eval_episodes"] if quick else DEFAULT_EPISODES)
@@ -481,7 +498,7 @@ def load_results(out: Path) -> dict[str, list[dict]]:
 
 
 def report_markdown(out: Path) -> str:
-    """Markdown: one table per recipe (the state config's current one first) of every complete result file
+    """Markdown: one table per recipe (the benchmark's default one first) of every complete result file
     under `<out>/two_goal/state/`; "" when there is none."""
 
     def fmt(mean_std, scale=1.0):
@@ -491,13 +508,13 @@ def report_markdown(out: Path) -> str:
         return f"{mean * scale:.1f}" if std is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
 
     defaults = mode_defaults("state")
-    current = recipe_tag(defaults["down_dims"], defaults["batch_size"], defaults["steps"])
+    current = recipe_tag(defaults["down_dims"], defaults["batch_size"], default_steps())
     by_recipe = load_results(out)
     lines: list[str] = []
     for tag in sorted(by_recipe, key=lambda t: (t != current, t)):
         results = by_recipe[tag]
         r0 = results[0]
-        mark = " (the current default of `configs/pusht_state_cpu.json`)" if tag == current else ""
+        mark = " (the benchmark's default: `configs/pusht_state_cpu.json`, its steps x 2)" if tag == current else ""
         lines += [
             f"### Recipe `{tag}`{mark}",
             "",

@@ -87,6 +87,22 @@ def test_report_never_averages_runs_of_different_recipes(tmp_path):
     assert two_goal.plot_guidance(tmp_path / "none", tmp_path / "none.png") is None
 
 
+def test_default_steps_match_the_epochs_per_goal_and_its_recipe_leads_the_report(tmp_path):
+    config = two_goal.mode_defaults("state")
+    assert two_goal.default_steps() == 2 * config["steps"]  # 2 goals' sets, about twice the frames
+    tags = {}
+    for steps in (config["steps"], two_goal.default_steps()):
+        r = _result("tcfmp", 0, config["down_dims"], steps, 50.0) | {"batch_size": config["batch_size"]}
+        tags[steps] = two_goal.recipe_tag(r["down_dims"], r["batch_size"], steps)
+        path = tmp_path / "two_goal/state" / tags[steps] / "tcfmp/seed0.json"
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(json.dumps(r))
+    headings = [line for line in two_goal.report_markdown(tmp_path).splitlines() if line.startswith("### Recipe")]
+    assert len(headings) == 2
+    assert headings[0].startswith(f"### Recipe `{tags[two_goal.default_steps()]}` (the benchmark's default")
+    assert headings[1] == f"### Recipe `{tags[config['steps']]}`"
+
+
 def _episode(centre: float, lower_right: float) -> dict:
     cov = {"centre": centre, "lower_right": lower_right}
     return {"max_coverage": cov, "final_coverage": cov}
