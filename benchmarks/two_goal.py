@@ -514,7 +514,9 @@ def report_markdown(out: Path) -> str:
     for tag in sorted(by_recipe, key=lambda t: (t != current, t)):
         results = by_recipe[tag]
         r0 = results[0]
-        mark = " (the benchmark's default: `configs/pusht_state_cpu.json`, its steps x 2)" if tag == current else ""
+        mark = ""
+        if tag == current:
+            mark = f" (the benchmark's default: `configs/pusht_state_cpu.json`, its steps x {STEPS_PER_CONFIG_STEP})"
         lines += [
             f"### Recipe `{tag}`{mark}",
             "",
