@@ -63,14 +63,12 @@ def parse_override(text: str) -> tuple[str, object]:
         return field, value
 
 
-def build_parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(
-        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
-    )
+def add_checkpoint_rollout_args(p: argparse.ArgumentParser, episodes: int) -> None:
+    """The arguments of a diagnostic that rolls one checkpoint out on the evaluation seeds (shared with
+    `insertion_failures.py`)."""
     p.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder")
     p.add_argument("--name", required=True, help="result file stem (say which run and step)")
-    p.add_argument("--level", default="low", choices=[k for k in NOISE_LEVELS if k != "none"])
-    p.add_argument("--episodes", type=int, default=50)
+    p.add_argument("--episodes", type=int, default=episodes)
     p.add_argument("--eval-batch-size", type=int, default=10)
     p.add_argument("--episode-length", type=int, default=EPISODE_LENGTH)
     p.add_argument("--instruction", default="P1", help="the env's instruction (P1..P4 or a sentence)")
@@ -78,6 +76,14 @@ def build_parser() -> argparse.ArgumentParser:
         "--override", type=parse_override, action="append", default=[], help="policy config field=value (repeat)"
     )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    add_checkpoint_rollout_args(p, episodes=50)
+    p.add_argument("--level", default="low", choices=[k for k in NOISE_LEVELS if k != "none"])
     return p
 
 

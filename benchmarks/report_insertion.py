@@ -369,6 +369,71 @@ def noise_split_table(results_dir: Path) -> list[str]:
     return [*lines, ""]
 
 
+def open_loop_table(results_dir: Path) -> list[str]:
+    """`benchmarks/insertion_open_loop.py`'s result: the expert's success when it re-plans only every k steps."""
+    path = results_dir / "insertion" / "open_loop.json"
+    if not path.is_file():
+        return []
+    r = json.loads(path.read_text())
+    noises = list(dict.fromkeys(row["noise"] for row in r["rows"]))
+    ks = sorted({row["k"] for row in r["rows"]})
+    cell = {(row["noise"], row["k"]): row for row in r["rows"]}
+    lines = [
+        "### How long a plan can run open-loop (diagnostic, no learned model)",
+        "",
+        "The scripted expert plans k actions from the true state on a noise-free copy of the env, then they are "
+        "executed in the noisy env without feedback (k = 1: the expert as it records the demonstrations). Cells: "
+        f"successes / episodes, seeds {r['start_seed']}..., {r['max_steps']}-step limit. Command: "
+        f"`{' '.join(r['command'])}` (commit {r['git']['commit'][:7]}).",
+        "",
+        "| noise | " + " | ".join(f"k = {k}" for k in ks) + " |",
+        "|---|" + "---|" * len(ks),
+    ]
+    for noise in noises:
+        cells = []
+        for k in ks:
+            row = cell.get((noise, k))
+            cells.append("not run" if row is None else f"{row['successes']} / {row['episodes']}")
+        lines.append(f"| {noise} | " + " | ".join(cells) + " |")
+    return [*lines, ""]
+
+
+def failures_table(results_dir: Path) -> list[str]:
+    """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
+    of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
+    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES
+
+    files = sorted((results_dir / "insertion" / "failures").glob("*.json"))
+    if not files:
+        return []
+    lines = [
+        "### Where the episodes end (diagnostic)",
+        "",
+        "One checkpoint per row; every episode's last state classified from the simulator's true state "
+        "(`lerobot_tcfmp.benchmarking.insertion_failures`: grasp lost = a gripper slid > 1 cm on the adapter; away "
+        "= a far peg > 1 cm off its hole in xy; above = near in xy, the holes above the peg tips; on the pegs = "
+        "below the tips, not seated). Cells: episodes. Command: `python benchmarks/insertion_failures.py "
+        "--checkpoint <dir> --name <row>`.",
+        "",
+        "| checkpoint | noise | evaluation overrides | episodes | "
+        + " | ".join(CLASSES)
+        + " | failures ever within 3 mm in xy | failures' median end xy error (mm) | s / episode |",
+        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|",
+    ]
+    for path in files:
+        r = json.loads(path.read_text())
+        s = r["summary"]
+        over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
+        med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
+        n_failed = s["episodes"] - s["counts"]["success"]
+        lines.append(
+            f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
+            + " | ".join(str(s["counts"][c]) for c in CLASSES)
+            + f" | {s['failed_ever_captured']} of {n_failed} | {med} | {r['eval_ep_s']:.2f} |"
+        )
+    return [*lines, ""]
+
+
 def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False) -> list[str]:
     """Markdown lines of the Table II section, and the plot."""
     grouped = load_runs(results_dir, include_quick)
@@ -389,6 +454,8 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += recipe_table(results_dir, grouped.get("low", {}).get("tcfmp_p1", []))
     lines += dagger_table(results_dir)
     lines += noise_split_table(results_dir)
+    lines += failures_table(results_dir)
+    lines += open_loop_table(results_dir)
     lines += predictability_table(results_dir)
     lines += paper_table()
     plot = results_dir / "insertion" / "table2.png"

@@ -240,6 +240,29 @@ def test_noise_split_rolls_one_checkpoint_out_under_each_half_of_the_noise(bench
         ns.main(["--checkpoint", str(tmp_path), "--name", "x", "--out", str(tmp_path)])
 
 
+def test_failures_classifies_every_episode_of_a_checkpoint(bench, tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import insertion_failures as fl
+    import report_insertion
+
+    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES
+
+    model = json.loads(bench["tcfmp_p2"].read_text())["checkpoints"][-1]["path"]
+    argv = ["--checkpoint", model, "--name", "quick", "--episodes", "2", "--eval-batch-size", "2",
+            "--episode-length", "10", "--instruction", "P2", "--override", "n_action_steps=2",
+            "--out", str(tmp_path)]  # fmt: skip
+    assert fl.main(argv) == 0
+    r = json.loads((tmp_path / "insertion" / "failures" / "quick.json").read_text())
+    assert r["policy_overrides"] == {"n_action_steps": 2} and r["pc_success"] == 0.0
+    assert [e["seed"] for e in r["per_episode"]] == [100000, 100001]
+    for e in r["per_episode"]:
+        assert len(e["xy_mm"]) == len(e["height_mm"]) == 10 and e["end"] in CLASSES[1:]
+        assert e["height_mm"][-1] > 20.0  # ten steps from the start pose: the holes are far above the tips
+    assert sum(r["summary"]["counts"].values()) == 2
+    rows = [line for line in report_insertion.failures_table(tmp_path) if line.startswith("| quick |")]
+    assert len(rows) == 1 and "n_action_steps=2" in rows[0]
+
+
 def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_path):
     """insertion_dagger.py rolls a quick checkpoint out, merges the labelled frames after the demonstrations;
     insertion_comparison.py --train-data trains FMP on the merged set and records it."""

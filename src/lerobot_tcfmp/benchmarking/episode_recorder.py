@@ -78,9 +78,11 @@ def record_rollouts(
     start_seed: int,
     batch_size: int,
     device: str = "cpu",
+    policy_overrides: dict | None = None,
 ) -> tuple[list[dict], dict]:
     """Roll the policy in `pretrained_dir` out through LeRobot's eval code (`checkpoint_eval.evaluate_in_env`)
     in `env_cfg`'s envs wrapped by `wrap`; return each seed's record in seed order and LeRobot's numbers.
+    `policy_overrides` replaces saved config fields for this rollout only, as in `evaluate_in_env`.
 
     Raises:
         RuntimeError: if a record's `success` (when the wrapper keeps one) disagrees with LeRobot's.
@@ -95,6 +97,7 @@ def record_rollouts(
         batch_size=batch_size,
         start_seed=start_seed,
         device=device,
+        policy_overrides=policy_overrides,
         make_envs=lambda cfg, n_envs: make_recording_vector_env(cfg, n_envs, wrap=wrap, recorders=recorders),
     )
     recorded = {seed: rec for r in recorders for seed, rec in r.episodes.items()}

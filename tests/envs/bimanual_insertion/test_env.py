@@ -309,3 +309,25 @@ def test_all_zeros_and_degenerate_rotations_mean_no_rotation():
 def test_constructor_numbers_are_range_checked(kwargs, match):
     with pytest.raises(ValueError, match=match):
         BimanualInsertionEnv(obs_type="state", **kwargs)
+
+
+def test_noise_free_copy_plans_without_touching_the_env():
+    """Stepping the copy changes neither the env's simulation nor its noise stream, and the copy draws no noise:
+    two copies stepped with the same actions stay identical."""
+    envs = [BimanualInsertionEnv(obs_type="state", noise="low") for _ in range(2)]
+    expert = InsertionExpert()
+    for env in envs:
+        env.reset(seed=5)
+    for _ in range(3):
+        a = envs[0].clip_action(expert.act(envs[0]))
+        for env in envs:
+            env.step(a)
+    sims = [envs[0].noise_free_copy() for _ in range(2)]
+    for _ in range(4):
+        a = sims[0].clip_action(expert.act(sims[0]))
+        outs = [sim.step(a)[0]["agent_pos"] for sim in sims]
+        np.testing.assert_array_equal(outs[0], outs[1])
+    np.testing.assert_array_equal(sims[0].noise_free_state(), sims[0]._state())  # no observation noise
+    assert sims[0].step_index == envs[0].step_index + 4
+    a = envs[0].clip_action(expert.act(envs[0]))
+    np.testing.assert_array_equal(envs[0].step(a)[0]["agent_pos"], envs[1].step(a)[0]["agent_pos"])

@@ -5,6 +5,8 @@ MuJoCo renders headless by default: `lerobot_tcfmp.envs`, imported before this m
 
 from __future__ import annotations
 
+import copy
+
 import gymnasium as gym
 import mujoco
 import numpy as np
@@ -219,6 +221,16 @@ class BimanualInsertionEnv(gym.Env):
             return self._state()
         finally:
             self._noise = noise
+
+    def noise_free_copy(self) -> BimanualInsertionEnv:
+        """A deep copy of the env in its current state, with the noise off (diagnostics: what a planner that
+        knows the true state would predict for the next steps). Stepping the copy leaves this env, its
+        simulation and its `np_random` untouched."""
+        if self._obs_renderer is not None or self._viz_renderer is not None:
+            raise RuntimeError("noise_free_copy() needs an env that has not rendered (obs_type 'state', no render())")
+        sim = copy.deepcopy(self)
+        sim._noise = None
+        return sim
 
     # ------------------------------------------------------------------ gym API
     def reset(self, *, seed: int | None = None, options: dict | None = None):

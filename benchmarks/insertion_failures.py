@@ -1,0 +1,86 @@
+"""Where a trained policy's insertion episodes end (issue 14): every episode's last state classified from the
+simulator's true state (`lerobot_tcfmp.benchmarking.insertion_failures`), rolled out through LeRobot's eval code
+on the Table II evaluation seeds (100000, ...).
+
+    python benchmarks/insertion_failures.py --checkpoint outputs/bench_runs/.../020000/pretrained_model \\
+        --name dagger0_seed1_20k [--noise low] [--episodes 100] [--override n_action_steps=1]
+
+Writes `<out>/insertion/failures/<name>.json` (per-episode traces and the summary); `benchmarks/report.py`
+renders the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import logging
+import sys
+from pathlib import Path
+
+import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id and the env type)
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
+from lerobot_tcfmp.benchmarking.episode_recorder import record_rollouts
+from lerobot_tcfmp.benchmarking.insertion_failures import InsertionTraceRecorder, summarize
+from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
+from lerobot_tcfmp.data.atomic import write_json_atomic
+from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS
+
+logger = logging.getLogger("insertion_failures")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    from insertion_noise_split import add_checkpoint_rollout_args
+
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    add_checkpoint_rollout_args(p, episodes=100)
+    p.add_argument("--noise", default="low", choices=list(NOISE_LEVELS))
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    if not (args.checkpoint / "config.json").is_file():
+        raise SystemExit(f"{args.checkpoint} holds no config.json: pass a checkpoint's pretrained_model folder")
+    from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
+
+    env_cfg = BimanualInsertionEnvConfig(
+        noise=args.noise, obs_type="state", instruction=args.instruction, episode_length=args.episode_length
+    )
+    overrides = dict(args.override)
+    records, numbers = record_rollouts(
+        args.checkpoint,
+        env_cfg,
+        InsertionTraceRecorder,
+        n_episodes=args.episodes,
+        start_seed=EVAL_START_SEED,
+        batch_size=args.eval_batch_size,
+        policy_overrides=overrides,
+    )
+    episodes = [{k: v for k, v in rec.items() if not k.startswith("_")} for rec in records]
+    summary = summarize(episodes)
+    result = {
+        "benchmark": "insertion_failures",
+        "command": ["python", "benchmarks/insertion_failures.py", *(argv if argv is not None else sys.argv[1:])],
+        "checkpoint": str(args.checkpoint),
+        "noise": args.noise,
+        "episodes": args.episodes,
+        "start_seed": EVAL_START_SEED,
+        "policy_overrides": overrides,
+        "pc_success": numbers["pc_success"],
+        "eval_ep_s": numbers["eval_ep_s"],
+        "summary": summary,
+        "per_episode": episodes,
+        "machine": machine_info("cpu"),
+        "git": git_info(),
+    }
+    path = args.out / "insertion" / "failures" / f"{args.name}.json"
+    write_json_atomic(path, result)
+    logger.info("%s: %s -> %s", args.name, summary["counts"], path)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,99 @@
+"""Where a policy's insertion episodes end: a per-episode trace of the true peg-hole errors and a
+classification of every episode's last state.
+
+The success rule (`task.is_seated`) says only whether both far pegs are seated. To tell which part of the
+task a policy fails at, `InsertionTraceRecorder` records, from the simulator's true state (not the noisy
+observation), each step's largest far-peg xy error and the height of the higher hole above its seat, plus
+how far each gripper has slid on the adapter since the reset. `classify` then names the end state:
+
+- `success`: seated (the env terminated with `is_success`).
+- `physics failure`: the env ended the episode on a MuJoCo warning or a non-finite state.
+- `grasp lost`: a gripper moved more than `GRASP_SLIP_M` on the adapter (it slid along or dropped it).
+- `away from the pegs`: the episode ended with a far peg more than `NEAR_PEGS_M` off its hole in xy.
+- `above the pegs`: near in xy but the holes still above the peg tips (the expert waits there, 4 mm above
+  the tips, until the xy error is inside its 3 mm capture range).
+- `on the pegs, not seated`: the holes are below the peg tips but not within the seated tolerance (jammed,
+  tilted, or still going down when the episode ran out).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder
+
+GRASP_SLIP_M = 0.01
+NEAR_PEGS_M = 0.01
+CLASSES = (
+    "success",
+    "physics failure",
+    "grasp lost",
+    "away from the pegs",
+    "above the pegs",
+    "on the pegs, not seated",
+)
+
+
+def _grasp_offsets(env) -> np.ndarray:
+    """(A, 3) each gripper's position in the dynamic adapter's frame."""
+    a_pos, a_rot = env.adapter_pose()
+    return np.stack([a_rot.T @ (env.robot.ee_pose(arm)[0] - a_pos) for arm in env.arms])
+
+
+def step_errors(env) -> tuple[float, float]:
+    """(largest far-peg xy error, height of the higher far hole above its seat), metres, true state."""
+    err = env.peg_errors()
+    return float(np.max(np.linalg.norm(err[:, :2], axis=1))), float(np.max(-err[:, 2]))
+
+
+def classify(success: bool, failure: str | None, slip_m: float, xy_m: float, height_m: float) -> str:
+    """The class (one of `CLASSES`) of an episode that ended with these numbers (see the module doc)."""
+    from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
+
+    if success:
+        return "success"
+    if failure:
+        return "physics failure"
+    if slip_m > GRASP_SLIP_M:
+        return "grasp lost"
+    if xy_m > NEAR_PEGS_M:
+        return "away from the pegs"
+    if height_m >= g.PEG_HEIGHT:
+        return "above the pegs"
+    return "on the pegs, not seated"
+
+
+class InsertionTraceRecorder(SeededEpisodeRecorder):
+    """Per seeded episode: `xy_mm`, `height_mm` (one entry per step, see `step_errors`), `slip_mm` (largest
+    grasp slide at the end), `success`, `failure` and `end` (the `classify` class)."""
+
+    def start_episode(self, rec: dict, obs, info: dict) -> None:
+        env = self.env.unwrapped
+        rec.update(xy_mm=[], height_mm=[], success=False, failure=None, _grasp=_grasp_offsets(env))
+
+    def record_step(self, rec: dict, action, obs, reward: float, info: dict) -> None:
+        env = self.env.unwrapped
+        xy, height = step_errors(env)
+        rec["xy_mm"].append(round(1000 * xy, 2))
+        rec["height_mm"].append(round(1000 * height, 2))
+        rec["success"] = rec["success"] or bool(info.get("is_success", False))
+        rec["failure"] = rec["failure"] or info.get("failure_reason")
+        slip = float(np.max(np.linalg.norm(_grasp_offsets(env) - rec["_grasp"], axis=1)))
+        rec["slip_mm"] = round(1000 * slip, 2)
+        rec["end"] = classify(rec["success"], rec["failure"], slip, xy, height)
+
+
+def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
+    """Counts per class, and for the failures the median end xy error and the share that was ever inside the
+    expert's capture range (`capture_mm`) at some step."""
+    counts = {c: sum(e["end"] == c for e in episodes) for c in CLASSES}
+    failed = [e for e in episodes if e["end"] != "success"]
+    return {
+        "episodes": len(episodes),
+        "counts": counts,
+        "failed_median_end_xy_mm": float(np.median([e["xy_mm"][-1] for e in failed])) if failed else None,
+        "failed_ever_captured": sum(min(e["xy_mm"]) < capture_mm for e in failed),
+        "median_steps_success": float(np.median([len(e["xy_mm"]) for e in episodes if e["end"] == "success"]))
+        if counts["success"]
+        else None,
+    }

@@ -1,0 +1,64 @@
+"""The insertion diagnostics without a learned model: where an episode ends (`insertion_failures.classify`)
+and the open-loop expert (`benchmarks/insertion_open_loop.py`)."""
+
+import json
+import sys
+
+import pytest
+from benchmark_helpers import BENCH
+
+import lerobot_tcfmp.envs  # noqa: F401, I001  (first: sets MUJOCO_GL)
+from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES, classify, summarize
+from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
+from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
+
+sys.path.insert(0, str(BENCH))
+import insertion_open_loop as ol  # noqa: E402
+import report_insertion  # noqa: E402
+
+
+@pytest.mark.parametrize(
+    ("args", "want"),
+    [
+        ((True, None, 0.0, 0.0, 0.0), "success"),
+        ((False, "MuJoCo warning", 0.0, 0.0, 0.0), "physics failure"),
+        ((False, None, 0.02, 0.0, 0.0), "grasp lost"),
+        ((False, None, 0.0, 0.05, 0.0), "away from the pegs"),
+        ((False, None, 0.0, 0.004, 0.024), "above the pegs"),
+        ((False, None, 0.0, 0.004, 0.010), "on the pegs, not seated"),
+    ],
+)
+def test_classify_names_the_end_state(args, want):
+    assert classify(*args) == want
+
+
+def test_summarize_counts_every_class_and_the_failures_that_were_once_captured():
+    eps = [
+        {"end": "success", "xy_mm": [9.0, 1.0]},
+        {"end": "above the pegs", "xy_mm": [9.0, 2.0, 5.0]},
+        {"end": "away from the pegs", "xy_mm": [30.0, 20.0]},
+    ]
+    s = summarize(eps)
+    assert list(s["counts"]) == list(CLASSES) and sum(s["counts"].values()) == 3
+    assert s["failed_ever_captured"] == 1 and s["failed_median_end_xy_mm"] == pytest.approx(12.5)
+    assert s["median_steps_success"] == 2
+
+
+def test_open_loop_with_k_1_is_the_expert_and_the_report_renders(tmp_path):
+    """k = 1 re-plans every step: the same actions, length and success as the expert driving the env."""
+    env = BimanualInsertionEnv(obs_type="state", noise="low")
+    expert, n = InsertionExpert(), 0
+    env.reset(seed=100000)
+    while n < 300:
+        _, _, terminated, _, info = env.step(env.clip_action(expert.act(env)))
+        n += 1
+        if terminated:
+            break
+    want = {"seed": 100000, "success": bool(info["is_success"]), "steps": n}
+    assert ol.open_loop_episode(env, InsertionExpert(), 1, 100000, 300) == want
+    assert ol.main(["--noise", "low", "--chunks", "1", "8", "--episodes", "1", "--max-steps", "20",
+                    "--out", str(tmp_path)]) == 0  # fmt: skip
+    r = json.loads((tmp_path / "insertion" / "open_loop.json").read_text())
+    assert [(row["k"], row["episodes"], row["successes"]) for row in r["rows"]] == [(1, 1, 0), (8, 1, 0)]
+    lines = report_insertion.open_loop_table(tmp_path)
+    assert "| low | 0 / 1 | 0 / 1 |" in lines
