@@ -398,6 +398,35 @@ def open_loop_table(results_dir: Path) -> list[str]:
     return [*lines, ""]
 
 
+def heldout_loss_table(results_dir: Path) -> list[str]:
+    """`benchmarks/insertion_heldout_loss.py`'s results: each checkpoint's loss on its training demonstrations
+    and on fresh ones, beside its success."""
+    files = sorted((results_dir / "insertion" / "heldout_loss").glob("*.json"))
+    if not files:
+        return []
+    lines = [
+        "### Training vs held-out loss (diagnostic)",
+        "",
+        "Each checkpoint's flow-matching loss (fixed noise and flow times, the same for both sets) on evenly "
+        "spaced windows of its training demonstrations and of fresh expert demonstrations recorded with the same "
+        "settings on other seeds. Command: `python benchmarks/insertion_heldout_loss.py --run <result file>`.",
+        "",
+        "| recipe | seed | noise | held-out episodes (seeds) | step | train loss | held-out loss | held-out / train | "
+        "success % (50 episodes) |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
+    for path in files:
+        r = json.loads(path.read_text())
+        for p in r["points"]:
+            lines.append(
+                f"| {r['recipe']} | {r['seed']} | {r['noise']} | "
+                f"{r['heldout_episodes']} ({r['heldout_start_seed']}...) "
+                f"| {p['step'] // 1000}k | {p['train_loss']:.4f} | {p['heldout_loss']:.4f} | "
+                f"{p['heldout_loss'] / p['train_loss']:.2f} | {p['pc_success']:.0f} |"
+            )
+    return [*lines, ""]
+
+
 def failures_table(results_dir: Path) -> list[str]:
     """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
     of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
@@ -455,6 +484,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += dagger_table(results_dir)
     lines += noise_split_table(results_dir)
     lines += failures_table(results_dir)
+    lines += heldout_loss_table(results_dir)
     lines += open_loop_table(results_dir)
     lines += predictability_table(results_dir)
     lines += paper_table()
