@@ -430,7 +430,7 @@ def heldout_loss_table(results_dir: Path) -> list[str]:
 def failures_table(results_dir: Path) -> list[str]:
     """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
     of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
-    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES
+    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES, summarize
 
     files = sorted((results_dir / "insertion" / "failures").glob("*.json"))
     if not files:
@@ -439,26 +439,29 @@ def failures_table(results_dir: Path) -> list[str]:
         "### Where the episodes end (diagnostic)",
         "",
         "One checkpoint per row; every episode's last state classified from the simulator's true state "
-        "(`lerobot_tcfmp.benchmarking.insertion_failures`: grasp lost = a gripper slid > 1 cm on the adapter; away "
-        "= a far peg > 1 cm off its hole in xy; above = near in xy, the holes above the peg tips; on the pegs = "
-        "below the tips, not seated). Cells: episodes. Command: `python benchmarks/insertion_failures.py "
+        "(`lerobot_tcfmp.benchmarking.insertion_failures`: away = a far peg > 1 cm off its hole in xy; above = "
+        "near in xy, the holes above the peg tips; on the pegs = below the tips, not seated); the grippers' median "
+        "slide on the adapter by the end (mm; the expert's own grippers slide 20-65 mm in successful episodes). "
+        "Cells: episodes. Command: `python benchmarks/insertion_failures.py "
         "--checkpoint <dir> --name <row>`.",
         "",
         "| checkpoint | noise | evaluation overrides | episodes | "
         + " | ".join(CLASSES)
-        + " | failures ever within 3 mm in xy | failures' median end xy error (mm) | s / episode |",
-        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|",
+        + " | failures ever within 3 mm in xy | failures' median end xy error (mm) | median slide (mm), "
+        "successes / failures | s / episode |",
+        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|",
     ]
     for path in files:
         r = json.loads(path.read_text())
-        s = r["summary"]
+        s = summarize(r["per_episode"])  # the current classification, whatever the file's summary says
         over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
         med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
         n_failed = s["episodes"] - s["counts"]["success"]
+        slide = " / ".join("-" if v is None else f"{v:.0f}" for v in s["median_slip_mm"].values())
         lines.append(
             f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
             + " | ".join(str(s["counts"][c]) for c in CLASSES)
-            + f" | {s['failed_ever_captured']} of {n_failed} | {med} | {r['eval_ep_s']:.2f} |"
+            + f" | {s['failed_ever_captured']} of {n_failed} | {med} | {slide} | {r['eval_ep_s']:.2f} |"
         )
     return [*lines, ""]
 

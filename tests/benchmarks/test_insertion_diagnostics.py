@@ -20,12 +20,11 @@ import report_insertion  # noqa: E402
 @pytest.mark.parametrize(
     ("args", "want"),
     [
-        ((True, None, 0.0, 0.0, 0.0), "success"),
-        ((False, "MuJoCo warning", 0.0, 0.0, 0.0), "physics failure"),
-        ((False, None, 0.02, 0.0, 0.0), "grasp lost"),
-        ((False, None, 0.0, 0.05, 0.0), "away from the pegs"),
-        ((False, None, 0.0, 0.004, 0.024), "above the pegs"),
-        ((False, None, 0.0, 0.004, 0.010), "on the pegs, not seated"),
+        ((True, None, 0.0, 0.0), "success"),
+        ((False, "MuJoCo warning", 0.0, 0.0), "physics failure"),
+        ((False, None, 0.05, 0.0), "away from the pegs"),
+        ((False, None, 0.004, 0.024), "above the pegs"),
+        ((False, None, 0.004, 0.010), "on the pegs, not seated"),
     ],
 )
 def test_classify_names_the_end_state(args, want):
@@ -34,14 +33,15 @@ def test_classify_names_the_end_state(args, want):
 
 def test_summarize_counts_every_class_and_the_failures_that_were_once_captured():
     eps = [
-        {"end": "success", "xy_mm": [9.0, 1.0]},
-        {"end": "above the pegs", "xy_mm": [9.0, 2.0, 5.0]},
-        {"end": "away from the pegs", "xy_mm": [30.0, 20.0]},
+        {"success": True, "failure": None, "xy_mm": [9.0, 1.0], "height_mm": [40.0, 0.2], "slip_mm": 30.0},
+        {"success": False, "failure": None, "xy_mm": [9.0, 2.0, 5.0], "height_mm": [40, 30, 24], "slip_mm": 10.0},
+        {"success": False, "failure": None, "xy_mm": [30.0, 20.0], "height_mm": [40.0, 5.0], "slip_mm": 50.0},
     ]
     s = summarize(eps)
+    assert [e["end"] for e in eps] == ["success", "above the pegs", "away from the pegs"]
     assert list(s["counts"]) == list(CLASSES) and sum(s["counts"].values()) == 3
     assert s["failed_ever_captured"] == 1 and s["failed_median_end_xy_mm"] == pytest.approx(12.5)
-    assert s["median_steps_success"] == 2
+    assert s["median_steps_success"] == 2 and s["median_slip_mm"] == {"success": 30.0, "failure": 30.0}
 
 
 def test_open_loop_with_k_1_is_the_expert_and_the_report_renders(tmp_path):

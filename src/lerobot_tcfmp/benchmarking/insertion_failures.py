@@ -4,11 +4,12 @@ classification of every episode's last state.
 The success rule (`task.is_seated`) says only whether both far pegs are seated. To tell which part of the
 task a policy fails at, `InsertionTraceRecorder` records, from the simulator's true state (not the noisy
 observation), each step's largest far-peg xy error and the height of the higher hole above its seat, plus
-how far each gripper has slid on the adapter since the reset. `classify` then names the end state:
+how far each gripper has slid on the adapter since the reset (`slip_mm`, for information: the expert's own
+grippers slide 20-65 mm on the adapter in successful episodes at noise low, so a slide is no failure in
+itself). `classify` then names the end state:
 
 - `success`: seated (the env terminated with `is_success`).
 - `physics failure`: the env ended the episode on a MuJoCo warning or a non-finite state.
-- `grasp lost`: a gripper moved more than `GRASP_SLIP_M` on the adapter (it slid along or dropped it).
 - `away from the pegs`: the episode ended with a far peg more than `NEAR_PEGS_M` off its hole in xy.
 - `above the pegs`: near in xy but the holes still above the peg tips (the expert waits there, 4 mm above
   the tips, until the xy error is inside its 3 mm capture range).
@@ -22,12 +23,10 @@ import numpy as np
 
 from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder
 
-GRASP_SLIP_M = 0.01
 NEAR_PEGS_M = 0.01
 CLASSES = (
     "success",
     "physics failure",
-    "grasp lost",
     "away from the pegs",
     "above the pegs",
     "on the pegs, not seated",
@@ -46,7 +45,7 @@ def step_errors(env) -> tuple[float, float]:
     return float(np.max(np.linalg.norm(err[:, :2], axis=1))), float(np.max(-err[:, 2]))
 
 
-def classify(success: bool, failure: str | None, slip_m: float, xy_m: float, height_m: float) -> str:
+def classify(success: bool, failure: str | None, xy_m: float, height_m: float) -> str:
     """The class (one of `CLASSES`) of an episode that ended with these numbers (see the module doc)."""
     from lerobot_tcfmp.envs.bimanual_insertion import geometry as g
 
@@ -54,8 +53,6 @@ def classify(success: bool, failure: str | None, slip_m: float, xy_m: float, hei
         return "success"
     if failure:
         return "physics failure"
-    if slip_m > GRASP_SLIP_M:
-        return "grasp lost"
     if xy_m > NEAR_PEGS_M:
         return "away from the pegs"
     if height_m >= g.PEG_HEIGHT:
@@ -80,12 +77,16 @@ class InsertionTraceRecorder(SeededEpisodeRecorder):
         rec["failure"] = rec["failure"] or info.get("failure_reason")
         slip = float(np.max(np.linalg.norm(_grasp_offsets(env) - rec["_grasp"], axis=1)))
         rec["slip_mm"] = round(1000 * slip, 2)
-        rec["end"] = classify(rec["success"], rec["failure"], slip, xy, height)
+        rec["end"] = classify(rec["success"], rec["failure"], xy, height)
 
 
 def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
-    """Counts per class, and for the failures the median end xy error and the share that was ever inside the
-    expert's capture range (`capture_mm`) at some step."""
+    """(Re)sets each episode's `end` (`classify` of its last step, so files written by an older classification
+    are summarised by this one) and returns the counts per class, for the failures the median end xy error
+    and how many were ever inside the expert's capture range (`capture_mm`), the median grasp slide of
+    successes and failures."""
+    for e in episodes:
+        e["end"] = classify(e["success"], e["failure"], e["xy_mm"][-1] / 1000, e["height_mm"][-1] / 1000)
     counts = {c: sum(e["end"] == c for e in episodes) for c in CLASSES}
     failed = [e for e in episodes if e["end"] != "success"]
     return {
@@ -93,6 +94,10 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
         "counts": counts,
         "failed_median_end_xy_mm": float(np.median([e["xy_mm"][-1] for e in failed])) if failed else None,
         "failed_ever_captured": sum(min(e["xy_mm"]) < capture_mm for e in failed),
+        "median_slip_mm": {
+            group: float(np.median([e["slip_mm"] for e in eps])) if eps else None
+            for group, eps in (("success", [e for e in episodes if e["success"]]), ("failure", failed))
+        },
         "median_steps_success": float(np.median([len(e["xy_mm"]) for e in episodes if e["end"] == "success"]))
         if counts["success"]
         else None,
