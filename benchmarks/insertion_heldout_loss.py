@@ -115,7 +115,9 @@ def main(argv: list[str] | None = None) -> int:
         points.append({"step": c["step"], "train_loss": train_loss, "heldout_loss": heldout_loss,
                        "windows_each": n, "pc_success": c["pc_success"]})  # fmt: skip
         logger.info("step %d: train %.4f, held-out %.4f", c["step"], train_loss, heldout_loss)
-    recipe = args.run.parents[3].name if len(args.run.parents) > 3 else "run"
+    # <out>/recipe_insertion/<recipe>/insertion/<noise>/<method>/seed*.json names its recipe; a Table II run its method
+    folder = args.run.resolve().parents[3]
+    recipe = folder.name if folder.parent.name == "recipe_insertion" else run["method"]
     result = {
         "benchmark": "insertion_heldout_loss",
         "command": ["python", "benchmarks/insertion_heldout_loss.py", *(argv if argv is not None else sys.argv[1:])],

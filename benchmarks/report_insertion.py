@@ -224,9 +224,12 @@ def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
 
 def data_label(run: dict) -> str:
     """What a run trained on: the demonstrations' format (1: raw expert actions, 2: within the per-step
-    limits; `insertion_demos.DEMO_FORMAT`), and `+ DAgger` when it trained on a merged `--train-data` set."""
+    limits; `insertion_demos.DEMO_FORMAT`), their number when it is not the 200 of Table II, and `+ DAgger` when
+    it trained on a merged `--train-data` set."""
     data = run.get("data") or {}
     label = f"demos v{(data.get('generation') or {}).get('format', 1)}"
+    if data.get("episodes", 200) != 200:
+        label += f", {data['episodes']} episodes"
     return label + (" + DAgger" if data.get("train_data") else "")
 
 

@@ -263,6 +263,27 @@ def test_failures_classifies_every_episode_of_a_checkpoint(bench, tmp_path):
     assert len(rows) == 1 and "n_action_steps=2" in rows[0]
 
 
+def test_heldout_loss_scores_every_checkpoint_on_fresh_demonstrations(bench, tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import insertion_heldout_loss as hl
+    import report_insertion
+
+    argv = ["--run", str(bench["tcfmp_p2"]), "--heldout-episodes", "2", "--windows", "16", "--batch-size", "8",
+            "--data-root", str(tmp_path / "data"), "--out", str(tmp_path)]  # fmt: skip
+    assert hl.main(argv) == 0
+    (path,) = (tmp_path / "insertion" / "heldout_loss").glob("*.json")
+    r = json.loads(path.read_text())
+    assert r["heldout_start_seed"] == 200000 and r["heldout_episodes"] == 2
+    assert [p["step"] for p in r["points"]] == [2, 4]
+    for p in r["points"]:
+        assert p["train_loss"] > 0 and p["heldout_loss"] > 0 and p["windows_each"] == 16
+    assert (tmp_path / "data" / "insertion_low" / "heldout_200000" / "meta" / "info.json").is_file()
+    rows = [line for line in report_insertion.heldout_loss_table(tmp_path) if "| 0 | low |" in line]
+    assert len(rows) == 2
+    with pytest.raises(SystemExit, match="overlaps the demonstrations"):
+        hl.main([*argv, "--heldout-start-seed", "0"])
+
+
 def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_path):
     """insertion_dagger.py rolls a quick checkpoint out, merges the labelled frames after the demonstrations;
     insertion_comparison.py --train-data trains FMP on the merged set and records it."""
