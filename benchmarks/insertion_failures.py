@@ -4,6 +4,7 @@ on the Table II evaluation seeds (100000, ...).
 
     python benchmarks/insertion_failures.py --checkpoint outputs/bench_runs/.../020000/pretrained_model \\
         --name dagger0_seed1_20k [--noise low] [--episodes 100] [--override n_action_steps=1]
+    python benchmarks/insertion_failures.py --checkpoint expert --name expert   # the scripted expert, for reference
 
 Writes `<out>/insertion/failures/<name>.json` (per-episode traces and the summary); `benchmarks/report.py`
 renders the table.
@@ -14,17 +15,20 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from pathlib import Path
 
 import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id and the env type)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.episode_recorder import record_rollouts
-from lerobot_tcfmp.benchmarking.insertion_failures import InsertionTraceRecorder, summarize
+from lerobot_tcfmp.benchmarking.insertion_failures import InsertionTraceRecorder, expert_rollouts, summarize
 from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.data.atomic import write_json_atomic
 from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS
 
 logger = logging.getLogger("insertion_failures")
+
+EXPERT = "expert"  # --checkpoint expert: the scripted expert's episodes, the reference row
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -42,24 +46,35 @@ def main(argv: list[str] | None = None) -> int:
     sys.path.insert(0, str(Path(__file__).resolve().parent))
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    if not (args.checkpoint / "config.json").is_file():
-        raise SystemExit(f"{args.checkpoint} holds no config.json: pass a checkpoint's pretrained_model folder")
-    from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
-
-    env_cfg = BimanualInsertionEnvConfig(
-        noise=args.noise, obs_type="state", instruction=args.instruction, episode_length=args.episode_length
-    )
     overrides = dict(args.override)
-    records, numbers = record_rollouts(
-        args.checkpoint,
-        env_cfg,
-        InsertionTraceRecorder,
-        n_episodes=args.episodes,
-        start_seed=EVAL_START_SEED,
-        batch_size=args.eval_batch_size,
-        policy_overrides=overrides,
-    )
-    episodes = [{k: v for k, v in rec.items() if not k.startswith("_")} for rec in records]
+    if str(args.checkpoint) == EXPERT:
+        t0 = time.perf_counter()
+        episodes = expert_rollouts(args.noise, args.episodes, EVAL_START_SEED, args.episode_length)
+        numbers = {
+            "pc_success": 100.0 * sum(e["success"] for e in episodes) / len(episodes),
+            "eval_ep_s": (time.perf_counter() - t0) / len(episodes),
+        }
+    else:
+        if not (args.checkpoint / "config.json").is_file():
+            raise SystemExit(
+                f"{args.checkpoint} holds no config.json: pass a checkpoint's pretrained_model folder "
+                f"(or '{EXPERT}' for the scripted expert)"
+            )
+        from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
+
+        env_cfg = BimanualInsertionEnvConfig(
+            noise=args.noise, obs_type="state", instruction=args.instruction, episode_length=args.episode_length
+        )
+        records, numbers = record_rollouts(
+            args.checkpoint,
+            env_cfg,
+            InsertionTraceRecorder,
+            n_episodes=args.episodes,
+            start_seed=EVAL_START_SEED,
+            batch_size=args.eval_batch_size,
+            policy_overrides=overrides,
+        )
+        episodes = [{k: v for k, v in rec.items() if not k.startswith("_")} for rec in records]
     summary = summarize(episodes)
     result = {
         "benchmark": "insertion_failures",

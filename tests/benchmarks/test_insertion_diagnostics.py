@@ -62,3 +62,15 @@ def test_open_loop_with_k_1_is_the_expert_and_the_report_renders(tmp_path):
     assert [(row["k"], row["episodes"], row["successes"]) for row in r["rows"]] == [(1, 1, 0), (8, 1, 0)]
     lines = report_insertion.open_loop_table(tmp_path)
     assert "| low | 0 / 1 | 0 / 1 |" in lines
+
+
+def test_failures_reference_row_of_the_scripted_expert(tmp_path):
+    import insertion_failures as fl
+
+    argv = ["--checkpoint", "expert", "--name", "expert", "--episodes", "2", "--out", str(tmp_path)]
+    assert fl.main(argv) == 0
+    r = json.loads((tmp_path / "insertion" / "failures" / "expert.json").read_text())
+    assert r["pc_success"] == 100.0 and r["summary"]["counts"]["success"] == 2
+    assert [e["seed"] for e in r["per_episode"]] == [100000, 100001]
+    assert all(e["end"] == "success" and e["height_mm"][-1] < 0.5 for e in r["per_episode"])
+    assert "| expert | low | none | 2 | 2 |" in "\n".join(report_insertion.failures_table(tmp_path))

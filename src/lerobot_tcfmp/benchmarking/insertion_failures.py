@@ -102,3 +102,21 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
         if counts["success"]
         else None,
     }
+
+
+def expert_rollouts(noise: str, n_episodes: int, start_seed: int, max_steps: int) -> list[dict]:
+    """The `InsertionTraceRecorder` records of the scripted expert on seeds `start_seed`, ... (the reference
+    row: the expert's actions within the per-step limits, as the demonstrations store them)."""
+    from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
+    from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
+
+    env = InsertionTraceRecorder(BimanualInsertionEnv(obs_type="state", noise=noise))
+    expert = InsertionExpert()
+    for seed in range(start_seed, start_seed + n_episodes):
+        env.reset(seed=seed)
+        expert.reset()
+        for _ in range(max_steps):
+            if env.step(env.unwrapped.clip_action(expert.act(env)))[2]:
+                break
+    env.close()
+    return [{k: v for k, v in rec.items() if not k.startswith("_")} for rec in env.episodes.values()]
