@@ -196,6 +196,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--lr", type=float, default=None, help="TC-FMP/FMP: peak learning rate (default: the config's)")
     p.add_argument(
+        "--ema-decay",
+        type=float,
+        default=None,
+        help="TC-FMP/FMP: train with an EMA of the weights at this decay, used for every evaluation (default: off)",
+    )
+    p.add_argument(
         "--guidance-scale", type=float, default=None, help="TC-FMP: guidance w at evaluation (default: the config's)"
     )
     p.add_argument(
@@ -242,6 +248,8 @@ def run(args: argparse.Namespace) -> Path:
     if args.horizons is not None:
         horizons = dict(zip(("n_obs_steps", "horizon", "n_action_steps"), args.horizons, strict=True))
     flow_method = args.method in PROMPTS or args.method == "fmp"
+    if args.ema_decay is not None and not (flow_method and 0.0 < args.ema_decay < 1.0):
+        raise SystemExit("--ema-decay applies to the TC-FMP/FMP methods only and must be in (0, 1)")
     if args.noise_temperature is not None and not flow_method:
         raise SystemExit("--noise-temperature applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
     if args.lr is not None and not flow_method:
@@ -281,6 +289,7 @@ def run(args: argparse.Namespace) -> Path:
         flags += horizon_flags(horizons) if args.horizons is not None else []
         flags += [] if args.noise_temperature is None else [f"--policy.noise_temperature={args.noise_temperature}"]
         flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]
+        flags += [] if args.ema_decay is None else ["--policy.use_ema=true", f"--policy.ema_decay={args.ema_decay}"]
         flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
     train_cmd = [
         *tcfmp_train_command(),

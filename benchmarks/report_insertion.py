@@ -247,12 +247,14 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         "",
         "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
         "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean), "
-        "w = guidance scale at evaluation (1: no guidance, one network pass per step); data = demonstrations v1 "
-        "(the expert's raw actions) or v2 (within the robot's per-step limits, docs/bimanual_insertion.md).",
+        "w = guidance scale at evaluation (1: no guidance, one network pass per step), EMA = decay of the "
+        "average of the weights that every checkpoint is evaluated with (off: the raw weights); data = "
+        "demonstrations v1 (the expert's raw actions) or v2 (within the robot's per-step limits, "
+        "docs/bimanual_insertion.md).",
         "",
-        "| recipe | data | seed | widths | batch | lr | H_o / H_p / H_a | temperature | w | steps | episodes | "
+        "| recipe | data | seed | widths | batch | lr | EMA | H_o / H_p / H_a | temperature | w | steps | episodes | "
         "success % per checkpoint | best | train min | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         h = r["horizons"]
@@ -261,11 +263,12 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         temp = cfg.get("noise_temperature", 1.0) if temp is None else temp
         widths = "/".join(str(d) for d in r.get("down_dims") or cfg.get("down_dims") or []) or "?"
         lr, w = (("?" if v is None else f"{v:g}") for v in (cfg.get("optimizer_lr"), cfg.get("guidance_scale")))
+        ema = f"{cfg['ema_decay']:g}" if cfg.get("use_ema") else "off"
         curve = " / ".join(f"{c['pc_success']:.0f}" for c in r["checkpoints"])
         steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
         commit = ((r.get("git") or {}).get("commit") or "?")[:7]
         lines.append(
-            f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | "
+            f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | {ema} | "
             f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
             f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
