@@ -447,7 +447,7 @@ def failures_table(results_dir: Path) -> list[str]:
         "One checkpoint per row; every episode's last state classified from the simulator's true state "
         "(`lerobot_tcfmp.benchmarking.insertion_failures`: away = a far peg > 1 cm off its hole in xy; above = "
         "near in xy, the holes above the peg tips; on the pegs = below the tips, not seated); the grippers' median "
-        "slide on the adapter by the end (mm; the expert's own grippers slide 20-65 mm in successful episodes). "
+        "slide on the adapter by the end (mm; row `expert_low`: the scripted expert's own episodes). "
         "Cells: episodes. Command: `python benchmarks/insertion_failures.py "
         "--checkpoint <dir> --name <row>`.",
         "",

@@ -4,9 +4,10 @@ classification of every episode's last state.
 The success rule (`task.is_seated`) says only whether both far pegs are seated. To tell which part of the
 task a policy fails at, `InsertionTraceRecorder` records, from the simulator's true state (not the noisy
 observation), each step's largest far-peg xy error and the height of the higher hole above its seat, plus
-how far each gripper has slid on the adapter since the reset (`slip_mm`, for information: the expert's own
-grippers slide 20-65 mm on the adapter in successful episodes at noise low, so a slide is no failure in
-itself). `classify` then names the end state:
+how far each gripper has slid on the adapter since the reset (`slip_mm`, for information: the scripted
+expert's own grippers slide too, a median of 30 mm by the end of its successful episodes at noise low,
+`benchmarks/insertion_failures.py --checkpoint expert`, so a slide is no failure in itself). `classify` then
+names the end state:
 
 - `success`: seated (the env terminated with `is_success`).
 - `physics failure`: the env ended the episode on a MuJoCo warning or a non-finite state.
