@@ -63,7 +63,7 @@ def classify(success: bool, failure: str | None, xy_m: float, height_m: float) -
 
 class InsertionTraceRecorder(SeededEpisodeRecorder):
     """Per seeded episode: `xy_mm`, `height_mm` (one entry per step, see `step_errors`), `slip_mm` (largest
-    grasp slide at the end), `success`, `failure` and `end` (the `classify` class)."""
+    grasp slide at the end), `success` and `failure`; `summarize` adds `end` (the `classify` class)."""
 
     def start_episode(self, rec: dict, obs, info: dict) -> None:
         env = self.env.unwrapped
@@ -78,7 +78,6 @@ class InsertionTraceRecorder(SeededEpisodeRecorder):
         rec["failure"] = rec["failure"] or info.get("failure_reason")
         slip = float(np.max(np.linalg.norm(_grasp_offsets(env) - rec["_grasp"], axis=1)))
         rec["slip_mm"] = round(1000 * slip, 2)
-        rec["end"] = classify(rec["success"], rec["failure"], xy, height)
 
 
 def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
