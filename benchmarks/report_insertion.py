@@ -273,6 +273,52 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
             f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
         )
+    return [*lines, "", *recipe_seed_summary(results_dir, rows)]
+
+
+def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list[str]:
+    """The recipes run on more than one training seed: per checkpoint step, the success over seeds
+    (mean ± std (min-max)); the last checkpoint's success on 100 episodes where
+    `insertion_failures.py --name <recipe>_seed<S>_<step>k` (no overrides) rolled it out for every seed."""
+    from lerobot_tcfmp.benchmarking.insertion_failures import summarize
+
+    by_recipe: dict[str, dict[int, dict]] = {}
+    for name, r in rows:
+        by_recipe.setdefault(name, {})[r["seed"]] = r  # one run per seed (the newest, as load_finished_runs sorts)
+    multi = {n: runs for n, runs in by_recipe.items() if len(runs) > 1}
+    if not multi:
+        return []
+    lines = [
+        "Recipes run on more than one training seed: success % per checkpoint over the seeds (mean ± std "
+        "(min-max), the episodes of the table above); 'last checkpoint, own rollouts': the last checkpoint of "
+        "every seed rolled out again by `insertion_failures.py` (its rows in the table below: 100 episodes, seeds "
+        "100000..., unless that table says otherwise); the last checkpoint is fixed in advance, not chosen by "
+        "the evaluation.",
+        "",
+        "| recipe | seeds | "
+        + "success % at checkpoint k (k = 1, 2, ...) | best checkpoint | last checkpoint, own rollouts |",
+        "|---|---|---|---|---|",
+    ]
+    for name, runs in sorted(multi.items()):
+        seeds = sorted(runs)
+        n_ckpt = min(len(runs[s]["checkpoints"]) for s in seeds)
+        per_step = []
+        for i in range(n_ckpt):
+            step = runs[seeds[0]]["checkpoints"][i]["step"]
+            vals = [runs[s]["checkpoints"][i]["pc_success"] for s in seeds]
+            per_step.append(f"{step // 1000}k: {fmt_spread(spread(vals), 0)}")
+        best = spread([max(c["pc_success"] for c in runs[s]["checkpoints"]) for s in seeds])
+        last = []
+        for s in seeds:
+            step = runs[s]["checkpoints"][-1]["step"]
+            path = results_dir / "insertion" / "failures" / f"{name}_seed{s}_{step // 1000}k.json"
+            if path.is_file():
+                f = json.loads(path.read_text())
+                if not f.get("policy_overrides"):
+                    counts = summarize(f["per_episode"])
+                    last.append(100.0 * counts["counts"]["success"] / counts["episodes"])
+        last_cell = fmt_spread(spread(last), 1) if len(last) == len(seeds) else "not measured"
+        lines.append(f"| {name} | {fmt_set(seeds)} | {'; '.join(per_step)} | {fmt_spread(best, 0)} | {last_cell} |")
     return [*lines, ""]
 
 

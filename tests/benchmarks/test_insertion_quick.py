@@ -217,7 +217,25 @@ def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
         "| h8_t0 | demos v2 + DAgger | 1 | 32/64/128 | 64 | 0.001 | 0.999 | 8 / 16 / 4 | 0 | 3 | 1k, 2k | 50 | 10 / 40 "
         "| 40 | 10.0 | abcdef0 |",
     ]
+    assert not any(line.startswith("| h8_t0 | 1/2") for line in lines)  # one seed: no summary row
     assert report_insertion.recipe_table(tmp_path / "none", []) == []
+
+    # A second seed of the same recipe gives it a summary row: per checkpoint over the seeds, and the last
+    # checkpoint's 100-episode rollouts once insertion_failures.py has them for every seed.
+    (trial / "seed2_host_20260101T000000Z.json").write_text(json.dumps({**dagger_run, "seed": 2, "checkpoints": [
+        {"step": 1000, "pc_success": 30.0}, {"step": 2000, "pc_success": 60.0}]}))  # fmt: skip
+    failures = tmp_path / "insertion" / "failures"
+    failures.mkdir(parents=True)
+    ok = {"success": True, "failure": None, "xy_mm": [9.0, 1.0], "height_mm": [40.0, 0.2], "slip_mm": 30.0}
+    away = {"success": False, "failure": None, "xy_mm": [30.0, 20.0], "height_mm": [40.0, 5.0], "slip_mm": 50.0}
+    (failures / "h8_t0_seed1_2k.json").write_text(
+        json.dumps({"policy_overrides": {}, "per_episode": [ok, ok, ok, away]})
+    )
+    summary = [line for line in report_insertion.recipe_table(tmp_path, []) if line.startswith("| h8_t0 | 1/2")]
+    assert summary == ["| h8_t0 | 1/2 | 1k: 20 ± 14 (10-30); 2k: 50 ± 14 (40-60) | 50 ± 14 (40-60) | not measured |"]
+    (failures / "h8_t0_seed2_2k.json").write_text(json.dumps({"policy_overrides": {}, "per_episode": [ok, away]}))
+    summary = [line for line in report_insertion.recipe_table(tmp_path, []) if line.startswith("| h8_t0 | 1/2")]
+    assert summary[0].endswith("| 62.5 ± 17.7 (50.0-75.0) |"), summary
 
 
 def test_noise_split_rolls_one_checkpoint_out_under_each_half_of_the_noise(bench, tmp_path):
