@@ -8,13 +8,17 @@ visited state (`insertion_dagger.py`), merges those frames after round k-1's tra
 from scratch, with the same flags and seed. The checkpoint to roll out is a fixed step, not the best one
 on the evaluation seeds, so no evaluation result steers the data.
 
-    python benchmarks/insertion_dagger_recipe.py --noise low --seed 0 --rounds 3
+    python benchmarks/insertion_dagger_recipe.py --noise low --seed 0             # the recipe: rounds 0-2
+    python benchmarks/insertion_dagger_recipe.py --noise low --seed 0 --rounds 2 --name clip_h16_24_4_t0 \
+        --rollout-step 12000 --horizons 16 24 4 --noise-temperature 0           # the first trials' recipe
 
 Results: `<out>/recipe_insertion/dagger<k>_<name>/insertion/<noise>/tcfmp_p1/seed<S>_*.json` (round k's
 training, every checkpoint evaluated), `<out>/insertion/dagger/<name>_seed<S>_r<k>.json` (round k's data);
 the merged data in `<data-root>/insertion_<noise>_dagger/<name>_seed<S>_r<k>`. Flags this script does not
-know go to every `insertion_comparison.py` call unchanged (the recipe: by default `--horizons 16 24 4
---noise-temperature 0`, the name `clip_h16_24_4_t0`; with other flags give `--name` too).
+know go to every `insertion_comparison.py` call unchanged (the recipe, by default: `--horizons 16 24 4
+--noise-temperature 0 --ema-decay 0.999 --steps 8000 --checkpoints 4`, the name `clip_h16_24_4_t0_ema999_8k`,
+each round's last checkpoint rolled out, 2 rounds; with other flags give `--name` too). Why these: see
+docs/bimanual_insertion.md ("Recipe status and diagnostics").
 """
 
 from __future__ import annotations
@@ -31,8 +35,9 @@ logger = logging.getLogger("insertion_dagger_recipe")
 BENCH = Path(__file__).resolve().parent
 REPO_ROOT = BENCH.parent
 METHOD = "tcfmp_p1"
-DEFAULT_NAME = "clip_h16_24_4_t0"
-DEFAULT_RECIPE = ["--horizons", "16", "24", "4", "--noise-temperature", "0"]
+DEFAULT_NAME = "clip_h16_24_4_t0_ema999_8k"
+DEFAULT_RECIPE = ["--horizons", "16", "24", "4", "--noise-temperature", "0", "--ema-decay", "0.999", "--steps", "8000",
+                  "--checkpoints", "4"]  # fmt: skip
 ROLLOUT_SEED_BASE, SEED_STRIDE, ROUND_STRIDE = 300_000, 10_000, 1_000
 
 
@@ -42,12 +47,12 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--noise", required=True, choices=["none", "low", "high"])
     p.add_argument("--seed", required=True, type=int, help="training seed of every round")
-    p.add_argument("--rounds", type=int, default=3, help="DAgger rounds after round 0 (default 3)")
+    p.add_argument("--rounds", type=int, default=2, help="DAgger rounds after round 0 (default 2)")
     p.add_argument("--name", default=None, help=f"recipe name in the result folders (default {DEFAULT_NAME})")
     p.add_argument(
         "--rollout-step",
-        default="12000",
-        help="checkpoint step rolled out for the next round, or 'last' (default 12000)",
+        default="last",
+        help="checkpoint step rolled out for the next round, or 'last' (the default)",
     )
     p.add_argument("--rollout-episodes", type=int, default=100, help="rollouts per round (default 100)")
     p.add_argument("--rollout-max-steps", type=int, default=None, help="episode limit of the rollouts (the env's)")
