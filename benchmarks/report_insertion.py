@@ -278,7 +278,7 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
 
 def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list[str]:
     """The recipes run on more than one training seed: per checkpoint step, the success over seeds
-    (mean ± std (min-max)); the last checkpoint's success on 100 episodes where
+    (mean ± std (min-max)); the last checkpoint's success in its own rollouts where
     `insertion_failures.py --name <recipe>_seed<S>_<step>k` (no overrides) rolled it out for every seed."""
     from lerobot_tcfmp.benchmarking.insertion_failures import summarize
 
@@ -315,8 +315,8 @@ def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list
             if path.is_file():
                 f = json.loads(path.read_text())
                 if not f.get("policy_overrides"):
-                    counts = summarize(f["per_episode"])
-                    last.append(100.0 * counts["counts"]["success"] / counts["episodes"])
+                    ends = summarize(f["per_episode"])
+                    last.append(100.0 * ends["counts"]["success"] / ends["episodes"])
         last_cell = fmt_spread(spread(last), 1) if len(last) == len(seeds) else "not measured"
         lines.append(f"| {name} | {fmt_set(seeds)} | {'; '.join(per_step)} | {fmt_spread(best, 0)} | {last_cell} |")
     return [*lines, ""]
