@@ -27,6 +27,7 @@ from report_stats import (
     verdict,
 )
 
+from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
 
 METRICS = ("success", "normalised", "return")
@@ -233,6 +234,13 @@ def data_label(run: dict) -> str:
     return label + (" + DAgger" if data.get("train_data") else "")
 
 
+def episodes_cell(run: dict) -> str:
+    """Rollouts per checkpoint, and their first seed when it is not the test seeds' (validation seeds)."""
+    start = run["eval"].get("start_seed", EVAL_START_SEED)
+    n = run["eval"]["episodes_per_checkpoint"]
+    return str(n) if start == EVAL_START_SEED else f"{n}, validation seeds {start}..."
+
+
 def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
     """TC-FMP P1 recipe trials at noise low: the comparison's own runs (the config's recipe) and those under
     `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
@@ -270,18 +278,40 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         lines.append(
             f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | {ema} | "
             f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
-            f"{steps} | {r['eval']['episodes_per_checkpoint']} | {curve} | "
+            f"{steps} | {episodes_cell(r)} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
         )
     return [*lines, "", *recipe_seed_summary(results_dir, rows)]
 
 
-def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list[str]:
-    """The recipes run on more than one training seed: per checkpoint step, the success over seeds
-    (mean ± std (min-max)); the last checkpoint's success in its own rollouts where
-    `insertion_failures.py --name <recipe>_seed<S>_<step>k` (no overrides) rolled it out for every seed."""
+def final_rollouts(results_dir: Path, name: str, run: dict) -> tuple[int, float] | None:
+    """The step and the success % of the final checkpoint of recipe `name`'s `run` in its own rollouts: the
+    recipe's `<name>_seed<S>_final` file (its checkpoint, chosen by the recipe's rule), else the last checkpoint
+    rolled out by `insertion_failures.py --name <name>_seed<S>_<step>k` (no overrides); None if neither exists."""
     from lerobot_tcfmp.benchmarking.insertion_failures import summarize
 
+    folder = results_dir / "insertion" / "failures"
+    last = run["checkpoints"][-1]["step"]
+    for path in (
+        folder / f"{name}_seed{run['seed']}_final.json",
+        folder / f"{name}_seed{run['seed']}_{last // 1000}k.json",
+    ):
+        if not path.is_file():
+            continue
+        f = json.loads(path.read_text())
+        if f.get("policy_overrides"):
+            continue
+        ckpt = f.get("checkpoint")
+        step = next((c["step"] for c in run["checkpoints"] if ckpt is not None and c.get("path") == ckpt), last)
+        ends = summarize(f["per_episode"])
+        return step, 100.0 * ends["counts"]["success"] / ends["episodes"]
+    return None
+
+
+def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list[str]:
+    """The recipes run on more than one training seed: per checkpoint step, the success over seeds
+    (mean ± std (min-max)); the final checkpoint's success in its own rollouts (`final_rollouts`) once every
+    seed has them."""
     by_recipe: dict[str, dict[int, dict]] = {}
     for name, r in rows:
         by_recipe.setdefault(name, {})[r["seed"]] = r  # one run per seed (the newest, as load_finished_runs sorts)
@@ -290,14 +320,16 @@ def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list
         return []
     lines = [
         "Recipes run on more than one training seed: success % per checkpoint over the seeds (mean ± std "
-        "(min-max), the episodes of the table above); 'last checkpoint, own rollouts': the last checkpoint of "
-        "every seed rolled out again by `insertion_failures.py` (its rows in the table below: 100 episodes, seeds "
-        "100000..., unless that table says otherwise); the last checkpoint is fixed in advance, not chosen by "
-        "the evaluation.",
+        "(min-max), the episodes of the table above); 'final checkpoint, own rollouts': every seed's final "
+        "checkpoint rolled out again by `insertion_failures.py` (its rows in the table below: 100 episodes, seeds "
+        "100000..., unless that table says otherwise). The final checkpoint is the last one, or the step the "
+        "recipe's rule chose (`--rollout-step best`: the best on validation seeds, never on these); its steps "
+        "per seed are in the last column.",
         "",
         "| recipe | seeds | "
-        + "success % at checkpoint k (k = 1, 2, ...) | best checkpoint | last checkpoint, own rollouts |",
-        "|---|---|---|---|---|",
+        + "success % at checkpoint k (k = 1, 2, ...) | best checkpoint | final checkpoint, own rollouts | "
+        "final steps |",
+        "|---|---|---|---|---|---|",
     ]
     for name, runs in sorted(multi.items()):
         seeds = sorted(runs)
@@ -308,17 +340,16 @@ def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list
             vals = [runs[s]["checkpoints"][i]["pc_success"] for s in seeds]
             per_step.append(f"{step // 1000}k: {fmt_spread(spread(vals), 0)}")
         best = spread([max(c["pc_success"] for c in runs[s]["checkpoints"]) for s in seeds])
-        last = []
-        for s in seeds:
-            step = runs[s]["checkpoints"][-1]["step"]
-            path = results_dir / "insertion" / "failures" / f"{name}_seed{s}_{step // 1000}k.json"
-            if path.is_file():
-                f = json.loads(path.read_text())
-                if not f.get("policy_overrides"):
-                    ends = summarize(f["per_episode"])
-                    last.append(100.0 * ends["counts"]["success"] / ends["episodes"])
-        last_cell = fmt_spread(spread(last), 1) if len(last) == len(seeds) else "not measured"
-        lines.append(f"| {name} | {fmt_set(seeds)} | {'; '.join(per_step)} | {fmt_spread(best, 0)} | {last_cell} |")
+        finals = [f for f in (final_rollouts(results_dir, name, runs[s]) for s in seeds) if f is not None]
+        if len(finals) == len(seeds):
+            final_cell = fmt_spread(spread([pc for _, pc in finals]), 1)
+            steps_cell = " / ".join(f"{step // 1000}k" for step, _ in finals)
+        else:
+            final_cell, steps_cell = "not measured", ""
+        lines.append(
+            f"| {name} | {fmt_set(seeds)} | {'; '.join(per_step)} | {fmt_spread(best, 0)} | {final_cell} | "
+            f"{steps_cell} |"
+        )
     return [*lines, ""]
 
 

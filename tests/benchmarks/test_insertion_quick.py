@@ -232,10 +232,24 @@ def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
         json.dumps({"policy_overrides": {}, "per_episode": [ok, ok, ok, away]})
     )
     summary = [line for line in report_insertion.recipe_table(tmp_path, []) if line.startswith("| h8_t0 | 1/2")]
-    assert summary == ["| h8_t0 | 1/2 | 1k: 20 ± 14 (10-30); 2k: 50 ± 14 (40-60) | 50 ± 14 (40-60) | not measured |"]
+    assert summary == ["| h8_t0 | 1/2 | 1k: 20 ± 14 (10-30); 2k: 50 ± 14 (40-60) | 50 ± 14 (40-60) | not measured |  |"]
     (failures / "h8_t0_seed2_2k.json").write_text(json.dumps({"policy_overrides": {}, "per_episode": [ok, away]}))
     summary = [line for line in report_insertion.recipe_table(tmp_path, []) if line.startswith("| h8_t0 | 1/2")]
-    assert summary[0].endswith("| 62.5 ± 17.7 (50.0-75.0) |"), summary
+    assert summary[0].endswith("| 62.5 ± 17.7 (50.0-75.0) | 2k / 2k |"), summary
+    # The recipe's own final rollouts (its rule chose seed 2's 1k checkpoint) win over the last checkpoint's;
+    # rollouts with overrides never count.
+    seed2 = json.loads((trial / "seed2_host_20260101T000000Z.json").read_text())
+    seed2["checkpoints"][0]["path"] = "/runs/seed2/001000/pretrained_model"
+    (trial / "seed2_host_20260101T000000Z.json").write_text(json.dumps(seed2))
+    final = {"policy_overrides": {}, "checkpoint": "/runs/seed2/001000/pretrained_model", "per_episode": [ok] * 4}
+    (failures / "h8_t0_seed2_final.json").write_text(json.dumps(final))
+    overridden = {**final, "policy_overrides": {"noise_temperature": 1}}
+    (failures / "h8_t0_seed1_final.json").write_text(json.dumps(overridden))
+    summary = [line for line in report_insertion.recipe_table(tmp_path, []) if line.startswith("| h8_t0 | 1/2")]
+    assert summary[0].endswith("| 87.5 ± 17.7 (75.0-100.0) | 2k / 1k |"), summary
+    assert report_insertion.episodes_cell({"eval": {"episodes_per_checkpoint": 50}}) == "50"
+    validation = {"eval": {"episodes_per_checkpoint": 50, "start_seed": 200000}}
+    assert report_insertion.episodes_cell(validation) == "50, validation seeds 200000..."
 
 
 def test_noise_split_rolls_one_checkpoint_out_under_each_half_of_the_noise(bench, tmp_path):
@@ -383,13 +397,22 @@ def test_dagger_recipe_default_flags_are_insertion_comparison_flags():
 
 
 def test_dagger_recipe_runs_its_rounds_and_resumes(bench, tmp_path):
-    """Round 0 on the demonstrations, round 1 on them plus the expert's labels of round 0's rollouts; a second
-    call finds every round done and trains nothing."""
+    """Round 0 on the demonstrations, round 1 on them plus the expert's labels of round 0's rollouts, each round's
+    checkpoints evaluated on validation seeds and the best one rolled out, then round 1's best on the test seeds;
+    a second call finds every round done and trains nothing."""
+    from lerobot_tcfmp.benchmarking.checkpoint_selection import select_checkpoint
+    from lerobot_tcfmp.benchmarking.insertion_failures import summarize
+
     out, work = tmp_path / "results", tmp_path / "work"
     cmd = [sys.executable, str(BENCH / "insertion_dagger_recipe.py"), "--noise", "low", "--seed", "0", "--rounds", "1",
-           "--name", "quick", "--rollout-step", "last", "--rollout-episodes", "2", "--rollout-max-steps", "6",
-           "--rollout-batch-size", "2", "--data-root", str(bench["data"]), "--out", str(out),
+           "--name", "quick", "--rollout-step", "best", "--rollout-episodes", "2", "--rollout-max-steps", "6",
+           "--rollout-batch-size", "2", "--final-episodes", "2", "--data-root", str(bench["data"]), "--out", str(out),
            "--quick", "--work-dir", str(work), "--horizons", "2", "8", "4"]  # fmt: skip
+    # 'best' chooses by the rounds' own evaluation: refused before any training unless that is on validation seeds.
+    refused = run_script(cmd, timeout=120)
+    assert refused.returncode != 0 and "--eval-start-seed 200000" in refused.stderr, refused.stderr[-2000:]
+    assert not (out / "recipe_insertion").exists()
+    cmd += ["--eval-start-seed", "200000"]
     _run(cmd)
     runs = {
         k: list((out / "recipe_insertion" / f"dagger{k}_quick" / "insertion/low/tcfmp_p1").glob("*.json"))
@@ -398,10 +421,14 @@ def test_dagger_recipe_runs_its_rounds_and_resumes(bench, tmp_path):
     assert all(len(v) == 1 for v in runs.values()), runs
     r0, r1 = (json.loads(runs[k][0].read_text()) for k in (0, 1))
     assert r0["data"]["train_data"] is None and r0["horizons"]["n_obs_steps"] == 2
+    assert r0["eval"]["seeds"] == r1["eval"]["seeds"] == [200000, 200001]  # validation seeds, not the test seeds
     summary = json.loads((out / "insertion/dagger/quick_seed0_r1.json").read_text())
     assert summary["rollout_start_seed"] == 300000 and summary["labelled_lengths"] == [6, 6]
-    assert summary["checkpoint"] == r0["checkpoints"][-1]["path"]
+    assert summary["checkpoint"] == select_checkpoint(r0, "best")["path"]
     assert r1["data"]["train_data"]["episodes"] == summary["merged_episodes"] == 5
+    final = json.loads((out / "insertion/failures/dagger1_quick_seed0_final.json").read_text())
+    assert final["checkpoint"] == select_checkpoint(r1, "best")["path"] and final["start_seed"] == 100000
+    assert summarize(final["per_episode"])["episodes"] == 2
     proc = run_script(cmd, timeout=300)
-    assert proc.returncode == 0 and proc.stderr.count("skipped") == 2 and "training" not in proc.stderr, proc.stderr
+    assert proc.returncode == 0 and proc.stderr.count("skipped") == 3 and "training" not in proc.stderr, proc.stderr
     assert [len(list(p.parent.glob("*.json"))) for p in (runs[0][0], runs[1][0])] == [1, 1]
