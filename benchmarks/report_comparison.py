@@ -262,8 +262,11 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, ti
                 f"{reproduce_command(by_method[method])}   # S = {', '.join(str(s) for s in cells[method]['seeds'])}"
             )
         elif method not in NOT_IMPLEMENTED:
+            flags = (
+                "".join(f" --{k.lower()} {v[0]}" for k, v in budget.items() if len(v) == 1) if mode == "state" else ""
+            )
             lines.append(
-                f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S   # not run yet"
+                f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S{flags}   # not run yet"
             )
     lines.append(f"python benchmarks/report.py --results {results_arg}")
     lines += ["```", ""]
