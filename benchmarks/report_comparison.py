@@ -249,12 +249,15 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, ti
         "happen for one set of checkpoints; its rollout times are quoted as printed.",
     ]
     lines += ["", "Reproduce:", "", "```bash"]
+    flags = ""  # the table's budget (where every run shares it) as runner flags
     if mode == "state":
         budget = {
             key: sorted({v for c in cells.values() for v in c[field]})
             for key, field in (("STEPS", "steps"), ("CHECKPOINTS", "n_checkpoints"), ("EPISODES", "episodes"))
         }
-        prefix = "".join(f"{k}={v[0]} " for k, v in budget.items() if len(v) == 1)
+        shared = {k: v[0] for k, v in budget.items() if len(v) == 1}
+        prefix = "".join(f"{k}={v} " for k, v in shared.items())
+        flags = "".join(f" --{k.lower()} {v}" for k, v in shared.items())
         lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
     for method in methods:
         if method in by_method:
@@ -262,9 +265,6 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, ti
                 f"{reproduce_command(by_method[method])}   # S = {', '.join(str(s) for s in cells[method]['seeds'])}"
             )
         elif method not in NOT_IMPLEMENTED:
-            flags = (
-                "".join(f" --{k.lower()} {v[0]}" for k, v in budget.items() if len(v) == 1) if mode == "state" else ""
-            )
             lines.append(
                 f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S{flags}   # not run yet"
             )
