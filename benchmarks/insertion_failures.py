@@ -13,6 +13,7 @@ renders the table.
 from __future__ import annotations
 
 import argparse
+import json
 import logging
 import sys
 import time
@@ -29,6 +30,14 @@ from lerobot_tcfmp.envs.bimanual_insertion.noise import NOISE_LEVELS
 logger = logging.getLogger("insertion_failures")
 
 EXPERT = "expert"  # --checkpoint expert: the scripted expert's episodes, the reference row
+
+
+def averaged_from(checkpoint: Path) -> list[str] | None:
+    """The checkpoints an averaged folder (`benchmarks/checkpoint_average.py`) was made from; None otherwise."""
+    from lerobot_tcfmp.benchmarking.checkpoint_average import PROVENANCE_FILE
+
+    path = checkpoint / PROVENANCE_FILE
+    return json.loads(path.read_text())["checkpoints"] if path.is_file() else None
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -84,6 +93,7 @@ def main(argv: list[str] | None = None) -> int:
         "episodes": args.episodes,
         "start_seed": EVAL_START_SEED,
         "policy_overrides": overrides,
+        "averaged_from": averaged_from(args.checkpoint),
         "pc_success": numbers["pc_success"],
         "eval_ep_s": numbers["eval_ep_s"],
         "summary": summary,
