@@ -526,7 +526,8 @@ def failures_table(results_dir: Path) -> list[str]:
         "near in xy, the holes above the peg tips; on the pegs = below the tips, not seated); the grippers' median "
         "slide on the adapter by the end (mm; row `expert_low`: the scripted expert's own episodes). "
         "Cells: episodes. Command: `python benchmarks/insertion_failures.py "
-        "--checkpoint <dir> --name <row>`.",
+        "--checkpoint <dir> --name <row>` (rows with averaged weights: `benchmarks/checkpoint_average.py "
+        "--checkpoints <dirs of one run> --out <dir>` first).",
         "",
         "| checkpoint | noise | evaluation overrides | episodes | "
         + " | ".join(CLASSES)
@@ -538,6 +539,9 @@ def failures_table(results_dir: Path) -> list[str]:
         r = json.loads(path.read_text())
         s = summarize(r["per_episode"])  # the current classification, whatever the file's summary says
         over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
+        if r.get("averaged_from"):  # benchmarks/checkpoint_average.py: the folder's inputs, one run
+            steps = "/".join(str(int(Path(c).parent.name)) for c in r["averaged_from"])
+            over = f"weights averaged over steps {steps}" + ("" if over == "none" else f"; {over}")
         med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
         n_failed = s["episodes"] - s["counts"]["success"]
         slide = " / ".join("-" if v is None else f"{v:.0f}" for v in s["median_slip_mm"].values())
