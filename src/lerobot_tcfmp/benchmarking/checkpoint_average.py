@@ -29,19 +29,20 @@ PROVENANCE_FILE = "averaged_from.json"  # written into the averaged folder: the 
 IGNORED_FILES = ("train_config.json", PROVENANCE_FILE)
 
 
+def _other_files(folder: Path) -> list[str]:
+    """Names of the files of a pretrained_model folder besides its weights and provenance."""
+    if not (folder / MODEL_FILE).is_file():
+        raise FileNotFoundError(f"{folder} holds no {MODEL_FILE}: pass pretrained_model folders")
+    return sorted(p.name for p in folder.iterdir() if p.is_file() and p.name not in (MODEL_FILE, PROVENANCE_FILE))
+
+
 def _check_same_files(checkpoints: list[Path]) -> list[str]:
     """Names of the non-weight files of the first checkpoint, after checking each one is byte-identical in
     all the others."""
     first = checkpoints[0]
-    if not (first / MODEL_FILE).is_file():
-        raise FileNotFoundError(f"{first} holds no {MODEL_FILE}: pass pretrained_model folders")
-    names = sorted(p.name for p in first.iterdir() if p.is_file() and p.name not in (MODEL_FILE, PROVENANCE_FILE))
+    names = _other_files(first)
     for other in checkpoints[1:]:
-        if not (other / MODEL_FILE).is_file():
-            raise FileNotFoundError(f"{other} holds no {MODEL_FILE}: pass pretrained_model folders")
-        other_names = sorted(
-            p.name for p in other.iterdir() if p.is_file() and p.name not in (MODEL_FILE, PROVENANCE_FILE)
-        )
+        other_names = _other_files(other)
         if other_names != names:
             raise ValueError(f"{first} and {other} hold different files ({names} vs {other_names})")
         for name in names:
