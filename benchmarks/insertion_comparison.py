@@ -63,7 +63,7 @@ from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     train_and_evaluate,
 )
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH  # noqa: E402  (6 s at 50 Hz)
+from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH, FPS  # noqa: E402  (6 s at 50 Hz)
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS as PROMPT_TEXTS  # noqa: E402
 
 logger = logging.getLogger("insertion_comparison")
@@ -202,6 +202,11 @@ def build_parser() -> argparse.ArgumentParser:
         help="TC-FMP/FMP: train with an EMA of the weights at this decay, used for every evaluation (default: off)",
     )
     p.add_argument(
+        "--episode-clock",
+        action="store_true",
+        help=f"TC-FMP/FMP: condition on the time since the episode's reset (--policy.episode_clock_fps={FPS})",
+    )
+    p.add_argument(
         "--guidance-scale", type=float, default=None, help="TC-FMP: guidance w at evaluation (default: the config's)"
     )
     p.add_argument(
@@ -254,6 +259,8 @@ def run(args: argparse.Namespace) -> Path:
         raise SystemExit("--noise-temperature applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
     if args.lr is not None and not flow_method:
         raise SystemExit("--lr applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
+    if args.episode_clock and not flow_method:
+        raise SystemExit("--episode-clock applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
     if args.guidance_scale is not None and args.method not in PROMPTS:
         raise SystemExit("--guidance-scale applies to the TC-FMP methods (tcfmp_p1..p4) only")
 
@@ -291,6 +298,7 @@ def run(args: argparse.Namespace) -> Path:
         flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]
         flags += [] if args.ema_decay is None else ["--policy.use_ema=true", f"--policy.ema_decay={args.ema_decay}"]
         flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
+        flags += [f"--policy.episode_clock_fps={FPS}"] if args.episode_clock else []
     train_cmd = [
         *tcfmp_train_command(),
         *flags,
@@ -308,6 +316,7 @@ def run(args: argparse.Namespace) -> Path:
         "noise": args.noise,
         "mode": "state",
         "horizons": horizons,
+        "episode_clock_fps": FPS if args.episode_clock else None,
         "noise_temperature": (
             (args.noise_temperature if args.noise_temperature is not None else defaults["noise_temperature"])
             if flow_method

@@ -65,6 +65,7 @@ class RecedingHorizonPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     def reset(self) -> None:
         """Clear the observation and action queues and the episode's state; call on every `env.reset()`."""
         self._queues = make_queues(self.config)
+        self._episode_step = 0  # `select_action` calls since the reset: the env step of the current observation
         for attribute in self.episode_attributes:
             setattr(self, attribute, None)
 
@@ -96,6 +97,7 @@ class RecedingHorizonPolicy(CheckedLoadingMixin, PreTrainedPolicy):
         step_batch = self._stack_images(batch, add_time_dim=False)
         saved_queues = copy_queues(self._queues)
         saved_attributes = {a: getattr(self, a) for a in self.episode_attributes}
+        saved_attributes["_episode_step"] = self._episode_step
         try:
             # The env pipeline carries an `action: None` entry: never queue it as an action.
             self._queues = populate_queues(self._queues, step_batch, exclude_keys=[ACTION])
@@ -108,6 +110,7 @@ class RecedingHorizonPolicy(CheckedLoadingMixin, PreTrainedPolicy):
             for attribute, value in saved_attributes.items():
                 setattr(self, attribute, value)
             raise
+        self._episode_step += 1
         return self._queues[ACTION].popleft()
 
     @abc.abstractmethod

@@ -54,6 +54,13 @@ class TCFMPConfig(RecedingHorizonConfig):
         do_mask_loss_for_padding: exclude copy-padded actions past the episode end from the loss.
         use_ema: keep an exponential moving average of the weights, used for inference and saved.
         ema_decay: EMA decay per optimiser step.
+        episode_clock_fps: when set, the conditioning also holds the time since the episode's reset, in
+            seconds: each training frame's `timestamp` (LeRobot datasets store it), and in a rollout the
+            number of `select_action` calls since `reset()` divided by this rate, which must therefore be
+            the env's control rate (50 for the insertion task). For a task whose expert follows a
+            time-indexed reference (the insertion task's), the label depends on the clock, which the
+            observation does not show. None (the default): no clock.
+        episode_clock_embed_dim: width of the clock's sinusoidal embedding and its MLP.
     """
 
     policy_label = "TC-FMP"
@@ -86,6 +93,10 @@ class TCFMPConfig(RecedingHorizonConfig):
     do_mask_loss_for_padding: bool = True
     use_ema: bool = False
     ema_decay: float = 0.999
+
+    # Episode clock (off: the paper's policy sees no time).
+    episode_clock_fps: float | None = None
+    episode_clock_embed_dim: int = 32
 
     def _validate(self) -> None:
         """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""
@@ -127,3 +138,10 @@ class TCFMPConfig(RecedingHorizonConfig):
             raise ValueError(f"`num_inference_steps` must be >= 1, got {self.num_inference_steps}.")
         if not 0.0 < self.ema_decay < 1.0:
             raise ValueError(f"`ema_decay` must be in (0, 1), got {self.ema_decay}.")
+        if self.episode_clock_fps is not None and not self.episode_clock_fps > 0:
+            raise ValueError(
+                "`episode_clock_fps` must be the env's control rate (> 0, e.g. 50) or None, got "
+                f"{self.episode_clock_fps}."
+            )
+        if self.episode_clock_embed_dim % 2 != 0 or self.episode_clock_embed_dim < 4:
+            raise ValueError(f"`episode_clock_embed_dim` must be even and >= 4, got {self.episode_clock_embed_dim}.")

@@ -29,6 +29,10 @@ from lerobot_tcfmp.receding_horizon.modeling import RecedingHorizonPolicy, check
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
 TASK = "task"
+# The episode clock's key (seconds since the episode's reset): LeRobot datasets' per-frame `timestamp`.
+EPISODE_TIME = "timestamp"
+# The clock's sinusoid runs at up to 10 rad per second of episode time (periods from 0.6 s up).
+CLOCK_SCALE = 10.0
 
 
 class TCFMPPolicy(RecedingHorizonPolicy):
@@ -85,17 +89,37 @@ class TCFMPPolicy(RecedingHorizonPolicy):
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
         """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
-        observations (B, S, ...))."""
+        observations (B, S, ...); with the episode clock on, also batch["timestamp"] (B,) seconds)."""
         if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
-            obs = queued_observations(self._queues)
-        else:
-            obs = self._stack_images(batch, add_time_dim=True)
-        return self.plan_chunk(batch, obs, noise)
+            return self.plan_chunk(batch, queued_observations(self._queues), noise)
+        episode_time = None
+        if self.config.episode_clock_fps is not None:
+            if EPISODE_TIME not in batch:
+                raise ValueError(
+                    f"TC-FMP with episode_clock_fps={self.config.episode_clock_fps} plans a chunk from a batch "
+                    f"only with its time since the episode's reset: add batch['{EPISODE_TIME}'] (B,) in seconds, "
+                    "or call select_action step by step after reset(), which counts the steps."
+                )
+            episode_time = batch[EPISODE_TIME]
+        return self.plan_chunk(batch, self._stack_images(batch, add_time_dim=True), noise, episode_time=episode_time)
 
-    def plan_chunk(self, batch: dict, obs: dict[str, Tensor], noise: Tensor | None = None, **kwargs) -> Tensor:
+    def plan_chunk(
+        self,
+        batch: dict,
+        obs: dict[str, Tensor],
+        noise: Tensor | None = None,
+        episode_time: Tensor | None = None,
+        **kwargs,
+    ) -> Tensor:
         """The next H_a actions (B, H_a, A) from observations (B, S, ...) and the instruction of `batch`
         (`batch["task"]`, list of B strings, optional), the only place it is read: once per chunk in
-        `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here."""
+        `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here. With the episode
+        clock on, `episode_time` (B,) seconds since the reset; None: the steps counted since `reset()`."""
+        if self.config.episode_clock_fps is not None:
+            batch_size = obs[OBS_STATE].shape[0]
+            if episode_time is None:
+                episode_time = torch.full((batch_size,), self._episode_step / self.config.episode_clock_fps)
+            obs = {**obs, EPISODE_TIME: torch.as_tensor(episode_time).to(obs[OBS_STATE]).reshape(batch_size)}
         text_emb = has_text = None
         if self.config.use_text:
             texts = self._instructions(batch, batch[OBS_STATE].shape[0])
@@ -144,6 +168,10 @@ class TCFMPModel(nn.Module):
         self.config = config
         self.obs_encoder = observation_encoder_from_config(config)
         cond_dim = self.obs_encoder.output_dim
+        self.clock_embedding = None
+        if config.episode_clock_fps is not None:
+            self.clock_embedding = TimeEmbedding(config.episode_clock_embed_dim, scale=CLOCK_SCALE)
+            cond_dim += config.episode_clock_embed_dim
         if config.use_text:
             cond_dim += config.text_embed_dim
             self.null_text_embedding = nn.Parameter(torch.zeros(config.text_embed_dim))
@@ -162,8 +190,19 @@ class TCFMPModel(nn.Module):
 
     def encode_observations(self, batch: dict[str, Tensor]) -> Tensor:
         """observation.state (B, S, Ds) [+ observation.images (B, S, N, C, H, W)]
-        [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim)."""
-        return self.obs_encoder(batch)
+        [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim), followed by the embedding of
+        batch["timestamp"] (B,) when the episode clock is on."""
+        features = self.obs_encoder(batch)
+        if self.clock_embedding is None:
+            return features
+        if EPISODE_TIME not in batch:
+            raise ValueError(
+                f"TC-FMP with episode_clock_fps={self.config.episode_clock_fps} needs each sample's time since "
+                f"its episode's reset, batch['{EPISODE_TIME}'] (B,) in seconds, which LeRobot datasets provide; "
+                "this batch has none. Train on a LeRobotDataset, or set `--policy.episode_clock_fps=null`."
+            )
+        episode_time = batch[EPISODE_TIME].to(features).reshape(features.shape[0])
+        return torch.cat([features, self.clock_embedding(episode_time)], dim=-1)
 
     def text_condition(self, text_emb: Tensor | None, keep: Tensor | None, batch_size: int) -> Tensor:
         """The text part of the conditioning, (B, D): `text_emb` (B, D) where `keep` (B,) is true (all of it
