@@ -36,6 +36,7 @@ def test_windows_equal_lerobot_items(dataset):
             assert torch.equal(batch[key][row], item[key]), (key, i)
             assert torch.equal(batch[f"{key}_is_pad"][row], item[f"{key}_is_pad"]), (key, i)
         assert batch["task"][row] == item["task"]
+        assert torch.equal(batch["timestamp"][row], item["timestamp"]), i  # the episode clock's input
 
 
 def test_drop_last_frames_and_epochs(dataset):

@@ -70,6 +70,11 @@ def test_a_rollout_plans_each_chunk_at_the_counted_step_time():
     policy.reset()
     online = torch.stack([policy.select_action(obs) for _ in range(3 * n_a)], dim=1)  # chunks at steps 0, 2, 4
     assert policy._episode_step == 3 * n_a
+    # With the queues filled, predict_action_chunk plans at the newest queued observation's time (frame 5)
+    queued = policy.predict_action_chunk({})
+    policy.reset()  # offline (empty queues): at the batch's timestamps
+    newest = policy.predict_action_chunk({**stacked, "timestamp": torch.full((2,), (3 * n_a - 1) / FPS)})
+    assert torch.allclose(queued, newest, atol=1e-6)
     for k in range(1, 3):  # from step H_a on, every queued observation is `obs`, as in `stacked`
         step = k * n_a
         offline = policy.predict_action_chunk({**stacked, "timestamp": torch.full((2,), step / FPS)})
@@ -90,10 +95,11 @@ def test_an_offline_batch_without_timestamp_names_the_fix():
 def test_a_failed_step_does_not_advance_the_clock():
     policy = make_policy()
     policy.reset()
-    policy.select_action({"observation.state": torch.zeros(2, STATE_DIM)})
-    with pytest.raises(ValueError):
-        policy.select_action({"observation.state": torch.zeros(2, STATE_DIM + 1)})
-    assert policy._episode_step == 1
+    policy.select_action({"observation.state": torch.zeros(2, STATE_DIM)}, noise=torch.zeros(2, 8, ACTION_DIM))
+    with pytest.raises(ValueError, match="noise"):  # fails while planning the second chunk, inside the roll-back
+        for _ in range(HORIZONS["n_action_steps"]):
+            policy.select_action({"observation.state": torch.zeros(2, STATE_DIM)}, noise=torch.zeros(2, 3, ACTION_DIM))
+    assert policy._episode_step == HORIZONS["n_action_steps"]
 
 
 def test_save_load_keeps_the_clock_exactly(tmp_path):

@@ -4,8 +4,9 @@ LeRobot's `LeRobotDataset.__getitem__` answers each sample with several Arrow qu
 sample here, measured on the PushT state dataset), so at batch 64 on 2 cores data loading, not the
 network, bounds lerobot-train. This module reads the columns once through LeRobot's own loader and
 then cuts windows by tensor indexing with LeRobot's semantics: for a frame i of episode [s, e) and a
-delta d, the frame is clamp(i + d, s, e - 1) and `<key>_is_pad` marks i + d outside [s, e); the last
-`drop_n_last_frames` frames of each episode are never a window start (as `EpisodeAwareSampler`).
+delta d, the frame is clamp(i + d, s, e - 1) and `<key>_is_pad` marks i + d outside [s, e); `timestamp` is
+frame i's; the last `drop_n_last_frames` frames of each episode are never a window start (as
+`EpisodeAwareSampler`).
 """
 
 import logging
@@ -52,6 +53,8 @@ class InMemoryWindows:
         keys = [k for k, ft in dataset.meta.features.items() if ft["dtype"] not in ("string",)]
         keys = [k for k in keys if k.startswith("observation.") or k == "action"]
         self.columns = {k: _column(dataset, k) for k in keys}
+        # each frame's time since its episode's start (LeRobot's `timestamp`; the episode clock reads it)
+        self.timestamp = torch.as_tensor(np.asarray(dataset.hf_dataset.data.column("timestamp").to_numpy()))
 
         episode = torch.as_tensor(np.asarray(dataset.hf_dataset.data.column("episode_index").to_numpy()))
         n = len(episode)
@@ -98,6 +101,7 @@ class InMemoryWindows:
             out[key] = column[torch.minimum(torch.maximum(query, s), e - 1)]  # (B, D, ...)
         for key in self.camera_keys:
             out[key] = out[key].to(torch.float32) / 255.0
+        out["timestamp"] = self.timestamp[indices]  # (B,) of the window's current frame
         out["task"] = [self.task_strings[i] for i in self.task_index[indices].tolist()]
         return out
 

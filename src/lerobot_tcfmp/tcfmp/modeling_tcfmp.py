@@ -89,14 +89,22 @@ class TCFMPPolicy(RecedingHorizonPolicy):
     @torch.no_grad()
     def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
         """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
-        observations (B, S, ...); with the episode clock on, also batch["timestamp"] (B,) seconds)."""
+        observations (B, S, ...)). With the episode clock on, the time is batch["timestamp"] (B,) seconds;
+        online without it, that of the newest queued observation (`select_action` steps since the reset)."""
+        fps = self.config.episode_clock_fps
         if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
-            return self.plan_chunk(batch, queued_observations(self._queues), noise)
+            obs = queued_observations(self._queues)
+            episode_time = None
+            if fps is not None:
+                batch_size = obs[OBS_STATE].shape[0]
+                newest = torch.full((batch_size,), (self._episode_step - 1) / fps)
+                episode_time = batch.get(EPISODE_TIME, newest)
+            return self.plan_chunk(batch, obs, noise, episode_time=episode_time)
         episode_time = None
-        if self.config.episode_clock_fps is not None:
+        if fps is not None:
             if EPISODE_TIME not in batch:
                 raise ValueError(
-                    f"TC-FMP with episode_clock_fps={self.config.episode_clock_fps} plans a chunk from a batch "
+                    f"TC-FMP with episode_clock_fps={fps} plans a chunk from a batch "
                     f"only with its time since the episode's reset: add batch['{EPISODE_TIME}'] (B,) in seconds, "
                     "or call select_action step by step after reset(), which counts the steps."
                 )
