@@ -531,9 +531,9 @@ def failures_table(results_dir: Path) -> list[str]:
         "",
         "| checkpoint | noise | evaluation overrides | episodes | "
         + " | ".join(CLASSES)
-        + " | failures ever within 3 mm in xy | failures' median end xy error (mm) | median slide (mm), "
-        "successes / failures | s / episode |",
-        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|",
+        + " | failures ever within 3 mm in xy | failures never within 30 mm in xy (carry unfinished) | "
+        "failures' median end xy error (mm) | median slide (mm), successes / failures | s / episode |",
+        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|---|",
     ]
     for path in files:
         r = json.loads(path.read_text())
@@ -548,7 +548,8 @@ def failures_table(results_dir: Path) -> list[str]:
         lines.append(
             f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
             + " | ".join(str(s["counts"][c]) for c in CLASSES)
-            + f" | {s['failed_ever_captured']} of {n_failed} | {med} | {slide} | {r['eval_ep_s']:.2f} |"
+            + f" | {s['failed_ever_captured']} of {n_failed} | {s['failed_never_near']} of {n_failed} | {med} | "
+            f"{slide} | {r['eval_ep_s']:.2f} |"
         )
     return [*lines, ""]
 

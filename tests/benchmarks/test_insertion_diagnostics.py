@@ -42,6 +42,9 @@ def test_summarize_counts_every_class_and_the_failures_that_were_once_captured()
     assert list(s["counts"]) == list(CLASSES) and sum(s["counts"].values()) == 3
     assert s["failed_ever_captured"] == 1 and s["failed_median_end_xy_mm"] == pytest.approx(12.5)
     assert s["median_steps_success"] == 2 and s["median_slip_mm"] == {"success": 30.0, "failure": 30.0}
+    assert s["failed_never_near"] == 0  # both failures came within 30 mm of their holes
+    far = {"success": False, "failure": None, "xy_mm": [400.0, 31.0], "height_mm": [60.0, 55.0], "slip_mm": 5.0}
+    assert summarize([*eps, far])["failed_never_near"] == 1  # this one's carry never got there
 
 
 def test_open_loop_with_k_1_is_the_expert_and_the_report_renders(tmp_path):

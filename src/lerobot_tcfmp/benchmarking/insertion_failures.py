@@ -80,10 +80,11 @@ class InsertionTraceRecorder(SeededEpisodeRecorder):
         rec["slip_mm"] = round(1000 * slip, 2)
 
 
-def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
+def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30.0) -> dict:
     """(Re)sets each episode's `end` (`classify` of its last step, so files written by an older classification
-    are summarised by this one) and returns the counts per class, for the failures the median end xy error
-    and how many were ever inside the expert's capture range (`capture_mm`), the median grasp slide of
+    are summarised by this one) and returns the counts per class, for the failures the median end xy error,
+    how many were ever inside the expert's capture range (`capture_mm`) and how many never came within
+    `near_mm` in xy (the carry never brought the holes over the pegs), the median grasp slide of
     successes and failures."""
     for e in episodes:
         e["end"] = classify(e["success"], e["failure"], e["xy_mm"][-1] / 1000, e["height_mm"][-1] / 1000)
@@ -94,6 +95,7 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0) -> dict:
         "counts": counts,
         "failed_median_end_xy_mm": float(np.median([e["xy_mm"][-1] for e in failed])) if failed else None,
         "failed_ever_captured": sum(min(e["xy_mm"]) < capture_mm for e in failed),
+        "failed_never_near": sum(min(e["xy_mm"]) >= near_mm for e in failed),
         "median_slip_mm": {
             group: float(np.median([e["slip_mm"] for e in eps])) if eps else None
             for group, eps in (("success", [e for e in episodes if e["success"]]), ("failure", failed))
