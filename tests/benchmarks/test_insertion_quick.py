@@ -17,6 +17,8 @@ from benchmark_helpers import BENCH, run_script, run_sweep
 from lerobot_tcfmp.benchmarking.insertion import normalised_return
 
 P2 = "Insert the white dynamic adapter into the black stationary adapter."
+P2_FLAGS = ["--horizons", "2", "8", "4", "--noise-temperature", "0.5", "--lr", "0.002", "--guidance-scale", "1.5",
+            "--episode-clock"]  # fmt: skip
 
 
 def _run(cmd: list[str], timeout: int = 600) -> None:
@@ -26,15 +28,15 @@ def _run(cmd: list[str], timeout: int = 600) -> None:
 
 @pytest.fixture(scope="module")
 def bench(tmp_path_factory) -> dict:
-    """Two quick runs (tcfmp_p2 with its horizons, noise temperature, lr and w given, diffusion with the config's) and a
-    quick reference; paths of their files."""
+    """Two quick runs (tcfmp_p2 with its horizons, noise temperature, lr, w and the episode clock given, diffusion
+    with the config's) and a quick reference; paths of their files."""
     root = tmp_path_factory.mktemp("insertion_bench")
     out = root / "results"
     files = {}
     for method, extra in (
         (
             "tcfmp_p2",
-            ["--horizons", "2", "8", "4", "--noise-temperature", "0.5", "--lr", "0.002", "--guidance-scale", "1.5"],
+            P2_FLAGS,
         ),
         ("diffusion", []),
     ):
@@ -101,6 +103,7 @@ def _check_run(path: Path, method: str, horizons: tuple[int, int, int] = (4, 16,
 def test_quick_tcfmp_p2_trains_on_the_p2_dataset_and_is_evaluated_with_p2(bench):
     r = _check_run(bench["tcfmp_p2"], "tcfmp_p2", horizons=(2, 8, 4))
     assert r["noise_temperature"] == 0.5 and r["policy_config"]["noise_temperature"] == 0.5
+    assert r["episode_clock_fps"] == 50 and r["policy_config"]["episode_clock_fps"] == 50  # trained with the clock
     assert r["policy_config"]["optimizer_lr"] == 0.002 and r["policy_config"]["guidance_scale"] == 1.5
     assert r["policy_config"]["type"] == "tcfmp" and r["policy_config"]["instruction"] is None  # the dataset's task
     assert r["instruction"] == P2 and r["eval"]["env_config"]["instruction"] == P2
