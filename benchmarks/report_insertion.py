@@ -256,13 +256,14 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
         "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean), "
         "w = guidance scale at evaluation (1: no guidance, one network pass per step), EMA = decay of the "
-        "average of the weights that every checkpoint is evaluated with (off: the raw weights); data = "
+        "average of the weights that every checkpoint is evaluated with (off: the raw weights), clock = the "
+        "episode clock's rate (`episode_clock_fps`: conditioned on the time since the reset; off: not); data = "
         "demonstrations v1 (the expert's raw actions) or v2 (within the robot's per-step limits, "
         "docs/bimanual_insertion.md).",
         "",
-        "| recipe | data | seed | widths | batch | lr | EMA | H_o / H_p / H_a | temperature | w | steps | episodes | "
-        "success % per checkpoint | best | train min | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "| recipe | data | seed | widths | batch | lr | EMA | clock | H_o / H_p / H_a | temperature | w | steps | "
+        "episodes | success % per checkpoint | best | train min | commit |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for name, r in rows:
         h = r["horizons"]
@@ -272,11 +273,13 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
         widths = "/".join(str(d) for d in r.get("down_dims") or cfg.get("down_dims") or []) or "?"
         lr, w = (("?" if v is None else f"{v:g}") for v in (cfg.get("optimizer_lr"), cfg.get("guidance_scale")))
         ema = f"{cfg['ema_decay']:g}" if cfg.get("use_ema") else "off"
+        clock = f"{cfg['episode_clock_fps']:g} Hz" if cfg.get("episode_clock_fps") else "off"
         curve = " / ".join(f"{c['pc_success']:.0f}" for c in r["checkpoints"])
         steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
         commit = ((r.get("git") or {}).get("commit") or "?")[:7]
         lines.append(
             f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | {ema} | "
+            f"{clock} | "
             f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
             f"{steps} | {episodes_cell(r)} | {curve} | "
             f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"

@@ -210,14 +210,16 @@ def test_recipe_table_lists_the_config_run_and_the_recipe_trials(tmp_path):
     trial.mkdir(parents=True)
     dagger_run = dict(run(1, (8, 16, 4), 0.0, [10.0, 40.0]), data={"generation": {"format": 2}, "train_data": {}})
     dagger_run["data"]["train_data"] = {"root": "/x", "episodes": 5, "frames": 9}
-    dagger_run["policy_config"] = {**dagger_run["policy_config"], "use_ema": True, "ema_decay": 0.999}
+    dagger_run["policy_config"] = {**dagger_run["policy_config"], "use_ema": True, "ema_decay": 0.999,
+                                   "episode_clock_fps": 50}  # fmt: skip
     (trial / "seed1_host_20260101T000000Z.json").write_text(json.dumps(dagger_run))
     lines = report_insertion.recipe_table(tmp_path, [run(0, (4, 16, 8), None, [0.0, 2.0])])
     rows = [line for line in lines if line.startswith("| config") or line.startswith("| h8_t0")]
     assert rows == [
-        "| config | demos v1 | 0 | 32/64/128 | 64 | 0.001 | off | 4 / 16 / 8 | 1 | 3 | 1k, 2k | 50 | 0 / 2 | 2 | 10.0 "
-        "| abcdef0 |",
-        "| h8_t0 | demos v2 + DAgger | 1 | 32/64/128 | 64 | 0.001 | 0.999 | 8 / 16 / 4 | 0 | 3 | 1k, 2k | 50 | 10 / 40 "
+        "| config | demos v1 | 0 | 32/64/128 | 64 | 0.001 | off | off | 4 / 16 / 8 | 1 | 3 | 1k, 2k | 50 | 0 / 2 | 2 "
+        "| 10.0 | abcdef0 |",
+        "| h8_t0 | demos v2 + DAgger | 1 | 32/64/128 | 64 | 0.001 | 0.999 | 50 Hz | 8 / 16 / 4 | 0 | 3 | 1k, 2k | 50 "
+        "| 10 / 40 "
         "| 40 | 10.0 | abcdef0 |",
     ]
     assert not any(line.startswith("| h8_t0 | 1/2") for line in lines)  # one seed: no summary row
