@@ -30,7 +30,10 @@ _spec.loader.exec_module(fixture)
 
 # Config fields added since the fixtures were written: absent from their config.json, so they load
 # with their defaults.
-ADDED_FIELDS: dict[str, set[str]] = {"tcfmp": {"noise_temperature"}, "sfp": {"freeze_backbone"}}
+ADDED_FIELDS: dict[str, set[str]] = {
+    "tcfmp": {"noise_temperature", "episode_clock_fps", "episode_clock_embed_dim"},
+    "sfp": {"freeze_backbone"},
+}
 POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
 LEROBOT_07_FIELDS = {"dtype", "trust_remote_code"}  # PreTrainedConfig fields new in LeRobot 0.7
 
