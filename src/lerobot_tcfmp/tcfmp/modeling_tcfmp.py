@@ -92,24 +92,21 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         observations (B, S, ...)). With the episode clock on, the time is batch["timestamp"] (B,) seconds;
         online without it, that of the newest queued observation (`select_action` steps since the reset)."""
         fps = self.config.episode_clock_fps
-        if any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION):
-            obs = queued_observations(self._queues)
-            episode_time = None
-            if fps is not None:
-                batch_size = obs[OBS_STATE].shape[0]
-                newest = torch.full((batch_size,), (self._episode_step - 1) / fps)
-                episode_time = batch.get(EPISODE_TIME, newest)
-            return self.plan_chunk(batch, obs, noise, episode_time=episode_time)
+        online = any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION)
+        obs = queued_observations(self._queues) if online else self._stack_images(batch, add_time_dim=True)
         episode_time = None
         if fps is not None:
-            if EPISODE_TIME not in batch:
+            if EPISODE_TIME in batch:
+                episode_time = batch[EPISODE_TIME]
+            elif online:  # the newest queued observation is that of the last `select_action` call
+                episode_time = torch.full((obs[OBS_STATE].shape[0],), (self._episode_step - 1) / fps)
+            else:
                 raise ValueError(
                     f"TC-FMP with episode_clock_fps={fps} plans a chunk from a batch "
                     f"only with its time since the episode's reset: add batch['{EPISODE_TIME}'] (B,) in seconds, "
                     "or call select_action step by step after reset(), which counts the steps."
                 )
-            episode_time = batch[EPISODE_TIME]
-        return self.plan_chunk(batch, self._stack_images(batch, add_time_dim=True), noise, episode_time=episode_time)
+        return self.plan_chunk(batch, obs, noise, episode_time=episode_time)
 
     def plan_chunk(
         self,
@@ -123,11 +120,11 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         (`batch["task"]`, list of B strings, optional), the only place it is read: once per chunk in
         `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here. With the episode
         clock on, `episode_time` (B,) seconds since the reset; None: the steps counted since `reset()`."""
-        if self.config.episode_clock_fps is not None:
-            batch_size = obs[OBS_STATE].shape[0]
+        fps = self.config.episode_clock_fps
+        if fps is not None:  # encode_observations converts and checks it
             if episode_time is None:
-                episode_time = torch.full((batch_size,), self._episode_step / self.config.episode_clock_fps)
-            obs = {**obs, EPISODE_TIME: torch.as_tensor(episode_time).to(obs[OBS_STATE]).reshape(batch_size)}
+                episode_time = torch.full((obs[OBS_STATE].shape[0],), self._episode_step / fps)
+            obs = {**obs, EPISODE_TIME: torch.as_tensor(episode_time)}
         text_emb = has_text = None
         if self.config.use_text:
             texts = self._instructions(batch, batch[OBS_STATE].shape[0])
