@@ -516,7 +516,7 @@ def heldout_loss_table(results_dir: Path) -> list[str]:
 def failures_table(results_dir: Path) -> list[str]:
     """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
     of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
-    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES, summarize
+    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES, LOST_GRASP_MM, summarize
 
     files = sorted((results_dir / "insertion" / "failures").glob("*.json"))
     if not files:
@@ -535,8 +535,9 @@ def failures_table(results_dir: Path) -> list[str]:
         "| checkpoint | noise | evaluation overrides | episodes | "
         + " | ".join(CLASSES)
         + " | failures ever within 3 mm in xy | failures never within 30 mm in xy (carry unfinished) | "
-        "failures' median end xy error (mm) | median slide (mm), successes / failures | s / episode |",
-        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|---|",
+        "failures' median end xy error (mm) | median slide (mm), successes / failures | "
+        f"failures that lost the grasp (slide > {LOST_GRASP_MM:.0f} mm; of them lost in the carry) | s / episode |",
+        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|---|---|",
     ]
     for path in files:
         r = json.loads(path.read_text())
@@ -548,11 +549,12 @@ def failures_table(results_dir: Path) -> list[str]:
         med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
         n_failed = s["episodes"] - s["counts"]["success"]
         slide = " / ".join("-" if v is None else f"{v:.0f}" for v in s["median_slip_mm"].values())
+        carry = "" if s["lost_grasp_in_carry"] is None else f" ({s['lost_grasp_in_carry']} in the carry)"
         lines.append(
             f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
             + " | ".join(str(s["counts"][c]) for c in CLASSES)
             + f" | {s['failed_ever_captured']} of {n_failed} | {s['failed_never_near']} of {n_failed} | {med} | "
-            f"{slide} | {r['eval_ep_s']:.2f} |"
+            f"{slide} | {s['failed_lost_grasp']} of {n_failed}{carry} | {r['eval_ep_s']:.2f} |"
         )
     return [*lines, ""]
 

@@ -45,6 +45,28 @@ def test_summarize_counts_every_class_and_the_failures_that_were_once_captured()
     assert s["failed_never_near"] == 0  # both failures came within 30 mm of their holes
     far = {"success": False, "failure": None, "xy_mm": [400.0, 31.0], "height_mm": [60.0, 55.0], "slip_mm": 5.0}
     assert summarize([*eps, far])["failed_never_near"] == 1  # this one's carry never got there
+    assert s["failed_lost_grasp"] == 0 and s["lost_grasp_in_carry"] is None  # no slide past 200 mm, no trace
+
+
+def test_summarize_tells_a_grasp_lost_in_the_carry_from_one_lost_over_the_pegs():
+    def failed(xy, slip):
+        return {
+            "success": False,
+            "failure": None,
+            "xy_mm": xy,
+            "height_mm": [60.0] * len(xy),
+            "slip_trace_mm": slip,
+            "slip_mm": slip[-1],
+        }
+
+    eps = [
+        failed([400.0, 300.0, 100.0], [10.0, 250.0, 600.0]),  # dropped mid-carry, never near
+        failed([400.0, 20.0, 25.0], [10.0, 30.0, 500.0]),  # came within 30 mm, then lost it
+        failed([400.0, 20.0, 25.0], [10.0, 300.0, 150.0]),  # passed 200 mm, then slid back: still lost
+        failed([400.0, 20.0, 25.0], [10.0, 30.0, 40.0]),  # held
+    ]
+    s = summarize(eps)
+    assert s["failed_lost_grasp"] == 3 and s["lost_grasp_in_carry"] == 1
 
 
 def test_open_loop_with_k_1_is_the_expert_and_the_report_renders(tmp_path):

@@ -5,9 +5,10 @@ The success rule (`task.is_seated`) says only whether both far pegs are seated. 
 task a policy fails at, `InsertionTraceRecorder` records, from the simulator's true state (not the noisy
 observation), each step's largest far-peg xy error and the height of the higher hole above its seat, plus
 how far each gripper has slid on the adapter since the reset (`slip_mm`, for information: the scripted
-expert's own grippers slide too, a median of 30 mm by the end of its successful episodes at noise low,
-`benchmarks/insertion_failures.py --checkpoint expert`, so a slide is no failure in itself). `classify` then
-names the end state:
+expert's own grippers slide too, a median of 30 mm and at most 73 mm by the end of its 100 episodes at noise
+low, `benchmarks/insertion_failures.py --checkpoint expert`, so a slide is no failure in itself; one past
+`LOST_GRASP_MM` is counted as a lost grasp, and the per-step `slip_trace_mm` says when it happened). `classify`
+then names the end state:
 
 - `success`: seated (the env terminated with `is_success`).
 - `physics failure`: the env ended the episode on a MuJoCo warning or a non-finite state.
@@ -25,6 +26,9 @@ import numpy as np
 from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder
 
 NEAR_PEGS_M = 0.01
+# A grasp slide past this counts as a lost grasp: 2.7 x the expert's largest end-of-episode slide at noise low
+# (73 mm over 100 episodes) and above every successful DAgger-policy episode measured (at most 158 mm).
+LOST_GRASP_MM = 200.0
 CLASSES = (
     "success",
     "physics failure",
@@ -62,12 +66,13 @@ def classify(success: bool, failure: str | None, xy_m: float, height_m: float) -
 
 
 class InsertionTraceRecorder(SeededEpisodeRecorder):
-    """Per seeded episode: `xy_mm`, `height_mm` (one entry per step, see `step_errors`), `slip_mm` (largest
-    grasp slide at the end), `success` and `failure`; `summarize` adds `end` (the `classify` class)."""
+    """Per seeded episode: `xy_mm`, `height_mm`, `slip_trace_mm` (one entry per step, see `step_errors`; the
+    largest grasp slide since the reset), `slip_mm` (the slide at the end), `success` and `failure`;
+    `summarize` adds `end` (the `classify` class)."""
 
     def start_episode(self, rec: dict, obs, info: dict) -> None:
         env = self.env.unwrapped
-        rec.update(xy_mm=[], height_mm=[], success=False, failure=None, _grasp=_grasp_offsets(env))
+        rec.update(xy_mm=[], height_mm=[], slip_trace_mm=[], success=False, failure=None, _grasp=_grasp_offsets(env))
 
     def record_step(self, rec: dict, action, obs, reward: float, info: dict) -> None:
         env = self.env.unwrapped
@@ -78,6 +83,15 @@ class InsertionTraceRecorder(SeededEpisodeRecorder):
         rec["failure"] = rec["failure"] or info.get("failure_reason")
         slip = float(np.max(np.linalg.norm(_grasp_offsets(env) - rec["_grasp"], axis=1)))
         rec["slip_mm"] = round(1000 * slip, 2)
+        rec["slip_trace_mm"].append(rec["slip_mm"])
+
+
+def _lost_before_near(episode: dict, near_mm: float) -> bool:
+    """Whether the grasp slide first passed `LOST_GRASP_MM` before the xy error first came within `near_mm`."""
+    n = len(episode["xy_mm"])
+    lost_at = next(i for i, v in enumerate(episode["slip_trace_mm"]) if v > LOST_GRASP_MM)
+    near_at = next((i for i, v in enumerate(episode["xy_mm"]) if v < near_mm), n)
+    return lost_at < near_at
 
 
 def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30.0) -> dict:
@@ -85,11 +99,15 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30
     are summarised by this one) and returns the counts per class, for the failures the median end xy error,
     how many were ever inside the expert's capture range (`capture_mm`) and how many never came within
     `near_mm` in xy (the carry never brought the holes over the pegs), the median grasp slide of
-    successes and failures."""
+    successes and failures, how many failures lost the grasp (a slide past `LOST_GRASP_MM`, at any step; at the
+    end in files from before `slip_trace_mm`) and, of those with a trace, how many lost it before the holes
+    ever came within `near_mm` (in the carry) rather than after (over the pegs)."""
     for e in episodes:
         e["end"] = classify(e["success"], e["failure"], e["xy_mm"][-1] / 1000, e["height_mm"][-1] / 1000)
     counts = {c: sum(e["end"] == c for e in episodes) for c in CLASSES}
     failed = [e for e in episodes if e["end"] != "success"]
+    lost = [e for e in failed if max(e.get("slip_trace_mm") or [e["slip_mm"]]) > LOST_GRASP_MM]
+    traced = [e for e in lost if "slip_trace_mm" in e]
     return {
         "episodes": len(episodes),
         "counts": counts,
@@ -100,6 +118,8 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30
             group: float(np.median([e["slip_mm"] for e in eps])) if eps else None
             for group, eps in (("success", [e for e in episodes if e["success"]]), ("failure", failed))
         },
+        "failed_lost_grasp": len(lost),
+        "lost_grasp_in_carry": sum(_lost_before_near(e, near_mm) for e in traced) if traced else None,
         "median_steps_success": float(np.median([len(e["xy_mm"]) for e in episodes if e["end"] == "success"]))
         if counts["success"]
         else None,
