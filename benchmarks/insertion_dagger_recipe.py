@@ -23,8 +23,10 @@ training, every checkpoint evaluated), `<out>/insertion/dagger/<name>_seed<S>_r<
 the merged data in `<data-root>/insertion_<noise>_dagger/<name>_seed<S>_r<k>`; the final rollouts in
 `<out>/insertion/failures/dagger<K>_<name>_seed<S>_final.json`. Flags this script does not
 know go to every `insertion_comparison.py` call unchanged (the recipe, by default: `--horizons 16 24 4
---noise-temperature 0 --ema-decay 0.999 --steps 8000 --checkpoints 4`, the name `clip_h16_24_4_t0_ema999_8k`,
-each round's last checkpoint rolled out, 2 rounds; with other flags give `--name` too). Why these: see
+--noise-temperature 0 --ema-decay 0.999 --steps 8000 --checkpoints 2 --episode-clock`, the name
+`clip_h16_24_4_t0_ema999_8k_clock`, each round's last checkpoint rolled out, 2 rounds; with other flags give
+`--name` too; the recipe before the episode clock: `--name clip_h16_24_4_t0_ema999_8k --horizons 16 24 4
+--noise-temperature 0 --ema-decay 0.999 --steps 8000 --checkpoints 4`). Why these: see
 docs/bimanual_insertion.md ("Recipe status and diagnostics").
 """
 
@@ -45,9 +47,9 @@ logger = logging.getLogger("insertion_dagger_recipe")
 BENCH = Path(__file__).resolve().parent
 REPO_ROOT = BENCH.parent
 METHOD = "tcfmp_p1"
-DEFAULT_NAME = "clip_h16_24_4_t0_ema999_8k"
+DEFAULT_NAME = "clip_h16_24_4_t0_ema999_8k_clock"
 DEFAULT_RECIPE = ["--horizons", "16", "24", "4", "--noise-temperature", "0", "--ema-decay", "0.999", "--steps", "8000",
-                  "--checkpoints", "4"]  # fmt: skip
+                  "--checkpoints", "2", "--episode-clock"]  # fmt: skip
 ROLLOUT_SEED_BASE, SEED_STRIDE, ROUND_STRIDE = 300_000, 10_000, 1_000
 
 

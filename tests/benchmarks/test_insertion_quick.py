@@ -388,7 +388,7 @@ def test_dagger_recipe_seeds_are_disjoint_across_rounds_and_training_seeds():
 
 def test_dagger_recipe_default_flags_are_insertion_comparison_flags():
     """The recipe's default flags reach insertion_comparison.py unchanged: they must parse there, as the recipe
-    the docs describe (EMA 0.999, 8000 steps, 4 checkpoints, H 16 / 24 / 4, temperature 0)."""
+    the docs describe (EMA 0.999, 8000 steps, 2 checkpoints, H 16 / 24 / 4, temperature 0, the episode clock)."""
     sys.path.insert(0, str(BENCH))
     import insertion_comparison
     import insertion_dagger_recipe as recipe
@@ -397,8 +397,8 @@ def test_dagger_recipe_default_flags_are_insertion_comparison_flags():
     assert rest == [] and args.rounds == 2 and args.rollout_step == "last"
     common = ["--method", recipe.METHOD, "--noise", "low", "--seed", "0"]
     parsed = insertion_comparison.build_parser().parse_args([*common, *recipe.DEFAULT_RECIPE])
-    assert (parsed.ema_decay, parsed.steps, parsed.checkpoints) == (0.999, 8000, 4)
-    assert parsed.horizons == [16, 24, 4] and parsed.noise_temperature == 0.0
+    assert (parsed.ema_decay, parsed.steps, parsed.checkpoints) == (0.999, 8000, 2)
+    assert parsed.horizons == [16, 24, 4] and parsed.noise_temperature == 0.0 and parsed.episode_clock
 
 
 def test_dagger_recipe_runs_its_rounds_and_resumes(bench, tmp_path):
