@@ -26,8 +26,9 @@ import numpy as np
 from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder
 
 NEAR_PEGS_M = 0.01
-# A grasp slide past this counts as a lost grasp: 2.7 x the expert's largest end-of-episode slide at noise low
-# (73 mm over 100 episodes) and above every successful DAgger-policy episode measured (at most 158 mm).
+# A grasp slide past this is labelled a lost grasp: 2.7 x the expert's largest end-of-episode slide at noise low
+# (73 mm over 100 episodes). A label, not a proven cause of failure: 12 successful episodes of the committed
+# DAgger-policy files end with more (at most 321 mm).
 LOST_GRASP_MM = 200.0
 CLASSES = (
     "success",
@@ -66,8 +67,9 @@ def classify(success: bool, failure: str | None, xy_m: float, height_m: float) -
 
 
 class InsertionTraceRecorder(SeededEpisodeRecorder):
-    """Per seeded episode: `xy_mm`, `height_mm`, `slip_trace_mm` (one entry per step, see `step_errors`; the
-    largest grasp slide since the reset), `slip_mm` (the slide at the end), `success` and `failure`;
+    """Per seeded episode: `xy_mm`, `height_mm` (one entry per step, see `step_errors`), `slip_trace_mm` (one
+    entry per step: the larger of the two grippers' slides from their grasp at the reset), `slip_mm` (that
+    slide at the end), `success` and `failure`;
     `summarize` adds `end` (the `classify` class)."""
 
     def start_episode(self, rec: dict, obs, info: dict) -> None:
