@@ -294,7 +294,7 @@ def test_failures_classifies_every_episode_of_a_checkpoint(bench, tmp_path):
     assert r["policy_overrides"] == {"n_action_steps": 2} and r["pc_success"] == 0.0
     assert [e["seed"] for e in r["per_episode"]] == [100000, 100001]
     for e in r["per_episode"]:
-        assert len(e["xy_mm"]) == len(e["height_mm"]) == 10 and e["end"] in CLASSES[1:]
+        assert len(e["xy_mm"]) == len(e["height_mm"]) == len(e["slip_trace_mm"]) == 10 and e["end"] in CLASSES[1:]
         assert e["height_mm"][-1] > 20.0  # ten steps from the start pose: the holes are far above the tips
     assert sum(r["summary"]["counts"].values()) == 2
     rows = [line for line in report_insertion.failures_table(tmp_path) if line.startswith("| quick |")]
