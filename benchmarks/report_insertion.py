@@ -549,10 +549,8 @@ def failures_table(results_dir: Path) -> list[str]:
         med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
         n_failed = s["episodes"] - s["counts"]["success"]
         slide = " / ".join("-" if v is None else f"{v:.0f}" for v in s["median_slip_mm"].values())
-        if not any("slip_trace_mm" in e for e in r["per_episode"]):  # files before the trace: the end slide
-            carry = " (end slide; no trace)"
-        else:
-            carry = "" if s["lost_grasp_in_carry"] is None else f" ({s['lost_grasp_in_carry']} in the carry)"
+        in_carry = s["lost_grasp_in_carry"]  # None: a file from before the slide trace, counted by the end slide
+        carry = " (end slide; no trace)" if in_carry is None else f" ({in_carry} in the carry)"
         lines.append(
             f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
             + " | ".join(str(s["counts"][c]) for c in CLASSES)

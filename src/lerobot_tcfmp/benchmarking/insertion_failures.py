@@ -102,14 +102,14 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30
     how many were ever inside the expert's capture range (`capture_mm`) and how many never came within
     `near_mm` in xy (the carry never brought the holes over the pegs), the median grasp slide of
     successes and failures, how many failures lost the grasp (a slide past `LOST_GRASP_MM`, at any step; at the
-    end in files from before `slip_trace_mm`) and, of those with a trace, how many lost it before the holes
-    ever came within `near_mm` (in the carry) rather than after (over the pegs)."""
+    end in files from before `slip_trace_mm`) and, when the episodes have the trace (else None), how many lost
+    it before the holes ever came within `near_mm` (in the carry) rather than after (over the pegs)."""
     for e in episodes:
         e["end"] = classify(e["success"], e["failure"], e["xy_mm"][-1] / 1000, e["height_mm"][-1] / 1000)
     counts = {c: sum(e["end"] == c for e in episodes) for c in CLASSES}
     failed = [e for e in episodes if e["end"] != "success"]
     lost = [e for e in failed if max(e.get("slip_trace_mm") or [e["slip_mm"]]) > LOST_GRASP_MM]
-    traced = [e for e in lost if "slip_trace_mm" in e]
+    traced = any("slip_trace_mm" in e for e in episodes)
     return {
         "episodes": len(episodes),
         "counts": counts,
@@ -121,7 +121,7 @@ def summarize(episodes: list[dict], capture_mm: float = 3.0, near_mm: float = 30
             for group, eps in (("success", [e for e in episodes if e["success"]]), ("failure", failed))
         },
         "failed_lost_grasp": len(lost),
-        "lost_grasp_in_carry": sum(_lost_before_near(e, near_mm) for e in traced) if traced else None,
+        "lost_grasp_in_carry": sum(_lost_before_near(e, near_mm) for e in lost) if traced else None,
         "median_steps_success": float(np.median([len(e["xy_mm"]) for e in episodes if e["end"] == "success"]))
         if counts["success"]
         else None,
