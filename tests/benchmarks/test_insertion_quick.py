@@ -71,7 +71,8 @@ def bench(tmp_path_factory) -> dict:
     return files
 
 
-def _check_run(path: Path, method: str, horizons: tuple[int, int, int] = (4, 16, 8)) -> dict:
+def _check_run(path: Path, method: str, horizons: tuple[int, int, int] = (16, 24, 4)) -> dict:
+    """Checks one quick run's file; `horizons` default: configs/insertion_state_cpu.json's (H_o 16, H_p 24, H_a 4)."""
     r = json.loads(path.read_text())
     assert (r["benchmark"], r["task"], r["method"], r["noise"], r["seed"]) == (
         "insertion_comparison",

@@ -19,8 +19,8 @@ FEATURES = dict(
     input_features={"observation.state": PolicyFeature(FeatureType.STATE, (STATE_DIM,))},
     output_features={"action": PolicyFeature(FeatureType.ACTION, (ACTION_DIM,))},
 )
-# The horizons of configs/insertion_state_cpu.json (H_o 4, H_p 16, H_a 8) at test widths.
-HORIZONS = dict(n_obs_steps=4, horizon=16, n_action_steps=8, drop_n_last_frames=5)
+# The horizons of configs/insertion_state_cpu.json (H_o 16, H_p 24, H_a 4) at test widths.
+HORIZONS = dict(n_obs_steps=16, horizon=24, n_action_steps=4, drop_n_last_frames=5)
 METHODS = ("tcfmp", "fmp", "sfp")
 
 
