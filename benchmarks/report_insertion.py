@@ -31,6 +31,17 @@ from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
 
 METRICS = ("success", "normalised", "return")
+# Table II's budget is the insertion config's (steps and horizons, every method); runs at other budgets are
+# listed apart, never averaged with it.
+TASK_CONFIG = Path(__file__).resolve().parent.parent / "configs/insertion_state_cpu.json"
+# Table II's Diffusion Policy samples with DDIM in this many steps (DDPM-100 does not fit the CPU sweep).
+TABLE_DIFFUSION_STEPS = 10
+CUT_METHODS = ("tcfmp_p2", "tcfmp_p3")  # cut for CPU time (the issue: "cut P2/P3 first")
+# The sweep command that fills Table II.
+SWEEP_COMMAND = (
+    'TASK=insertion METHODS="tcfmp_p1 tcfmp_p4 fmp sfp diffusion" DIFFUSION_INFERENCE_STEPS=10 bash benchmarks/sweep.sh'
+)
+
 # The differences the issue asks for (first minus second).
 COMPARISONS = (("tcfmp_p4", "tcfmp_p1"), ("tcfmp_p1", "fmp"), ("tcfmp_p1", "diffusion"), ("sfp", "tcfmp_p1"))
 # TC-FMP paper, Table II (insertion, "Avg / Max return", rollout time): no copy of its numbers is kept in
@@ -45,6 +56,85 @@ def load_runs(results_dir: Path, include_quick: bool) -> dict[str, dict[str, lis
     for run in load_finished_runs(results_dir / "insertion", "*/*/*.json", include_quick):
         grouped.setdefault(run["noise"], {}).setdefault(run["method"], []).append(run)
     return grouped
+
+
+def table_budget(config_path: Path = TASK_CONFIG) -> tuple[int, int, int, int]:
+    """(steps, H_o, H_p, H_a) of the insertion config: the budget of Table II's rows."""
+    cfg = json.loads(config_path.read_text())
+    policy = cfg["policy"]
+    return int(cfg["steps"]), int(policy["n_obs_steps"]), int(policy["horizon"]), int(policy["n_action_steps"])
+
+
+def table_sampler(method: str, config_path: Path = TASK_CONFIG) -> tuple:
+    """The sampler settings a Table II row must have: TC-FMP/FMP the config's noise temperature and EMA
+    (none of the earlier probes' overrides), Diffusion Policy DDIM-`TABLE_DIFFUSION_STEPS`, SFP its own."""
+    if method == "diffusion":
+        return ("diffusion", TABLE_DIFFUSION_STEPS)
+    if method == "sfp":
+        return ("sfp",)
+    policy = json.loads(config_path.read_text())["policy"]
+    ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
+    return ("flow", float(policy.get("noise_temperature", 1.0)), ema)
+
+
+def run_sampler(run: dict) -> tuple:
+    """The same settings as `table_sampler`, as the run recorded them."""
+    if run["method"] == "diffusion":
+        return ("diffusion", run.get("diffusion_inference_steps"))
+    if run["method"] == "sfp":
+        return ("sfp",)
+    cfg = run.get("policy_config") or {}
+    temperature = run.get("noise_temperature")
+    temperature = float(cfg.get("noise_temperature", 1.0) if temperature is None else temperature)
+    return ("flow", temperature, float(cfg["ema_decay"]) if cfg.get("use_ema") else None)
+
+
+def config_summary(config_path: Path = TASK_CONFIG) -> str:
+    """One sentence on the budget and the flow methods' settings, read from the config."""
+    cfg = json.loads(config_path.read_text())
+    p = cfg["policy"]
+    ema = f"an EMA of the weights ({p['ema_decay']:g})" if p.get("use_ema") else "no EMA of the weights"
+    return (
+        f"Every method at the budget of `{config_path.parent.name}/{config_path.name}`: {cfg['steps']} steps at "
+        f"batch {cfg['batch_size']}, H_o / H_p / H_a {p['n_obs_steps']} / {p['horizon']} / {p['n_action_steps']} "
+        f"at 50 Hz, the same data and evaluation seeds; TC-FMP and FMP with the config's sampler "
+        f"({p['solver'].capitalize()}-{p['num_inference_steps']}, temperature {p.get('noise_temperature', 1.0):g}, "
+        f"w {p['guidance_scale']:g} for TC-FMP) and {ema}; SFP (its FiLM-MLP) and LeRobot's Diffusion Policy "
+        f"(the same U-Net widths, GroupNorm, sampled with DDIM-{TABLE_DIFFUSION_STEPS} to fit the CPU) with "
+        "their own training defaults otherwise. P2 and P3 are cut for CPU time."
+    )
+
+
+def run_budget(run: dict) -> tuple[int, int, int, int]:
+    h = run["horizons"]
+    return int(run["steps"]), int(h["n_obs_steps"]), int(h["horizon"]), int(h["n_action_steps"])
+
+
+def split_by_budget(
+    grouped: dict[str, dict[str, list[dict]]], budget: tuple[int, int, int, int]
+) -> tuple[dict[str, dict[str, list[dict]]], dict[str, dict[str, list[dict]]]]:
+    """(runs at `budget` with their method's Table II sampler, all other runs), each noise -> method -> runs.
+    `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table as they are."""
+    at, other = {}, {}
+    for noise, by_method in grouped.items():
+        for method, runs in by_method.items():
+            for run in runs:
+                in_table = bool(run.get("quick")) or (
+                    run_budget(run) == budget and run_sampler(run) == table_sampler(method)
+                )
+                target = at if in_table else other
+                target.setdefault(noise, {}).setdefault(method, []).append(run)
+    return at, other
+
+
+def method_label(method: str, runs: list[dict]) -> str:
+    """The method's name; for LeRobot's diffusion also its sampler (DDPM-100 unless the run used DDIM-N)."""
+    label = METHOD_LABELS[method]
+    if method == "diffusion" and runs:
+        steps = {r.get("diffusion_inference_steps") for r in runs}
+        samplers = sorted(f"DDIM-{n}" if n else "DDPM-100" for n in steps)
+        label += ", " + "/".join(samplers)
+    return label
 
 
 def load_reference(results_dir: Path, noise: str) -> dict | None:
@@ -114,9 +204,11 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
     for method in METHOD_ORDER:
         label = METHOD_LABELS[method]
         if method not in cells:
-            lines.append(f"| {label} | not run | | | | | | | | | |")
+            why = "cut for CPU time" if method in CUT_METHODS else "not run"
+            lines.append(f"| {label} | {why} | | | | | | | | | |")
             continue
         c = cells[method]
+        label = method_label(method, by_method[method])
         lines.append(
             f"| {label} | {len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | {fmt_set(c['steps'])} | "
             f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | "
@@ -163,6 +255,39 @@ def differences_table(cells: dict[str, dict]) -> list[str]:
         "| comparison | success % | normalised return | return [31] |",
         "|---|---|---|---|",
         *rows,
+    ]
+
+
+def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dict[str, dict | None]) -> list[str]:
+    """Runs at a budget other than the config's (earlier configs, probes): one row per noise, method and
+    budget; not part of Table II."""
+    rows = []
+    for noise in NOISES:
+        for method in METHOD_ORDER:
+            by_budget: dict[tuple, list[dict]] = {}
+            for run in other.get(noise, {}).get(method, []):
+                by_budget.setdefault((run_budget(run), repr(run_sampler(run))), []).append(run)
+            for ((steps, h_o, h_p, h_a), _), runs in sorted(by_budget.items()):
+                c = aggregate(runs, references.get(noise))
+                rows.append(
+                    f"| {noise} | {method_label(method, runs)} | {steps} | {h_o} / {h_p} / {h_a} | "
+                    f"{len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | "
+                    f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | {_fmt(c['success_top5'])} | "
+                    f"{_fmt(c['success_best'])} | {_fmt(c['normalised_top5'])} | {_fmt(c['rollout_s'], 2)} |"
+                )
+    if not rows:
+        return []
+    return [
+        "### Runs at other budgets (not in Table II)",
+        "",
+        "Comparison runs whose steps, horizons or sampler settings differ from Table II's (earlier configs, "
+        "probes); same metrics, never averaged with the table above.",
+        "",
+        "| noise | method | steps | H_o / H_p / H_a | seeds | checkpoints x rollouts | success %, mean of 5 best | "
+        "success %, best | normalised return, mean of 5 best | rollout s / episode |",
+        "|---|---|---|---|---|---|---|---|---|---|",
+        *rows,
+        "",
     ]
 
 
@@ -241,11 +366,13 @@ def episodes_cell(run: dict) -> str:
     return str(n) if start == EVAL_START_SEED else f"{n}, validation seeds {start}..."
 
 
-def recipe_table(results_dir: Path, comparison_runs: list[dict]) -> list[str]:
-    """TC-FMP P1 recipe trials at noise low: the comparison's own runs (the config's recipe) and those under
+def recipe_table(results_dir: Path, comparison_runs: list[dict], other_runs: list[dict] = ()) -> list[str]:
+    """TC-FMP P1 recipe trials at noise low: the comparison's own runs at Table II's budget (row "config"),
+    its runs at other budgets (row "comparison, <steps> steps"), and those under
     `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
     --out <that folder>`), one row per run, success at every checkpoint."""
     rows = [("config", r) for r in comparison_runs]
+    rows += [(f"comparison, {r['steps']} steps, H {'/'.join(map(str, run_budget(r)[1:]))}", r) for r in other_runs]
     for folder in sorted((results_dir / "recipe_insertion").glob("*")):
         rows += [(folder.name, r) for r in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json")]
     if not rows:
@@ -564,20 +691,27 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     """Markdown lines of the Table II section, and the plot."""
     grouped = load_runs(results_dir, include_quick)
     references = {noise: load_reference(results_dir, noise) for noise in NOISES}
+    budget = table_budget()
+    table, other = split_by_budget(grouped, budget)
     lines = [
         "# Bimanual insertion comparison (TC-FMP paper, Table II)",
         "",
-        "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level, every checkpoint "
+        "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level (no DAgger, no episode "
+        "clock: the paper's setting), every checkpoint "
         "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
-        "(`benchmarks/insertion_comparison.py`). Normalised return = 100 x (return - do-nothing) / "
+        f"(`benchmarks/insertion_comparison.py`). {config_summary()} "
+        "Normalised return = 100 x (return - do-nothing) / "
         "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
         "seeds ± sample std (min-max).",
         "",
     ]
     for noise in NOISES:
-        lines += noise_table(noise, grouped.get(noise, {}), references[noise])
+        lines += noise_table(noise, table.get(noise, {}), references[noise])
         lines.append("")
-    lines += recipe_table(results_dir, grouped.get("low", {}).get("tcfmp_p1", []))
+    lines += other_budgets_table(other, references)
+    lines += recipe_table(
+        results_dir, table.get("low", {}).get("tcfmp_p1", []), other.get("low", {}).get("tcfmp_p1", [])
+    )
     lines += dagger_table(results_dir)
     lines += noise_split_table(results_dir)
     lines += failures_table(results_dir)
@@ -586,7 +720,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += predictability_table(results_dir)
     lines += paper_table()
     plot = results_dir / "insertion" / "table2.png"
-    cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in grouped.items()}
+    cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in table.items()}
     plot_normalised(cells, plot)
     lines += [
         f"![normalised return by method]({os.path.relpath(plot, out.parent)})",
@@ -594,7 +728,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
         "Reproduce:",
         "",
         "```bash",
-        "TASK=insertion bash benchmarks/sweep.sh   # all methods x noise low, high x seeds 0 1 2, resumable",
+        f"{SWEEP_COMMAND}   # x noise low, high x seeds 0 1 2, resumable",
         "python benchmarks/insertion_reference.py --noise low && python benchmarks/insertion_reference.py --noise high",
         f"python benchmarks/report.py --results {results_dir.as_posix()}",
         "```",

@@ -9,6 +9,8 @@
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
 #
 #   TASK=insertion bash benchmarks/sweep.sh      # Table II: the insertion task, NOISES="low high"
+#   TASK=insertion METHODS="tcfmp_p1 tcfmp_p4 fmp sfp diffusion" DIFFUSION_INFERENCE_STEPS=10 bash benchmarks/sweep.sh
+#                                                 # Table II as BENCHMARKS.md reports it (P2/P3 cut for CPU time)
 #
 # Environment: TASK (pusht | insertion), STEPS (default: the mode / task config's), CHECKPOINTS (10; insertion 5),
 # EPISODES (eval episodes per checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state; PushT),
@@ -41,15 +43,31 @@ ARGS+=(--device "${DEVICE:-cpu}")
 # shellcheck disable=SC2206
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
 
-# The budget a finished run must have to count as done (runs at other budgets are kept and reported apart).
+# The budget a finished run must have to count as done (runs at other budgets are kept and reported apart):
+# steps and checkpoints; for the insertion task also the config's horizons (unless EXTRA_ARGS sets --horizons)
+# and Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS), as the Table II report requires.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
+CHECK_PYTHON=${CHECK_PYTHON:-python3}  # reads the result files (stdlib only; PYTHON may be a wrapper)
+CHECK_HORIZONS=0
+[ "$TASK" = insertion ] && case " ${EXTRA_ARGS:-} " in *" --horizons "*) ;; *) CHECK_HORIZONS=1 ;; esac
 
 done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file at this budget?
   local f
   for f in "$OUT/$TASK/$1/$2/seed$3_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
-    grep -Eq "\"steps\": $BUDGET_STEPS(,|$)" "$f" && grep -Eq "\"n_checkpoints\": $CHECKPOINTS(,|$)" "$f" && return 0
+    "$CHECK_PYTHON" - "$f" "$MODE_CONFIG" "$BUDGET_STEPS" "$CHECKPOINTS" "$CHECK_HORIZONS" "$2" \
+      "${DIFFUSION_INFERENCE_STEPS:-}" <<'PY' && return 0
+import json, sys
+path, config, steps, checkpoints, check_horizons, method, diffusion_steps = sys.argv[1:]
+run, policy = json.load(open(path)), json.load(open(config))["policy"]
+ok = run.get("complete", True) and run["steps"] == int(steps) and run["n_checkpoints"] == int(checkpoints)
+if check_horizons == "1":
+    ok = ok and run.get("horizons") == {k: policy[k] for k in ("n_obs_steps", "horizon", "n_action_steps")}
+if method == "diffusion" and "diffusion_inference_steps" in run:
+    ok = ok and run["diffusion_inference_steps"] == (int(diffusion_steps) if diffusion_steps else None)
+sys.exit(0 if ok else 1)
+PY
   done
   return 1
 }

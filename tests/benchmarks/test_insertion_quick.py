@@ -158,16 +158,17 @@ def test_report_renders_table_ii(bench, tmp_path):
     section = out.read_text().split("# Bimanual insertion comparison (TC-FMP paper, Table II)")[1]
     low, high = section.split("### Noise high")
     rows = {line.split(" | ")[0].lstrip("| "): line for line in low.splitlines() if line.startswith("| ")}
-    for label in ("TC-FMP, P2", "Diffusion Policy (LeRobot `diffusion`)"):
+    for label in ("TC-FMP, P2", "Diffusion Policy (LeRobot `diffusion`), DDIM-2"):  # the quick run's sampler
         assert "| 1 (0) | 4 | 2 x 2 |" in rows[label] and "not measured" not in rows[label], rows[label]
-    for label in ("TC-FMP, P1", "TC-FMP, P3", "TC-FMP, P4", "Flow Matching Policy (FMP)", "Streaming Flow Policy"):
+    for label in ("TC-FMP, P1", "TC-FMP, P4", "Flow Matching Policy (FMP)", "Streaming Flow Policy"):
         assert "| not run |" in rows[label]
+    assert "| cut for CPU time |" in rows["TC-FMP, P3"]  # P2/P3 are cut from the sweep
     # The normalised return printed for P2 is the mean over its (2 < 5) checkpoints, against the reference.
     r = json.loads(bench["tcfmp_p2"].read_text())
     ref = json.loads(bench["reference"].read_text())
     expected = sum(normalised_return(c["sum_rewards"], c["seeds"], ref) for c in r["checkpoints"]) / 2
     assert f"| {expected:.1f} (1 seed) |" in rows["TC-FMP, P2"]
-    assert "Normalised return not measured" in high and high.count("| not run |") >= 7
+    assert "Normalised return not measured" in high and high.count("| not run |") >= 5
     assert "--quick" in low and "P4 - TC-FMP, P1" in low
     png = bench["out"] / "insertion" / "table2.png"
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
@@ -175,16 +176,24 @@ def test_report_renders_table_ii(bench, tmp_path):
 
 def test_sweep_insertion_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
-    done = out / "insertion" / "low" / "fmp"
-    done.mkdir(parents=True)
-    (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}, indent=2))
-    (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps({"steps": 20, "n_checkpoints": 5}))
+    policy = json.loads((BENCH.parent / "configs/insertion_state_cpu.json").read_text())["policy"]
+    horizons = {k: policy[k] for k in ("n_obs_steps", "horizon", "n_action_steps")}
+    finished = {"steps": 20, "n_checkpoints": 5, "horizons": horizons}
+    other_horizons = {**finished, "horizons": {**horizons, "n_action_steps": horizons["n_action_steps"] + 1}}
+    for noise, name, result in (
+        ("low", "seed0_host_20260101T000000Z.json", finished),
+        ("low", "seed1_host_20260101T000000Z.partial.json", finished),  # unfinished
+        ("high", "seed0_host_20260101T000000Z.json", other_horizons),  # another budget: run again
+    ):
+        (out / "insertion" / noise / "fmp").mkdir(parents=True, exist_ok=True)
+        (out / "insertion" / noise / "fmp" / name).write_text(json.dumps(result, indent=2))
     proc = run_sweep(
         TASK="insertion", OUT=str(out), SEEDS="0 1", METHODS="fmp", PYTHON="echo", REPORT="0", STEPS="20", EPISODES="3"
     )
     launched = [line for line in proc.stdout.splitlines() if "insertion_comparison.py" in line]
     assert len(launched) == 3, launched  # (low, seed 0) is done; (high, 0), (low, 1), (high, 1) are not
     assert not any("--seed 0 --noise low " in line for line in launched)
+    assert any("--seed 0 --noise high " in line for line in launched)
     for line in launched:
         assert "--checkpoints 5" in line and "--episodes 3" in line and "--steps 20" in line, line
 
