@@ -39,7 +39,8 @@ TABLE_DIFFUSION_STEPS = 10
 CUT_METHODS = ("tcfmp_p2", "tcfmp_p3")  # cut for CPU time (the issue: "cut P2/P3 first")
 # The sweep command that fills Table II.
 SWEEP_COMMAND = (
-    'TASK=insertion METHODS="tcfmp_p1 tcfmp_p4 fmp sfp diffusion" DIFFUSION_INFERENCE_STEPS=10 bash benchmarks/sweep.sh'
+    'TASK=insertion METHODS="tcfmp_p1 tcfmp_p4 fmp sfp diffusion" '
+    f"DIFFUSION_INFERENCE_STEPS={TABLE_DIFFUSION_STEPS} bash benchmarks/sweep.sh"
 )
 
 # The differences the issue asks for (first minus second).
