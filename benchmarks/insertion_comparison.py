@@ -194,7 +194,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="TC-FMP/FMP: scale of the sampler's starting noise (default: the config's; 0 = from the mean)",
     )
-    p.add_argument("--lr", type=float, default=None, help="TC-FMP/FMP: peak learning rate (default: the config's)")
+    p.add_argument(
+        "--lr",
+        type=float,
+        default=None,
+        help="peak learning rate (default: the config's for TC-FMP/FMP, the policy's preset for SFP and diffusion)",
+    )
     p.add_argument(
         "--ema-decay",
         type=float,
@@ -257,8 +262,8 @@ def run(args: argparse.Namespace) -> Path:
         raise SystemExit("--ema-decay applies to the TC-FMP/FMP methods only and must be in (0, 1)")
     if args.noise_temperature is not None and not flow_method:
         raise SystemExit("--noise-temperature applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
-    if args.lr is not None and not flow_method:
-        raise SystemExit("--lr applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
+    if args.lr is not None and not args.lr > 0:
+        raise SystemExit(f"--lr must be > 0, got {args.lr}")
     if args.episode_clock and not flow_method:
         raise SystemExit("--episode-clock applies to the TC-FMP/FMP methods (tcfmp_p1..p4, fmp) only")
     if args.guidance_scale is not None and args.method not in PROMPTS:
@@ -295,10 +300,10 @@ def run(args: argparse.Namespace) -> Path:
     if flow_method:  # the config file holds TC-FMP's horizons; the flags override it
         flags += horizon_flags(horizons) if args.horizons is not None else []
         flags += [] if args.noise_temperature is None else [f"--policy.noise_temperature={args.noise_temperature}"]
-        flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]
         flags += [] if args.ema_decay is None else ["--policy.use_ema=true", f"--policy.ema_decay={args.ema_decay}"]
         flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
         flags += [f"--policy.episode_clock_fps={FPS}"] if args.episode_clock else []
+    flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]  # every method's preset reads it
     train_cmd = [
         *tcfmp_train_command(),
         *flags,

@@ -137,6 +137,7 @@ def test_quick_diffusion(bench_dir, quick_results):
     assert cfg["noise_scheduler_type"] == "DDIM" and cfg["num_inference_steps"] == 2
     assert r["diffusion_inference_steps"] == 2
     assert cfg["pretrained_backbone_weights"] is None and cfg["use_group_norm"] is True
+    assert cfg["normalization_mapping"]["ENV"] == "MIN_MAX"  # LeRobot's default leaves it raw
 
 
 def test_report_on_quick_results(bench_dir, quick_results, tmp_path):

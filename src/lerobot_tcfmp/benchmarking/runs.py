@@ -121,6 +121,14 @@ def horizon_flags(horizons: dict[str, int]) -> list[str]:
     return [f"--policy.{k}={horizons[k]}" for k in ("horizon", "n_action_steps", "n_obs_steps")]
 
 
+# LeRobot's DiffusionConfig maps VISUAL, STATE and ACTION only; its normaliser leaves a feature type without
+# an entry un-normalised (IDENTITY), so `observation.environment_state` (PushT's keypoints in pixels, 0-512;
+# the insertion state's wrench, up to ~160 N) reached its U-Net raw. Every method here gets ENV min/max, as
+# TC-FMP, FMP and SFP do (RecedingHorizonConfig).
+DIFFUSION_NORMALIZATION = {"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}
+DIFFUSION_NORMALIZATION_FLAG = "{" + ", ".join(f"{k}: {v}" for k, v in DIFFUSION_NORMALIZATION.items()) + "}"  # YAML, as draccus reads it
+
+
 def policy_flags(
     method: str,
     config_path: Path,
@@ -138,7 +146,7 @@ def policy_flags(
     tcfmp_p*: the TC-FMP config at `config_path` with `down_dims`, the instruction `instruction` (None:
     the dataset's task strings); fmp: the same without text; sfp: policy type `sfp` with `horizons`
     and `sfp_hidden_dims`; diffusion: LeRobot's `diffusion` with `horizons`, `down_dims`, GroupNorm from
-    scratch, and DDIM in `diffusion_inference_steps` steps if given (DDPM-100 otherwise).
+    scratch, `observation.environment_state` min/max-normalised (`DIFFUSION_NORMALIZATION`), and DDIM in `diffusion_inference_steps` steps if given (DDPM-100 otherwise).
     """
     crop = f"--policy.crop_shape={dims_flag(crop_shape) if crop_shape else 'null'}"
     if method == "sfp":
@@ -160,6 +168,7 @@ def policy_flags(
         flags = [
             "--policy.type=diffusion",
             "--policy.push_to_hub=false",
+            f"--policy.normalization_mapping={DIFFUSION_NORMALIZATION_FLAG}",
             *horizon_flags(horizons),
             "--policy.pretrained_backbone_weights=null",
             "--policy.use_group_norm=true",
