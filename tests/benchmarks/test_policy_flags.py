@@ -1,6 +1,7 @@
 """The benchmark's policy flags parse into the configs LeRobot builds (draccus, no training)."""
 
 import draccus
+
 from lerobot.configs.types import NormalizationMode
 from lerobot.policies.diffusion.configuration_diffusion import DiffusionConfig
 
@@ -11,7 +12,8 @@ HORIZONS = {"n_obs_steps": 16, "horizon": 24, "n_action_steps": 4}
 
 def _diffusion_config() -> DiffusionConfig:
     flags = policy_flags("diffusion", None, [32, 64], HORIZONS, 10, [64], crop_shape=None, instruction=None)
-    args = [f.replace("--policy.", "--", 1) for f in flags if f.startswith("--policy.") and not f.startswith("--policy.type=")]
+    policy = [f for f in flags if f.startswith("--policy.") and not f.startswith("--policy.type=")]
+    args = [f.replace("--policy.", "--", 1) for f in policy]
     return draccus.parse(DiffusionConfig, args=args)
 
 

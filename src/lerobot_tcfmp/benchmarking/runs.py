@@ -123,10 +123,12 @@ def horizon_flags(horizons: dict[str, int]) -> list[str]:
 
 # LeRobot's DiffusionConfig maps VISUAL, STATE and ACTION only; its normaliser leaves a feature type without
 # an entry un-normalised (IDENTITY), so `observation.environment_state` (PushT's keypoints in pixels, 0-512;
-# the insertion state's wrench, up to ~160 N) reached its U-Net raw. Every method here gets ENV min/max, as
+# the insertion state's wrench, up to ~160 N) would reach its U-Net raw (it did in the runs before commit
+# 0da642b). Every method here gets ENV min/max, as
 # TC-FMP, FMP and SFP do (RecedingHorizonConfig).
 DIFFUSION_NORMALIZATION = {"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}
-DIFFUSION_NORMALIZATION_FLAG = "{" + ", ".join(f"{k}: {v}" for k, v in DIFFUSION_NORMALIZATION.items()) + "}"  # YAML, as draccus reads it
+# as a flag: a YAML flow mapping, which draccus parses ("key: value", the space is needed)
+DIFFUSION_NORMALIZATION_FLAG = "{" + ", ".join(f"{k}: {v}" for k, v in DIFFUSION_NORMALIZATION.items()) + "}"
 
 
 def policy_flags(
@@ -146,7 +148,8 @@ def policy_flags(
     tcfmp_p*: the TC-FMP config at `config_path` with `down_dims`, the instruction `instruction` (None:
     the dataset's task strings); fmp: the same without text; sfp: policy type `sfp` with `horizons`
     and `sfp_hidden_dims`; diffusion: LeRobot's `diffusion` with `horizons`, `down_dims`, GroupNorm from
-    scratch, `observation.environment_state` min/max-normalised (`DIFFUSION_NORMALIZATION`), and DDIM in `diffusion_inference_steps` steps if given (DDPM-100 otherwise).
+    scratch, `observation.environment_state` min/max-normalised (`DIFFUSION_NORMALIZATION`), and DDIM in
+    `diffusion_inference_steps` steps if given (DDPM-100 otherwise).
     """
     crop = f"--policy.crop_shape={dims_flag(crop_shape) if crop_shape else 'null'}"
     if method == "sfp":
