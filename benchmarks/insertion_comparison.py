@@ -42,6 +42,8 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
+from table2_protocol import load_config, table_lr  # noqa: E402
+
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import (  # noqa: E402
     EVAL_BATCH_SIZE,
@@ -198,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--lr",
         type=float,
         default=None,
-        help="peak learning rate (default: the config's for TC-FMP/FMP, the policy's preset for SFP and diffusion)",
+        help="peak learning rate (default: Table II's, benchmarks/table2_protocol.py: the config's for every method)",
     )
     p.add_argument(
         "--ema-decay",
@@ -303,7 +305,10 @@ def run(args: argparse.Namespace) -> Path:
         flags += [] if args.ema_decay is None else ["--policy.use_ema=true", f"--policy.ema_decay={args.ema_decay}"]
         flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
         flags += [f"--policy.episode_clock_fps={FPS}"] if args.episode_clock else []
-    flags += [] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]  # every method's preset reads it
+    if args.lr is not None:  # every method's optimiser preset reads it
+        flags.append(f"--policy.optimizer_lr={args.lr}")
+    elif not flow_method:  # the baselines train at Table II's learning rate (table2_protocol.BASELINE_LR)
+        flags.append(f"--policy.optimizer_lr={table_lr(args.method, load_config(TASK_CONFIG))}")
     train_cmd = [
         *tcfmp_train_command(),
         *flags,

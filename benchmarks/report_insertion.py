@@ -26,16 +26,12 @@ from report_stats import (
     top_k_mean,
     verdict,
 )
+from table2_protocol import TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
 
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
 
 METRICS = ("success", "normalised", "return")
-# Table II's budget is the insertion config's (steps and horizons, every method); runs at other budgets are
-# listed apart, never averaged with it.
-TASK_CONFIG = Path(__file__).resolve().parent.parent / "configs/insertion_state_cpu.json"
-# Table II's Diffusion Policy samples with DDIM in this many steps (DDPM-100 does not fit the CPU sweep).
-TABLE_DIFFUSION_STEPS = 10
 CUT_METHODS = ("tcfmp_p2", "tcfmp_p3")  # cut for CPU time (the issue: "cut P2/P3 first")
 # The sweep command that fills Table II.
 SWEEP_COMMAND = (
@@ -59,73 +55,39 @@ def load_runs(results_dir: Path, include_quick: bool) -> dict[str, dict[str, lis
     return grouped
 
 
-def table_budget(config_path: Path = TASK_CONFIG) -> tuple[int, int, int, int]:
-    """(steps, H_o, H_p, H_a) of the insertion config: the budget of Table II's rows."""
-    cfg = json.loads(config_path.read_text())
-    policy = cfg["policy"]
-    return int(cfg["steps"]), int(policy["n_obs_steps"]), int(policy["horizon"]), int(policy["n_action_steps"])
-
-
-def table_sampler(method: str, config_path: Path = TASK_CONFIG) -> tuple:
-    """The sampler settings a Table II row must have: TC-FMP/FMP the config's noise temperature and EMA
-    (none of the earlier probes' overrides), Diffusion Policy DDIM-`TABLE_DIFFUSION_STEPS`, SFP its own."""
-    if method == "diffusion":
-        return ("diffusion", TABLE_DIFFUSION_STEPS)
-    if method == "sfp":
-        return ("sfp",)
-    policy = json.loads(config_path.read_text())["policy"]
-    ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
-    return ("flow", float(policy.get("noise_temperature", 1.0)), ema)
-
-
-def run_sampler(run: dict) -> tuple:
-    """The same settings as `table_sampler`, as the run recorded them."""
-    if run["method"] == "diffusion":
-        return ("diffusion", run.get("diffusion_inference_steps"))
-    if run["method"] == "sfp":
-        return ("sfp",)
-    cfg = run.get("policy_config") or {}
-    temperature = run.get("noise_temperature")
-    temperature = float(cfg.get("noise_temperature", 1.0) if temperature is None else temperature)
-    return ("flow", temperature, float(cfg["ema_decay"]) if cfg.get("use_ema") else None)
-
-
-def config_summary(config_path: Path = TASK_CONFIG) -> str:
-    """One sentence on the budget and the flow methods' settings, read from the config."""
-    cfg = json.loads(config_path.read_text())
+def config_summary(cfg: dict) -> str:
+    """One sentence on Table II's protocol (`table2_protocol`), read from the insertion config `cfg`."""
     p = cfg["policy"]
     ema = f"an EMA of the weights ({p['ema_decay']:g})" if p.get("use_ema") else "no EMA of the weights"
     return (
-        f"Every method at the budget of `{config_path.parent.name}/{config_path.name}`: {cfg['steps']} steps at "
-        f"batch {cfg['batch_size']}, H_o / H_p / H_a {p['n_obs_steps']} / {p['horizon']} / {p['n_action_steps']} "
+        f"Every method at the budget of `configs/insertion_state_cpu.json`: {cfg['steps']} steps at "
+        f"batch {cfg['batch_size']}, peak learning rate {p['optimizer_lr']:g} (cosine, {p['scheduler_warmup_steps']} "
+        f"warm-up steps), H_o / H_p / H_a {p['n_obs_steps']} / {p['horizon']} / {p['n_action_steps']} "
         f"at 50 Hz, the same data and evaluation seeds; TC-FMP and FMP with the config's sampler "
         f"({p['solver'].capitalize()}-{p['num_inference_steps']}, temperature {p.get('noise_temperature', 1.0):g}, "
         f"w {p['guidance_scale']:g} for TC-FMP) and {ema}; SFP (its FiLM-MLP) and LeRobot's Diffusion Policy "
-        f"(the same U-Net widths, GroupNorm, sampled with DDIM-{TABLE_DIFFUSION_STEPS} to fit the CPU) with "
-        "their own training defaults otherwise. P2 and P3 are cut for CPU time."
+        f"(the same U-Net widths, GroupNorm, `observation.environment_state` min/max-normalised, sampled with "
+        f"DDIM-{TABLE_DIFFUSION_STEPS} to fit the CPU) with their own training defaults otherwise "
+        "(`benchmarks/table2_protocol.py`). P2 and P3 are cut for CPU time."
     )
 
 
-def run_budget(run: dict) -> tuple[int, int, int, int]:
-    h = run["horizons"]
-    return int(run["steps"]), int(h["n_obs_steps"]), int(h["horizon"]), int(h["n_action_steps"])
-
-
-def split_by_budget(
-    grouped: dict[str, dict[str, list[dict]]], budget: tuple[int, int, int, int]
+def split_by_protocol(
+    grouped: dict[str, dict[str, list[dict]]], config: dict
 ) -> tuple[dict[str, dict[str, list[dict]]], dict[str, dict[str, list[dict]]]]:
-    """(runs at `budget` with their method's Table II sampler, all other runs), each noise -> method -> runs.
-    `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table as they are."""
+    """(runs with Table II's settings (`table2_protocol.in_table`), all other runs), each noise -> method ->
+    runs. `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table."""
     at, other = {}, {}
     for noise, by_method in grouped.items():
         for method, runs in by_method.items():
             for run in runs:
-                in_table = bool(run.get("quick")) or (
-                    run_budget(run) == budget and run_sampler(run) == table_sampler(method)
-                )
-                target = at if in_table else other
+                target = at if run.get("quick") or in_table(run, config) else other
                 target.setdefault(noise, {}).setdefault(method, []).append(run)
     return at, other
+
+
+def horizons_label(run: dict) -> str:
+    return " / ".join(str(run["horizons"][k]) for k in ("n_obs_steps", "horizon", "n_action_steps"))
 
 
 def method_label(method: str, runs: list[dict]) -> str:
@@ -135,6 +97,9 @@ def method_label(method: str, runs: list[dict]) -> str:
         steps = {r.get("diffusion_inference_steps") for r in runs}
         samplers = sorted(f"DDIM-{n}" if n else "DDPM-100" for n in steps)
         label += ", " + "/".join(samplers)
+        mappings = [(r.get("policy_config") or {}).get("normalization_mapping") for r in runs]
+        if any(m is not None and m.get("ENV") != "MIN_MAX" for m in mappings):  # before commit 0da642b
+            label += ", environment_state raw"
     return label
 
 
@@ -260,18 +225,19 @@ def differences_table(cells: dict[str, dict]) -> list[str]:
 
 
 def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dict[str, dict | None]) -> list[str]:
-    """Runs at a budget other than the config's (earlier configs, probes): one row per noise, method and
-    budget; not part of Table II."""
+    """Runs whose settings differ from Table II's (`table2_protocol`: earlier configs, probes): one row per
+    noise, method and settings; not part of Table II."""
     rows = []
     for noise in NOISES:
         for method in METHOD_ORDER:
-            by_budget: dict[tuple, list[dict]] = {}
+            by_key: dict[str, list[dict]] = {}
             for run in other.get(noise, {}).get(method, []):
-                by_budget.setdefault((run_budget(run), repr(run_sampler(run))), []).append(run)
-            for ((steps, h_o, h_p, h_a), _), runs in sorted(by_budget.items()):
-                c = aggregate(runs, references.get(noise))
+                by_key.setdefault(json.dumps(run_key(run), sort_keys=True), []).append(run)
+            for key, runs in sorted(by_key.items(), key=lambda kv: (int(kv[1][0]["steps"]), kv[0])):
+                c, lr = aggregate(runs, references.get(noise)), json.loads(key)["lr"]
                 rows.append(
-                    f"| {noise} | {method_label(method, runs)} | {steps} | {h_o} / {h_p} / {h_a} | "
+                    f"| {noise} | {method_label(method, runs)} | {runs[0]['steps']} | {horizons_label(runs[0])} | "
+                    f"{'not recorded' if lr is None else f'{lr:g}'} | "
                     f"{len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | "
                     f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | {_fmt(c['success_top5'])} | "
                     f"{_fmt(c['success_best'])} | {_fmt(c['normalised_top5'])} | {_fmt(c['rollout_s'], 2)} |"
@@ -281,12 +247,13 @@ def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dic
     return [
         "### Runs at other budgets (not in Table II)",
         "",
-        "Comparison runs whose steps, horizons or sampler settings differ from Table II's (earlier configs, "
-        "probes); same metrics, never averaged with the table above.",
+        "Comparison runs whose steps, horizons, learning rate or sampler settings differ from Table II's "
+        "(`benchmarks/table2_protocol.py`: earlier configs, probes, the baselines' earlier settings); same metrics, "
+        "never averaged with the table above.",
         "",
-        "| noise | method | steps | H_o / H_p / H_a | seeds | checkpoints x rollouts | success %, mean of 5 best | "
-        "success %, best | normalised return, mean of 5 best | rollout s / episode |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "| noise | method | steps | H_o / H_p / H_a | peak lr | seeds | checkpoints x rollouts | "
+        "success %, mean of 5 best | success %, best | normalised return, mean of 5 best | rollout s / episode |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
     ]
@@ -373,7 +340,7 @@ def recipe_table(results_dir: Path, comparison_runs: list[dict], other_runs: lis
     `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
     --out <that folder>`), one row per run, success at every checkpoint."""
     rows = [("config", r) for r in comparison_runs]
-    rows += [(f"comparison, {r['steps']} steps, H {'/'.join(map(str, run_budget(r)[1:]))}", r) for r in other_runs]
+    rows += [(f"comparison, {r['steps']} steps, H {horizons_label(r).replace(' ', '')}", r) for r in other_runs]
     for folder in sorted((results_dir / "recipe_insertion").glob("*")):
         rows += [(folder.name, r) for r in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json")]
     if not rows:
@@ -692,15 +659,15 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     """Markdown lines of the Table II section, and the plot."""
     grouped = load_runs(results_dir, include_quick)
     references = {noise: load_reference(results_dir, noise) for noise in NOISES}
-    budget = table_budget()
-    table, other = split_by_budget(grouped, budget)
+    config = load_config()
+    table, other = split_by_protocol(grouped, config)
     lines = [
         "# Bimanual insertion comparison (TC-FMP paper, Table II)",
         "",
         "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level (no DAgger, no episode "
         "clock: the paper's setting), every checkpoint "
         "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
-        f"(`benchmarks/insertion_comparison.py`). {config_summary()} "
+        f"(`benchmarks/insertion_comparison.py`). {config_summary(config)} "
         "Normalised return = 100 x (return - do-nothing) / "
         "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
         "seeds ± sample std (min-max).",

@@ -15,7 +15,7 @@
 # Environment: TASK (pusht | insertion), STEPS (default: the mode / task config's), CHECKPOINTS (10; insertion 5),
 # EPISODES (eval episodes per checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state; PushT),
 # NOISES ("low high"; insertion, result files <OUT>/insertion/<noise>/<method>/), OUT (benchmarks/results),
-# BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100), DEVICE (cpu),
+# BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100; insertion: Table II's DDIM-10), DEVICE (cpu),
 # EXTRA_ARGS (more runner flags), REPORT (1: run benchmarks/report.py at the end; 0: skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -28,11 +28,15 @@ SEEDS=${SEEDS:-"0 1 2"}
 METHODS=${METHODS:-"tcfmp_p1 tcfmp_p2 tcfmp_p3 tcfmp_p4 fmp sfp diffusion"}
 EPISODES=${EPISODES:-50}
 PYTHON=${PYTHON:-python}
+CHECK_PYTHON=${CHECK_PYTHON:-python3}  # reads result files and the protocol (stdlib only; PYTHON may be a wrapper)
 case "$TASK" in
   pusht) RUNNER=benchmarks/pusht_comparison.py; CHECKPOINTS=${CHECKPOINTS:-10}; VARIANTS=$MODE
          case "$MODE" in state) MODE_CONFIG=configs/pusht_state_cpu.json ;; *) MODE_CONFIG=configs/pusht_image.json ;; esac ;;
   insertion) RUNNER=benchmarks/insertion_comparison.py; CHECKPOINTS=${CHECKPOINTS:-5}; VARIANTS=${NOISES:-"low high"}
-             MODE_CONFIG=configs/insertion_state_cpu.json ;;
+             MODE_CONFIG=configs/insertion_state_cpu.json
+             # Table II's Diffusion Policy sampler unless set (DDIM in table2_protocol.TABLE_DIFFUSION_STEPS steps)
+             DIFFUSION_INFERENCE_STEPS=${DIFFUSION_INFERENCE_STEPS:-$("$CHECK_PYTHON" -c \
+               'import sys; sys.path.insert(0, "benchmarks"); import table2_protocol as t; print(t.TABLE_DIFFUSION_STEPS)')} ;;
   *) echo "TASK must be pusht or insertion, got $TASK" >&2; exit 2 ;;
 esac
 
@@ -44,10 +48,10 @@ ARGS+=(--device "${DEVICE:-cpu}")
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
 
 # The budget a finished run must have to count as done (runs at other budgets are kept and reported apart):
-# steps and checkpoints; for the insertion task also the config's horizons (unless EXTRA_ARGS sets --horizons)
-# and Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS), as the Table II report requires.
+# steps and checkpoints, and Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS); for the insertion task
+# Table II's protocol instead (benchmarks/table2_protocol.py: horizons unless EXTRA_ARGS sets --horizons,
+# learning rate, samplers), as the Table II report requires.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
-CHECK_PYTHON=${CHECK_PYTHON:-python3}  # reads the result files (stdlib only; PYTHON may be a wrapper)
 CHECK_HORIZONS=0
 [ "$TASK" = insertion ] && case " ${EXTRA_ARGS:-} " in *" --horizons "*) ;; *) CHECK_HORIZONS=1 ;; esac
 
@@ -56,14 +60,17 @@ done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished resul
   for f in "$OUT/$TASK/$1/$2/seed$3_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
-    "$CHECK_PYTHON" - "$f" "$MODE_CONFIG" "$BUDGET_STEPS" "$CHECKPOINTS" "$CHECK_HORIZONS" "$2" \
-      "${DIFFUSION_INFERENCE_STEPS:-}" <<'PY' && return 0
+    if [ "$TASK" = insertion ]; then  # Table II's protocol (benchmarks/table2_protocol.py), the report's rule
+      local h=(); [ "$CHECK_HORIZONS" = 1 ] || h=(--any-horizons)
+      "$CHECK_PYTHON" benchmarks/table2_protocol.py "$f" --config "$MODE_CONFIG" --steps "$BUDGET_STEPS" \
+        --checkpoints "$CHECKPOINTS" "${h[@]}" && return 0
+      continue
+    fi
+    "$CHECK_PYTHON" - "$f" "$BUDGET_STEPS" "$CHECKPOINTS" "$2" "${DIFFUSION_INFERENCE_STEPS:-}" <<'PY' && return 0
 import json, sys
-path, config, steps, checkpoints, check_horizons, method, diffusion_steps = sys.argv[1:]
-run, policy = json.load(open(path)), json.load(open(config))["policy"]
+path, steps, checkpoints, method, diffusion_steps = sys.argv[1:]
+run = json.load(open(path))
 ok = run.get("complete", True) and run["steps"] == int(steps) and run["n_checkpoints"] == int(checkpoints)
-if check_horizons == "1":
-    ok = ok and run.get("horizons") == {k: policy[k] for k in ("n_obs_steps", "horizon", "n_action_steps")}
 if method == "diffusion" and "diffusion_inference_steps" in run:
     ok = ok and run["diffusion_inference_steps"] == (int(diffusion_steps) if diffusion_steps else None)
 sys.exit(0 if ok else 1)

@@ -1,5 +1,6 @@
-"""Table II's report (`benchmarks/report_insertion.py`): only runs at the config's budget enter the table; runs at
-other budgets are listed apart, never averaged with it; Diffusion Policy's row names its sampler."""
+"""Table II's protocol (`benchmarks/table2_protocol.py`) and report (`benchmarks/report_insertion.py`): only runs
+with the protocol's settings enter the table; other runs are listed apart, never averaged with it; Diffusion
+Policy's row names its sampler."""
 
 import json
 import sys
@@ -8,8 +9,13 @@ from benchmark_helpers import BENCH
 
 sys.path.insert(0, str(BENCH))
 import report_insertion  # noqa: E402
+import table2_protocol  # noqa: E402
 
-BUDGET = report_insertion.table_budget()
+CONFIG = table2_protocol.load_config()
+POLICY = CONFIG["policy"]
+STEPS = int(CONFIG["steps"])
+H = tuple(POLICY[k] for k in table2_protocol.HORIZON_KEYS)
+LR = POLICY["optimizer_lr"]
 SEEDS = [100000, 100001]
 
 
@@ -19,11 +25,15 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
          "sum_rewards": [s - 50.0, s - 50.0], "seeds": SEEDS, "n_episodes": 2, "eval_ep_s": 1.0}
         for i, s in enumerate(success)
     ]  # fmt: skip
-    return {
+    run = {
         "method": method, "seed": seed, "noise": "low", "steps": steps, "complete": True, "quick": False,
-        "horizons": dict(zip(("n_obs_steps", "horizon", "n_action_steps"), horizons, strict=True)),
-        "eval": {"max_episode_steps": 300}, "checkpoints": checkpoints, **extra,
+        "horizons": dict(zip(table2_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
+        "eval": {"max_episode_steps": 300}, "checkpoints": checkpoints, "optimizer": {"lr": LR},
     }  # fmt: skip
+    if method == "diffusion":
+        run["diffusion_inference_steps"] = table2_protocol.TABLE_DIFFUSION_STEPS
+        run["policy_config"] = {"normalization_mapping": {"STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}}
+    return {**run, **extra}
 
 
 def _write(root, run: dict, name: str) -> None:
@@ -32,45 +42,70 @@ def _write(root, run: dict, name: str) -> None:
     path.write_text(json.dumps(run))
 
 
-def test_the_config_budget_is_the_insertion_configs_steps_and_horizons():
-    cfg = json.loads(report_insertion.TASK_CONFIG.read_text())
-    policy = cfg["policy"]
-    assert BUDGET == (cfg["steps"], policy["n_obs_steps"], policy["horizon"], policy["n_action_steps"])
+def _split(root):
+    return report_insertion.split_by_protocol(report_insertion.load_runs(root, False), CONFIG)
 
 
-def test_runs_at_another_budget_stay_out_of_table_two(tmp_path):
-    steps, *h = BUDGET
-    _write(tmp_path, _run("sfp", 0, steps, tuple(h), [10.0, 30.0]), "seed0_new")
+def test_the_protocol_is_the_insertion_configs_budget_for_every_method():
+    for method in ("tcfmp_p1", "fmp", "sfp", "diffusion"):
+        key = table2_protocol.table_key(method, CONFIG)
+        assert key["steps"] == STEPS and tuple(key["horizons"].values()) == H
+        assert key["lr"] == table2_protocol.table_lr(method, CONFIG)
+    assert table2_protocol.table_key("diffusion", CONFIG)["sampler"] == (
+        "diffusion", table2_protocol.TABLE_DIFFUSION_STEPS, "MIN_MAX"
+    )  # fmt: skip
+
+
+def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
+    _write(tmp_path, _run("sfp", 0, STEPS, H, [10.0, 30.0]), "seed0_new")
     _write(tmp_path, _run("sfp", 0, 20000, (4, 16, 8), [90.0, 90.0]), "seed0_old")
-    _write(tmp_path, _run("diffusion", 0, steps, tuple(h), [0.0, 20.0], diffusion_inference_steps=10), "seed0")
-    table, other = report_insertion.split_by_budget(report_insertion.load_runs(tmp_path, False), BUDGET)
-    assert [r["steps"] for r in table["low"]["sfp"]] == [steps] and [r["steps"] for r in other["low"]["sfp"]] == [20000]
+    _write(tmp_path, _run("sfp", 1, STEPS, H, [70.0, 70.0], optimizer={"lr": LR / 10}), "seed1_other_lr")
+    _write(tmp_path, _run("diffusion", 0, STEPS, H, [0.0, 20.0]), "seed0")
+    raw = _run("diffusion", 1, STEPS, H, [60.0, 60.0], policy_config={"normalization_mapping": {"STATE": "MIN_MAX"}})
+    _write(tmp_path, raw, "seed1_raw_env")
+    table, other = _split(tmp_path)
+    assert [r["steps"] for r in table["low"]["sfp"]] == [STEPS]
+    assert sorted(r["seed"] for r in other["low"]["sfp"]) == [0, 1]
+    assert [r["seed"] for r in table["low"]["diffusion"]] == [0] and [r["seed"] for r in other["low"]["diffusion"]] == [
+        1
+    ]
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
     main = text.split("### Noise high")[0]
-    # The table's SFP row holds only the run at the config's budget (best 30 %, not the other budget's 90 %).
+    # The table's SFP row holds only the run with the protocol's settings (best 30 %, not 90 or 70 %).
     sfp_row = next(line for line in main.splitlines() if line.startswith("| Streaming Flow Policy |"))
-    assert f"| 1 (0) | {steps} |" in sfp_row and "| 30.0 (1 seed) |" in sfp_row and "90.0" not in sfp_row
+    assert f"| 1 (0) | {STEPS} |" in sfp_row and "| 30.0 (1 seed) |" in sfp_row and "90.0" not in sfp_row
     assert "| Diffusion Policy (LeRobot `diffusion`), DDIM-10 | 1 (0) |" in main
     other_part = text.split("### Runs at other budgets (not in Table II)")[1]
-    assert "| low | Streaming Flow Policy | 20000 | 4 / 16 / 8 | 1 (0) | 2 x 2 | 90.0 (1 seed) |" in other_part
+    assert (
+        f"| low | Streaming Flow Policy | 20000 | 4 / 16 / 8 | {LR:g} | 1 (0) | 2 x 2 | 90.0 (1 seed) |" in other_part
+    )
+    assert f"| low | Streaming Flow Policy | {STEPS} | {' / '.join(map(str, H))} | {LR / 10:g} | 1 (1) |" in other_part
+    assert "| low | Diffusion Policy (LeRobot `diffusion`), DDIM-10, environment_state raw |" in other_part
 
 
 def _flow(seed: int, temperature: float, ema: float | None) -> dict:
-    steps, *h = BUDGET
     cfg = {"use_ema": ema is not None, "ema_decay": ema or 0.999, "noise_temperature": temperature}
-    return _run("fmp", seed, steps, tuple(h), [50.0], noise_temperature=temperature, policy_config=cfg)
+    return _run("fmp", seed, STEPS, H, [50.0], noise_temperature=temperature, policy_config=cfg)
 
 
 def test_a_flow_run_enters_table_two_only_with_the_configs_sampler(tmp_path):
-    policy = json.loads(report_insertion.TASK_CONFIG.read_text())["policy"]
-    ema = policy["ema_decay"] if policy["use_ema"] else None
-    _write(tmp_path, _flow(1, policy["noise_temperature"], ema), "seed1")
+    ema = POLICY["ema_decay"] if POLICY["use_ema"] else None
+    _write(tmp_path, _flow(1, POLICY["noise_temperature"], ema), "seed1")
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
     assert "Runs at other budgets" not in text and "| Flow Matching Policy (FMP) | 1 (1) |" in text
-    _write(tmp_path, _flow(2, policy["noise_temperature"] + 1.0, ema), "seed2")  # a probe's temperature
-    table, other = report_insertion.split_by_budget(report_insertion.load_runs(tmp_path, False), BUDGET)
+    _write(tmp_path, _flow(2, POLICY["noise_temperature"] + 1.0, ema), "seed2")  # a probe's temperature
+    table, other = _split(tmp_path)
     assert [r["seed"] for r in table["low"]["fmp"]] == [1] and [r["seed"] for r in other["low"]["fmp"]] == [2]
-    assert report_insertion.method_label("diffusion", [{"diffusion_inference_steps": None}]).endswith(", DDPM-100")
+
+
+def test_the_sweeps_check_names_what_differs(tmp_path, capsys):
+    good, other_lr = tmp_path / "good.json", tmp_path / "other_lr.json"
+    good.write_text(json.dumps(_run("sfp", 0, STEPS, H, [10.0] * 5)))
+    other_lr.write_text(json.dumps(_run("sfp", 0, STEPS, H, [10.0] * 5, optimizer={"lr": 1e-4})))
+    assert table2_protocol.main([str(good), "--checkpoints", "5"]) == 0
+    assert table2_protocol.main([str(good), "--checkpoints", "4"]) == 1
+    assert table2_protocol.main([str(other_lr)]) == 1
+    assert "lr: 0.0001, Table II" in capsys.readouterr().err
 
 
 def test_diffusion_label_names_its_sampler():
