@@ -134,6 +134,12 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help="diffusion only: sample with DDIM in N steps instead of DDPM-100",
     )
+    p.add_argument(
+        "--lr",
+        type=float,
+        default=None,
+        help="peak learning rate, any method (default: the mode's config for TC-FMP/FMP, else the policy's preset)",
+    )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="parallel envs (default 10)")
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
@@ -161,6 +167,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> Path:
     quick = args.quick
+    if args.lr is not None and not args.lr > 0:
+        raise SystemExit(f"--lr must be > 0, got {args.lr}")
     budget = run_budget(args, mode_defaults(args.mode), QUICK, DEFAULT_CHECKPOINTS, DEFAULT_EVAL_EPISODES)
     n_ckpt, episodes = budget["checkpoints"], budget["episodes"]
     down_dims, diff_steps = budget["down_dims"], budget["diffusion_inference_steps"]
@@ -180,6 +188,7 @@ def run(args: argparse.Namespace) -> Path:
         *method_flags(
             args.method, args.mode, down_dims, diff_steps, QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS
         ),
+        *([] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]),
         "--dataset.repo_id=local/pusht",
         f"--dataset.root={dataset_root}",
         f"--output_dir={train_dir}",
