@@ -42,7 +42,7 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
-from table2_protocol import load_config, table_lr  # noqa: E402
+from comparison_protocol import load_config, table_lr  # noqa: E402
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import (  # noqa: E402
@@ -200,7 +200,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--lr",
         type=float,
         default=None,
-        help="peak learning rate (default: Table II's, benchmarks/table2_protocol.py: the config's for every method)",
+        help="peak learning rate (default: Table II's, benchmarks/comparison_protocol.py: the config's, every method)",
     )
     p.add_argument(
         "--ema-decay",
@@ -307,7 +307,7 @@ def run(args: argparse.Namespace) -> Path:
         flags += [f"--policy.episode_clock_fps={FPS}"] if args.episode_clock else []
     if args.lr is not None:  # every method's optimiser preset reads it
         flags.append(f"--policy.optimizer_lr={args.lr}")
-    elif not flow_method:  # the baselines train at Table II's learning rate (table2_protocol.BASELINE_LR)
+    elif not flow_method:  # the baselines at Table II's learning rate (comparison_protocol)
         flags.append(f"--policy.optimizer_lr={table_lr(args.method, load_config(TASK_CONFIG))}")
     train_cmd = [
         *tcfmp_train_command(),

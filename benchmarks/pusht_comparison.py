@@ -41,10 +41,13 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")  # bars without an explicit disable= stay quiet; progress is logged
 
+from comparison_protocol import load_config, table_lr  # noqa: E402
+
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
 from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
     METHODS,
+    MODE_CONFIGS,
     OBS_TYPES,
     PROMPTS,
     PUSHT_EPISODE_LENGTH,
@@ -138,7 +141,7 @@ def build_parser() -> argparse.ArgumentParser:
         "--lr",
         type=float,
         default=None,
-        help="peak learning rate, any method (default: the mode's config for TC-FMP/FMP, else the policy's preset)",
+        help="peak learning rate, any method (default: the mode config's, benchmarks/comparison_protocol.py)",
     )
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE, help="parallel envs (default 10)")
     p.add_argument("--device", default="cpu")
@@ -165,6 +168,14 @@ def build_parser() -> argparse.ArgumentParser:
     return p
 
 
+def lr_flags(method: str, mode: str, lr: float | None) -> list[str]:
+    """`--lr` for any method; by default the baselines (SFP, diffusion) train at the comparison's learning
+    rate (`comparison_protocol`: the mode config's, as TC-FMP/FMP), not their presets."""
+    if lr is None and method in ("sfp", "diffusion"):
+        lr = table_lr(method, load_config(MODE_CONFIGS[mode]))
+    return [] if lr is None else [f"--policy.optimizer_lr={lr}"]
+
+
 def run(args: argparse.Namespace) -> Path:
     quick = args.quick
     if args.lr is not None and not args.lr > 0:
@@ -188,7 +199,7 @@ def run(args: argparse.Namespace) -> Path:
         *method_flags(
             args.method, args.mode, down_dims, diff_steps, QUICK["sfp_hidden_dims"] if quick else SFP_HIDDEN_DIMS
         ),
-        *([] if args.lr is None else [f"--policy.optimizer_lr={args.lr}"]),
+        *lr_flags(args.method, args.mode, args.lr),
         "--dataset.repo_id=local/pusht",
         f"--dataset.root={dataset_root}",
         f"--output_dir={train_dir}",

@@ -16,6 +16,7 @@ import os
 import statistics
 from pathlib import Path
 
+from comparison_protocol import differences, load_config
 from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
@@ -29,7 +30,7 @@ from report_stats import (
     verdict,
 )
 
-from lerobot_tcfmp.benchmarking.pusht import PROMPTS
+from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS, PROMPTS
 
 MODES = ("state", "image")
 MODE_TITLES = {
@@ -170,13 +171,29 @@ def _quote(token: str) -> str:
     return f"'{token}'" if any(c in token for c in ' []"') else token
 
 
-def by_budget(by_method: dict[str, list[dict]]) -> dict[int, dict[str, list[dict]]]:
-    """Split a mode's runs by training steps: one comparison table per budget, the largest first."""
-    out: dict[int, dict[str, list[dict]]] = {}
+def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int, str], dict[str, list[dict]]]:
+    """Split a mode's runs by training steps and by whether they follow the comparison's protocol
+    (`comparison_protocol`, at their own step count): one table per group, keyed (steps, "" for the
+    protocol's runs, else the fields in which the group's runs differ from it), the largest budget first and
+    the protocol's runs before the others."""
+    groups: dict[tuple[int, bool], dict[str, list[dict]]] = {}
+    fields: dict[tuple[int, bool], dict[str, None]] = {}
     for method, runs in by_method.items():
         for run in runs:
-            out.setdefault(int(run["steps"]), {}).setdefault(method, []).append(run)
-    return dict(sorted(out.items(), reverse=True))
+            diffs = [d.split(":")[0] for d in differences(run, config, steps=run["steps"])]
+            key = (int(run["steps"]), bool(diffs))
+            groups.setdefault(key, {}).setdefault(method, []).append(run)
+            fields.setdefault(key, {}).update(dict.fromkeys(diffs))
+    return {
+        (steps, ", ".join(fields[(steps, other)])): groups[(steps, other)]
+        for steps, other in sorted(groups, key=lambda k: (-k[0], k[1]))
+    }
+
+
+def budget_title(steps: int, other: str, largest: int) -> str:
+    early = " (early training)" if steps < largest else ""
+    settings = f"; settings other than the comparison's ({other}: see the training settings)" if other else ""
+    return f", {steps} training steps{early}{settings}"
 
 
 def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "") -> list[str]:
@@ -376,8 +393,10 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
     lines = [
         "# PushT comparison (TC-FMP paper, Table I)",
         "",
-        "Each method trains on the same data with the same steps, batch size and seeds; every "
-        "checkpoint is evaluated in gym-pusht through LeRobot's eval code "
+        "Each method trains on the same data with the same steps, batch size, peak learning rate (the mode "
+        "config's) and seeds, Diffusion Policy with its `observation.environment_state` min/max-normalised "
+        "(`benchmarks/comparison_protocol.py`; runs with other settings are in tables of their own, titled by "
+        "what differs); every checkpoint is evaluated in gym-pusht through LeRobot's eval code "
         "(`benchmarks/pusht_comparison.py`). Prompts: "
         + "; ".join(f'{METHOD_LABELS[m].split(", ")[1]} "{p}"' for m, p in PROMPTS.items())
         + ".",
@@ -385,12 +404,12 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
     ]
     plotted: dict[str, dict[str, list[dict]]] = {}
     for mode in MODES:
-        budgets = by_budget(grouped.get(mode, {}))
+        budgets = by_budget(grouped.get(mode, {}), load_config(MODE_CONFIGS[mode]))
         if not budgets:
             lines += mode_table(mode, {}, results_arg)
-        for i, (steps, methods) in enumerate(budgets.items()):
-            early = " (early training)" if i > 0 else ""
-            lines += mode_table(mode, methods, results_arg, f", {steps} training steps{early}")
+        largest = max((steps for steps, _ in budgets), default=0)
+        for (steps, other), methods in budgets.items():
+            lines += mode_table(mode, methods, results_arg, budget_title(steps, other, largest))
         if budgets:
             plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}

@@ -15,6 +15,7 @@ import os
 import statistics
 from pathlib import Path
 
+from comparison_protocol import TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
 from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
@@ -26,7 +27,6 @@ from report_stats import (
     top_k_mean,
     verdict,
 )
-from table2_protocol import TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
 
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
@@ -56,7 +56,7 @@ def load_runs(results_dir: Path, include_quick: bool) -> dict[str, dict[str, lis
 
 
 def config_summary(cfg: dict) -> str:
-    """One sentence on Table II's protocol (`table2_protocol`), read from the insertion config `cfg`."""
+    """One sentence on Table II's protocol (`comparison_protocol`), read from the insertion config `cfg`."""
     p = cfg["policy"]
     ema = f"an EMA of the weights ({p['ema_decay']:g})" if p.get("use_ema") else "no EMA of the weights"
     return (
@@ -68,14 +68,14 @@ def config_summary(cfg: dict) -> str:
         f"w {p['guidance_scale']:g} for TC-FMP) and {ema}; SFP (its FiLM-MLP) and LeRobot's Diffusion Policy "
         f"(the same U-Net widths, GroupNorm, `observation.environment_state` min/max-normalised, sampled with "
         f"DDIM-{TABLE_DIFFUSION_STEPS} to fit the CPU) with their own training defaults otherwise "
-        "(`benchmarks/table2_protocol.py`). P2 and P3 are cut for CPU time."
+        "(`benchmarks/comparison_protocol.py`). P2 and P3 are cut for CPU time."
     )
 
 
 def split_by_protocol(
     grouped: dict[str, dict[str, list[dict]]], config: dict
 ) -> tuple[dict[str, dict[str, list[dict]]], dict[str, dict[str, list[dict]]]]:
-    """(runs with Table II's settings (`table2_protocol.in_table`), all other runs), each noise -> method ->
+    """(runs with Table II's settings (`comparison_protocol.in_table`), all other runs), each noise -> method ->
     runs. `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table."""
     at, other = {}, {}
     for noise, by_method in grouped.items():
@@ -225,7 +225,7 @@ def differences_table(cells: dict[str, dict]) -> list[str]:
 
 
 def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dict[str, dict | None]) -> list[str]:
-    """Runs whose settings differ from Table II's (`table2_protocol`: earlier configs, probes): one row per
+    """Runs whose settings differ from Table II's (`comparison_protocol`: earlier configs, probes): one row per
     noise, method and settings; not part of Table II."""
     rows = []
     for noise in NOISES:
@@ -245,11 +245,11 @@ def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dic
     if not rows:
         return []
     return [
-        "### Runs at other budgets (not in Table II)",
+        "### Runs with other settings (not in Table II)",
         "",
         "Comparison runs whose steps, horizons, learning rate or sampler settings differ from Table II's "
-        "(`benchmarks/table2_protocol.py`: earlier configs, probes, the baselines' earlier settings); same metrics, "
-        "never averaged with the table above.",
+        "(`benchmarks/comparison_protocol.py`: earlier configs, probes, the baselines' earlier settings); same "
+        "metrics, never averaged with the table above.",
         "",
         "| noise | method | steps | H_o / H_p / H_a | peak lr | seeds | checkpoints x rollouts | "
         "success %, mean of 5 best | success %, best | normalised return, mean of 5 best | rollout s / episode |",

@@ -34,9 +34,9 @@ case "$TASK" in
          case "$MODE" in state) MODE_CONFIG=configs/pusht_state_cpu.json ;; *) MODE_CONFIG=configs/pusht_image.json ;; esac ;;
   insertion) RUNNER=benchmarks/insertion_comparison.py; CHECKPOINTS=${CHECKPOINTS:-5}; VARIANTS=${NOISES:-"low high"}
              MODE_CONFIG=configs/insertion_state_cpu.json
-             # Table II's Diffusion Policy sampler unless set (DDIM in table2_protocol.TABLE_DIFFUSION_STEPS steps)
+             # Table II's Diffusion Policy sampler unless set (comparison_protocol.TABLE_DIFFUSION_STEPS DDIM steps)
              DIFFUSION_INFERENCE_STEPS=${DIFFUSION_INFERENCE_STEPS:-$("$CHECK_PYTHON" -c \
-               'import sys; sys.path.insert(0, "benchmarks"); import table2_protocol as t; print(t.TABLE_DIFFUSION_STEPS)')} ;;
+               'import sys; sys.path.insert(0, "benchmarks"); import comparison_protocol as t; print(t.TABLE_DIFFUSION_STEPS)')} ;;
   *) echo "TASK must be pusht or insertion, got $TASK" >&2; exit 2 ;;
 esac
 
@@ -47,34 +47,24 @@ ARGS+=(--device "${DEVICE:-cpu}")
 # shellcheck disable=SC2206
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
 
-# The budget a finished run must have to count as done (runs at other budgets are kept and reported apart):
-# steps and checkpoints, and Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS); for the insertion task
-# Table II's protocol instead (benchmarks/table2_protocol.py: horizons unless EXTRA_ARGS sets --horizons,
-# learning rate, samplers), as the Table II report requires.
+# The settings a finished run must have to count as done (runs with other settings are kept and reported
+# apart): the sweep's steps and checkpoints, Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS) and the
+# comparison's protocol (benchmarks/comparison_protocol.py: every method's learning rate, DP's input
+# normalisation; insertion: the config's horizons unless EXTRA_ARGS sets --horizons, the samplers), the
+# reports' rule.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
-CHECK_HORIZONS=0
-[ "$TASK" = insertion ] && case " ${EXTRA_ARGS:-} " in *" --horizons "*) ;; *) CHECK_HORIZONS=1 ;; esac
+HORIZONS_FLAG=()  # a sweep that sets --horizons accepts a run at those horizons
+case " ${EXTRA_ARGS:-} " in *" --horizons "*) HORIZONS_FLAG=(--any-horizons) ;; esac
 
 done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file at this budget?
   local f
   for f in "$OUT/$TASK/$1/$2/seed$3_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
-    if [ "$TASK" = insertion ]; then  # Table II's protocol (benchmarks/table2_protocol.py), the report's rule
-      local h=(); [ "$CHECK_HORIZONS" = 1 ] || h=(--any-horizons)
-      "$CHECK_PYTHON" benchmarks/table2_protocol.py "$f" --config "$MODE_CONFIG" --steps "$BUDGET_STEPS" \
-        --checkpoints "$CHECKPOINTS" "${h[@]}" && return 0
-      continue
-    fi
-    "$CHECK_PYTHON" - "$f" "$BUDGET_STEPS" "$CHECKPOINTS" "$2" "${DIFFUSION_INFERENCE_STEPS:-}" <<'PY' && return 0
-import json, sys
-path, steps, checkpoints, method, diffusion_steps = sys.argv[1:]
-run = json.load(open(path))
-ok = run.get("complete", True) and run["steps"] == int(steps) and run["n_checkpoints"] == int(checkpoints)
-if method == "diffusion" and "diffusion_inference_steps" in run:
-    ok = ok and run["diffusion_inference_steps"] == (int(diffusion_steps) if diffusion_steps else None)
-sys.exit(0 if ok else 1)
-PY
+    # the comparison's protocol (benchmarks/comparison_protocol.py), the reports' rule
+    "$CHECK_PYTHON" benchmarks/comparison_protocol.py "$f" --config "$MODE_CONFIG" --steps "$BUDGET_STEPS" \
+      --checkpoints "$CHECKPOINTS" --diffusion-steps "${DIFFUSION_INFERENCE_STEPS:-none}" "${HORIZONS_FLAG[@]}" \
+      && return 0
   done
   return 1
 }

@@ -245,11 +245,17 @@ def test_sweep_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
     done = out / "pusht" / "state" / "fmp"
     done.mkdir(parents=True)
-    budget = {"steps": 20, "n_checkpoints": 2}
+    lr = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())["policy"]["optimizer_lr"]
+    budget = {"method": "fmp", "steps": 20, "n_checkpoints": 2, "optimizer": {"lr": lr}}
     (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps(budget, indent=2))
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
     # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either
-    (done / "seed1_host_20250101T000000Z.json").write_text(json.dumps({"steps": 4000, "n_checkpoints": 2}, indent=2))
+    (done / "seed1_host_20250101T000000Z.json").write_text(json.dumps({**budget, "steps": 4000}, indent=2))
+    # nor one at another learning rate (the protocol's: the config's, every method)
+    other_lr = {**budget, "method": "diffusion", "optimizer": {"lr": lr / 10}}
+    other_lr["policy_config"] = {"normalization_mapping": {"ENV": "MIN_MAX"}}
+    (done.parent / "diffusion").mkdir()
+    (done.parent / "diffusion" / "seed0_host_20260101T000000Z.json").write_text(json.dumps(other_lr, indent=2))
     proc = run_sweep(
         OUT=str(out),
         SEEDS="0 1",
@@ -264,6 +270,7 @@ def test_sweep_skips_finished_runs(tmp_path):
     assert len(launched) == 3, launched  # fmp seed 0 is done; a partial or other-budget file does not count
     assert not any("--method fmp --seed 0 " in line for line in launched)
     assert any("--method fmp --seed 1 " in line for line in launched)
+    assert any("--method diffusion --seed 0 " in line for line in launched)  # the other lr: run again
     for line in launched:
         assert "--steps 20" in line and "--checkpoints 2" in line and "--episodes 3" in line, line
 

@@ -1,4 +1,4 @@
-"""Table II's protocol (`benchmarks/table2_protocol.py`) and report (`benchmarks/report_insertion.py`): only runs
+"""Table II's protocol (`benchmarks/comparison_protocol.py`) and report (`benchmarks/report_insertion.py`): only runs
 with the protocol's settings enter the table; other runs are listed apart, never averaged with it; Diffusion
 Policy's row names its sampler."""
 
@@ -8,13 +8,13 @@ import sys
 from benchmark_helpers import BENCH
 
 sys.path.insert(0, str(BENCH))
+import comparison_protocol  # noqa: E402
 import report_insertion  # noqa: E402
-import table2_protocol  # noqa: E402
 
-CONFIG = table2_protocol.load_config()
+CONFIG = comparison_protocol.load_config()
 POLICY = CONFIG["policy"]
 STEPS = int(CONFIG["steps"])
-H = tuple(POLICY[k] for k in table2_protocol.HORIZON_KEYS)
+H = tuple(POLICY[k] for k in comparison_protocol.HORIZON_KEYS)
 LR = POLICY["optimizer_lr"]
 SEEDS = [100000, 100001]
 
@@ -26,12 +26,13 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
         for i, s in enumerate(success)
     ]  # fmt: skip
     run = {
-        "method": method, "seed": seed, "noise": "low", "steps": steps, "complete": True, "quick": False,
-        "horizons": dict(zip(table2_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
+        "method": method, "task": "insertion", "seed": seed, "noise": "low", "steps": steps, "complete": True,
+        "quick": False,
+        "horizons": dict(zip(comparison_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
         "eval": {"max_episode_steps": 300}, "checkpoints": checkpoints, "optimizer": {"lr": LR},
     }  # fmt: skip
     if method == "diffusion":
-        run["diffusion_inference_steps"] = table2_protocol.TABLE_DIFFUSION_STEPS
+        run["diffusion_inference_steps"] = comparison_protocol.TABLE_DIFFUSION_STEPS
         run["policy_config"] = {"normalization_mapping": {"STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}}
     return {**run, **extra}
 
@@ -48,12 +49,12 @@ def _split(root):
 
 def test_the_protocol_is_the_insertion_configs_budget_for_every_method():
     for method in ("tcfmp_p1", "fmp", "sfp", "diffusion"):
-        key = table2_protocol.table_key(method, CONFIG)
+        key = comparison_protocol.table_key(method, CONFIG)
         assert key["steps"] == STEPS and tuple(key["horizons"].values()) == H
-        assert key["lr"] == table2_protocol.table_lr(method, CONFIG)
-    assert table2_protocol.table_key("diffusion", CONFIG)["sampler"] == (
-        "diffusion", table2_protocol.TABLE_DIFFUSION_STEPS, "MIN_MAX"
-    )  # fmt: skip
+        assert key["lr"] == comparison_protocol.table_lr(method, CONFIG)
+    dp = comparison_protocol.table_key("diffusion", CONFIG)
+    assert dp["sampler"] == ("diffusion", comparison_protocol.TABLE_DIFFUSION_STEPS)
+    assert dp["environment_state"] == "MIN_MAX"
 
 
 def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
@@ -75,7 +76,7 @@ def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
     sfp_row = next(line for line in main.splitlines() if line.startswith("| Streaming Flow Policy |"))
     assert f"| 1 (0) | {STEPS} |" in sfp_row and "| 30.0 (1 seed) |" in sfp_row and "90.0" not in sfp_row
     assert "| Diffusion Policy (LeRobot `diffusion`), DDIM-10 | 1 (0) |" in main
-    other_part = text.split("### Runs at other budgets (not in Table II)")[1]
+    other_part = text.split("### Runs with other settings (not in Table II)")[1]
     assert (
         f"| low | Streaming Flow Policy | 20000 | 4 / 16 / 8 | {LR:g} | 1 (0) | 2 x 2 | 90.0 (1 seed) |" in other_part
     )
@@ -92,7 +93,7 @@ def test_a_flow_run_enters_table_two_only_with_the_configs_sampler(tmp_path):
     ema = POLICY["ema_decay"] if POLICY["use_ema"] else None
     _write(tmp_path, _flow(1, POLICY["noise_temperature"], ema), "seed1")
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
-    assert "Runs at other budgets" not in text and "| Flow Matching Policy (FMP) | 1 (1) |" in text
+    assert "Runs with other settings" not in text and "| Flow Matching Policy (FMP) | 1 (1) |" in text
     _write(tmp_path, _flow(2, POLICY["noise_temperature"] + 1.0, ema), "seed2")  # a probe's temperature
     table, other = _split(tmp_path)
     assert [r["seed"] for r in table["low"]["fmp"]] == [1] and [r["seed"] for r in other["low"]["fmp"]] == [2]
@@ -102,10 +103,10 @@ def test_the_sweeps_check_names_what_differs(tmp_path, capsys):
     good, other_lr = tmp_path / "good.json", tmp_path / "other_lr.json"
     good.write_text(json.dumps(_run("sfp", 0, STEPS, H, [10.0] * 5)))
     other_lr.write_text(json.dumps(_run("sfp", 0, STEPS, H, [10.0] * 5, optimizer={"lr": 1e-4})))
-    assert table2_protocol.main([str(good), "--checkpoints", "5"]) == 0
-    assert table2_protocol.main([str(good), "--checkpoints", "4"]) == 1
-    assert table2_protocol.main([str(other_lr)]) == 1
-    assert "lr: 0.0001, Table II" in capsys.readouterr().err
+    assert comparison_protocol.main([str(good), "--checkpoints", "5"]) == 0
+    assert comparison_protocol.main([str(good), "--checkpoints", "4"]) == 1
+    assert comparison_protocol.main([str(other_lr)]) == 1
+    assert "lr: 0.0001, protocol" in capsys.readouterr().err
 
 
 def test_diffusion_label_names_its_sampler():

@@ -1,0 +1,158 @@
+"""The comparisons' protocol: the settings a run must have to be a row of Table I (PushT) or Table II (insertion).
+
+One rule for the places that need it: the runners' defaults (`pusht_comparison.py`, `insertion_comparison.py`),
+the reports' filters (runs with other settings are listed apart, never averaged with the tables) and the sweep's
+skip rule (`sweep.sh`: a finished run with other settings is run again). Stdlib only, so the sweep can call it
+with any Python:
+
+    python3 benchmarks/comparison_protocol.py RESULT.json --config CONFIG [--steps N] [--checkpoints K]
+        [--any-horizons] [--diffusion-steps N|none]
+        # exit 0: the run has the protocol's settings; 1: it does not (the differences on stderr)
+
+The settings, read from the task's config (`configs/pusht_state_cpu.json`, `configs/insertion_state_cpu.json`):
+the training steps and the peak learning rate of every method (the config's, `BASELINE_LR`), Diffusion
+Policy's `observation.environment_state` normalisation (min/max; LeRobot's default mapping leaves it raw);
+for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's noise temperature and EMA) and
+Diffusion Policy's DDIM-`TABLE_DIFFUSION_STEPS`.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+INSERTION_CONFIG = REPO / "configs/insertion_state_cpu.json"
+HORIZON_KEYS = ("n_obs_steps", "horizon", "n_action_steps")
+FLOW_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp")
+# Table II's Diffusion Policy samples with DDIM in this many steps (DDPM-100 does not fit the CPU sweep).
+TABLE_DIFFUSION_STEPS = 10
+# The baselines' peak learning rate; None = the config's (the flow methods'), so every method trains with the
+# same optimiser schedule. LeRobot's diffusion preset (1e-4) and SFP's (1e-4, RecedingHorizonConfig's) suit
+# runs of 100k+ steps, not these budgets (docs/bimanual_insertion.md, "Baseline settings").
+BASELINE_LR: dict[str, float | None] = {"sfp": None, "diffusion": None}
+_UNSET = object()
+
+
+def load_config(path: Path = INSERTION_CONFIG) -> dict:
+    return json.loads(Path(path).read_text())
+
+
+def table_lr(method: str, config: dict) -> float:
+    """The peak learning rate of `method`'s comparison runs."""
+    lr = BASELINE_LR.get(method)
+    return float(config["policy"]["optimizer_lr"] if lr is None else lr)
+
+
+def table_key(method: str, config: dict, task: str = "insertion", diffusion_steps=_UNSET) -> dict:
+    """What a comparison run of `method` must have recorded (compare with `run_key`). `diffusion_steps`:
+    Diffusion Policy's DDIM steps (None: DDPM-100); by default Table II's for the insertion task and no
+    condition for PushT, whose table names each run's sampler."""
+    policy = config["policy"]
+    key: dict = {"steps": int(config["steps"]), "lr": table_lr(method, config)}
+    if method == "diffusion":
+        key["environment_state"] = "MIN_MAX"
+    if task == "insertion":
+        key["horizons"] = {k: int(policy[k]) for k in HORIZON_KEYS}
+        if method in FLOW_METHODS:
+            ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
+            key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema)
+        elif method != "diffusion":
+            key["sampler"] = (method,)
+        if diffusion_steps is _UNSET:
+            diffusion_steps = TABLE_DIFFUSION_STEPS
+    if method == "diffusion" and diffusion_steps is not _UNSET:
+        key["sampler"] = ("diffusion", diffusion_steps)
+    return key
+
+
+def run_key(run: dict) -> dict:
+    """The `table_key` fields as a result file recorded them (absent ones as None)."""
+    cfg = run.get("policy_config") or {}
+    lr = (run.get("optimizer") or {}).get("lr", cfg.get("optimizer_lr"))
+    key: dict = {"steps": int(run["steps"]), "lr": None if lr is None else float(lr)}
+    method = run["method"]
+    if method == "diffusion":
+        key["environment_state"] = (cfg.get("normalization_mapping") or {}).get("ENV", "IDENTITY")
+    if run.get("horizons"):
+        key["horizons"] = {k: int(run["horizons"][k]) for k in HORIZON_KEYS}
+    if method in FLOW_METHODS:
+        temperature = run.get("noise_temperature")
+        temperature = float(cfg.get("noise_temperature", 1.0) if temperature is None else temperature)
+        key["sampler"] = ("flow", temperature, float(cfg["ema_decay"]) if cfg.get("use_ema") else None)
+    elif method == "diffusion":
+        key["sampler"] = ("diffusion", run.get("diffusion_inference_steps"))
+    else:
+        key["sampler"] = (method,)
+    return key
+
+
+def differences(
+    run: dict,
+    config: dict,
+    *,
+    steps: int | None = None,
+    any_horizons: bool = False,
+    diffusion_steps=_UNSET,
+) -> list[str]:
+    """The fields in which `run` differs from the protocol (empty: it is a comparison run). `steps` replaces
+    the config's step count; `any_horizons` accepts other horizons (a sweep that sets them)."""
+    want = table_key(run["method"], config, run.get("task", "pusht"), diffusion_steps)
+    have = run_key(run)
+    if steps is not None:
+        want["steps"] = int(steps)
+    if any_horizons:
+        want.pop("horizons", None)
+    out = []
+    for field, value in want.items():
+        got = have.get(field)
+        same = got is not None and math.isclose(got, value) if field == "lr" else got == value
+        if not same:
+            out.append(f"{field}: {got!r}, protocol {value!r}")
+    return out
+
+
+def in_table(run: dict, config: dict) -> bool:
+    return not differences(run, config)
+
+
+def _diffusion_steps(text: str) -> int | None:
+    return None if text.lower() in ("none", "") else int(text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("result", type=Path)
+    p.add_argument("--config", type=Path, default=INSERTION_CONFIG, help="the task's config (default: insertion)")
+    p.add_argument("--steps", type=int, default=None, help="the sweep's step count (default: the config's)")
+    p.add_argument("--checkpoints", type=int, default=None, help="the sweep's checkpoint count")
+    p.add_argument("--any-horizons", action="store_true", help="accept other horizons (the sweep sets them)")
+    p.add_argument(
+        "--diffusion-steps",
+        type=_diffusion_steps,
+        default=_UNSET,
+        help="Diffusion Policy's DDIM steps ('none': DDPM-100; default: the protocol's)",
+    )
+    args = p.parse_args(argv)
+    run = json.loads(args.result.read_text())
+    if not run.get("complete", True):
+        return 1
+    why = differences(
+        run,
+        load_config(args.config),
+        steps=args.steps,
+        any_horizons=args.any_horizons,
+        diffusion_steps=args.diffusion_steps,
+    )
+    if args.checkpoints is not None and run.get("n_checkpoints") != args.checkpoints:
+        why.append(f"checkpoints: {run.get('n_checkpoints')!r}, sweep {args.checkpoints!r}")
+    for line in why:
+        print(f"[comparison_protocol] {args.result.name}: {line}", file=sys.stderr)
+    return 1 if why else 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
