@@ -5,15 +5,16 @@ the reports' filters (runs with other settings are listed apart, never averaged 
 skip rule (`sweep.sh`: a finished run with other settings is run again). Stdlib only, so the sweep can call it
 with any Python:
 
-    python3 benchmarks/comparison_protocol.py RESULT.json --config CONFIG [--steps N] [--checkpoints K]
-        [--any-horizons] [--diffusion-steps N|none]
+    python3 benchmarks/comparison_protocol.py RESULT.json --config CONFIG [--steps N] [--batch-size B]
+        [--checkpoints K] [--diffusion-steps N|none]
         # exit 0: the run has the protocol's settings; 1: it does not (the differences on stderr)
 
 The settings, read from the task's config (`configs/pusht_state_cpu.json`, `configs/insertion_state_cpu.json`):
-the training steps and the peak learning rate of every method (the config's, `BASELINE_LR`), Diffusion
-Policy's `observation.environment_state` normalisation (min/max; LeRobot's default mapping leaves it raw);
-for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's noise temperature and EMA) and
-Diffusion Policy's DDIM-`TABLE_DIFFUSION_STEPS`.
+training steps, batch size and U-Net widths, the same peak learning rate for every method (the config's,
+`BASELINE_LR`), Diffusion Policy's `observation.environment_state` normalisation (min/max; LeRobot's default
+mapping leaves it raw); for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's noise
+temperature, EMA and guidance scale), Diffusion Policy's DDIM-`TABLE_DIFFUSION_STEPS`, the paper's setting
+(the demonstrations alone, no episode clock) and the evaluation seeds.
 """
 
 from __future__ import annotations
@@ -30,10 +31,12 @@ HORIZON_KEYS = ("n_obs_steps", "horizon", "n_action_steps")
 FLOW_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp")
 # Table II's Diffusion Policy samples with DDIM in this many steps (DDPM-100 does not fit the CPU sweep).
 TABLE_DIFFUSION_STEPS = 10
-# The baselines' peak learning rate; None = the config's (the flow methods'), so every method trains with the
-# same optimiser schedule. LeRobot's diffusion preset (1e-4) and SFP's (1e-4, RecedingHorizonConfig's) suit
-# runs of 100k+ steps, not these budgets (docs/bimanual_insertion.md, "Baseline settings").
+# The baselines' peak learning rate; None = the config's (the flow methods'), so every method trains at the
+# same peak learning rate. LeRobot's diffusion preset (1e-4) and SFP's (1e-4, RecedingHorizonConfig's) were
+# set for runs of 100k+ steps, not these budgets (docs/bimanual_insertion.md, "Baseline settings").
 BASELINE_LR: dict[str, float | None] = {"sfp": None, "diffusion": None}
+# The insertion runs' first evaluation seed (lerobot_tcfmp.benchmarking.checkpoint_eval.EVAL_START_SEED).
+EVAL_START_SEED = 100000
 _UNSET = object()
 
 
@@ -47,19 +50,32 @@ def table_lr(method: str, config: dict) -> float:
     return float(config["policy"]["optimizer_lr"] if lr is None else lr)
 
 
-def table_key(method: str, config: dict, task: str = "insertion", diffusion_steps=_UNSET) -> dict:
+def run_task(run: dict) -> str:
+    """The comparison a result file belongs to (PushT's files predate the `task` field)."""
+    return run.get("task") or "pusht"
+
+
+def table_key(method: str, config: dict, task: str, diffusion_steps=_UNSET) -> dict:
     """What a comparison run of `method` must have recorded (compare with `run_key`). `diffusion_steps`:
     Diffusion Policy's DDIM steps (None: DDPM-100); by default Table II's for the insertion task and no
     condition for PushT, whose table names each run's sampler."""
     policy = config["policy"]
-    key: dict = {"steps": int(config["steps"]), "lr": table_lr(method, config)}
+    key: dict = {
+        "steps": int(config["steps"]),
+        "batch_size": int(config["batch_size"]),
+        "lr": table_lr(method, config),
+    }
+    if method != "sfp":  # SFP's network is an MLP (its own hidden_dims)
+        key["down_dims"] = [int(d) for d in policy["down_dims"]]
     if method == "diffusion":
         key["environment_state"] = "MIN_MAX"
     if task == "insertion":
         key["horizons"] = {k: int(policy[k]) for k in HORIZON_KEYS}
+        key["setting"] = {"train_data": None, "episode_clock_fps": None, "eval_start_seed": EVAL_START_SEED}
         if method in FLOW_METHODS:
             ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
-            key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema)
+            w = float(policy["guidance_scale"]) if method != "fmp" else None
+            key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema, w)
         elif method != "diffusion":
             key["sampler"] = (method,)
         if diffusion_steps is _UNSET:
@@ -73,16 +89,28 @@ def run_key(run: dict) -> dict:
     """The `table_key` fields as a result file recorded them (absent ones as None)."""
     cfg = run.get("policy_config") or {}
     lr = (run.get("optimizer") or {}).get("lr", cfg.get("optimizer_lr"))
-    key: dict = {"steps": int(run["steps"]), "lr": None if lr is None else float(lr)}
     method = run["method"]
+    key: dict = {
+        "steps": int(run["steps"]),
+        "batch_size": run.get("batch_size"),
+        "lr": None if lr is None else float(lr),
+        "down_dims": run.get("down_dims", cfg.get("down_dims")),
+    }
     if method == "diffusion":
         key["environment_state"] = (cfg.get("normalization_mapping") or {}).get("ENV", "IDENTITY")
     if run.get("horizons"):
         key["horizons"] = {k: int(run["horizons"][k]) for k in HORIZON_KEYS}
+    key["setting"] = {
+        "train_data": (run.get("data") or {}).get("train_data"),
+        "episode_clock_fps": run.get("episode_clock_fps"),
+        "eval_start_seed": (run.get("eval") or {}).get("start_seed"),
+    }
     if method in FLOW_METHODS:
         temperature = run.get("noise_temperature")
         temperature = float(cfg.get("noise_temperature", 1.0) if temperature is None else temperature)
-        key["sampler"] = ("flow", temperature, float(cfg["ema_decay"]) if cfg.get("use_ema") else None)
+        ema = float(cfg["ema_decay"]) if cfg.get("use_ema") else None
+        w = None if method == "fmp" or cfg.get("guidance_scale") is None else float(cfg["guidance_scale"])
+        key["sampler"] = ("flow", temperature, ema, w)
     elif method == "diffusion":
         key["sampler"] = ("diffusion", run.get("diffusion_inference_steps"))
     else:
@@ -91,21 +119,16 @@ def run_key(run: dict) -> dict:
 
 
 def differences(
-    run: dict,
-    config: dict,
-    *,
-    steps: int | None = None,
-    any_horizons: bool = False,
-    diffusion_steps=_UNSET,
+    run: dict, config: dict, *, steps: int | None = None, batch_size: int | None = None, diffusion_steps=_UNSET
 ) -> list[str]:
-    """The fields in which `run` differs from the protocol (empty: it is a comparison run). `steps` replaces
-    the config's step count; `any_horizons` accepts other horizons (a sweep that sets them)."""
-    want = table_key(run["method"], config, run.get("task", "pusht"), diffusion_steps)
+    """The fields in which `run` differs from the protocol (empty: it is a comparison run), each as
+    "field: recorded, protocol wanted". `steps`, `batch_size` replace the config's (a sweep's budget)."""
+    want = table_key(run["method"], config, run_task(run), diffusion_steps)
     have = run_key(run)
     if steps is not None:
         want["steps"] = int(steps)
-    if any_horizons:
-        want.pop("horizons", None)
+    if batch_size is not None:
+        want["batch_size"] = int(batch_size)
     out = []
     for field, value in want.items():
         got = have.get(field)
@@ -128,8 +151,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("result", type=Path)
     p.add_argument("--config", type=Path, default=INSERTION_CONFIG, help="the task's config (default: insertion)")
     p.add_argument("--steps", type=int, default=None, help="the sweep's step count (default: the config's)")
+    p.add_argument("--batch-size", type=int, default=None, help="the sweep's batch size (default: the config's)")
     p.add_argument("--checkpoints", type=int, default=None, help="the sweep's checkpoint count")
-    p.add_argument("--any-horizons", action="store_true", help="accept other horizons (the sweep sets them)")
     p.add_argument(
         "--diffusion-steps",
         type=_diffusion_steps,
@@ -140,13 +163,8 @@ def main(argv: list[str] | None = None) -> int:
     run = json.loads(args.result.read_text())
     if not run.get("complete", True):
         return 1
-    why = differences(
-        run,
-        load_config(args.config),
-        steps=args.steps,
-        any_horizons=args.any_horizons,
-        diffusion_steps=args.diffusion_steps,
-    )
+    config = load_config(args.config)
+    why = differences(run, config, steps=args.steps, batch_size=args.batch_size, diffusion_steps=args.diffusion_steps)
     if args.checkpoints is not None and run.get("n_checkpoints") != args.checkpoints:
         why.append(f"checkpoints: {run.get('n_checkpoints')!r}, sweep {args.checkpoints!r}")
     for line in why:

@@ -24,7 +24,7 @@ Methods (same data, steps, batch size, horizons, seed and eval seeds for all): t
 U-Net widths and horizons).
 
     python benchmarks/insertion_comparison.py --method tcfmp_p1 --noise low --seed 0
-    python benchmarks/insertion_comparison.py --method diffusion --noise high --seed 0 --diffusion-inference-steps 10
+    python benchmarks/insertion_comparison.py --method diffusion --noise high --seed 0   # DDIM-10, Table II's
     python benchmarks/insertion_comparison.py --method fmp --noise low --seed 0 --quick --out /tmp/res
 """
 
@@ -42,7 +42,7 @@ os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 os.environ.setdefault("WANDB_MODE", "disabled")
 os.environ.setdefault("TQDM_DISABLE", "1")
 
-from comparison_protocol import load_config, table_lr  # noqa: E402
+from comparison_protocol import TABLE_DIFFUSION_STEPS, load_config, table_lr  # noqa: E402
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import (  # noqa: E402
@@ -223,7 +223,8 @@ def build_parser() -> argparse.ArgumentParser:
         "--diffusion-inference-steps",
         type=int,
         default=None,
-        help="diffusion only: sample with DDIM in N steps instead of DDPM-100",
+        help=f"diffusion only: sample with DDIM in N steps; 0 = DDPM-100 (default: Table II's DDIM-"
+        f"{TABLE_DIFFUSION_STEPS}, benchmarks/comparison_protocol.py)",
     )
     p.add_argument(
         "--train-data",
@@ -249,6 +250,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> Path:
     defaults, quick = task_defaults(), args.quick
+    if args.method == "diffusion" and not quick:  # Table II's sampler unless asked (0: DDPM-100)
+        steps = TABLE_DIFFUSION_STEPS if args.diffusion_inference_steps is None else args.diffusion_inference_steps
+        args.diffusion_inference_steps = steps or None
     budget = run_budget(args, defaults, QUICK, DEFAULT_CHECKPOINTS, DEFAULT_EVAL_EPISODES)
     n_ckpt, episodes = budget["checkpoints"], budget["episodes"]
     down_dims, diff_steps = budget["down_dims"], budget["diffusion_inference_steps"]
@@ -305,10 +309,9 @@ def run(args: argparse.Namespace) -> Path:
         flags += [] if args.ema_decay is None else ["--policy.use_ema=true", f"--policy.ema_decay={args.ema_decay}"]
         flags += [] if args.guidance_scale is None else [f"--policy.guidance_scale={args.guidance_scale}"]
         flags += [f"--policy.episode_clock_fps={FPS}"] if args.episode_clock else []
-    if args.lr is not None:  # every method's optimiser preset reads it
-        flags.append(f"--policy.optimizer_lr={args.lr}")
-    elif not flow_method:  # the baselines at Table II's learning rate (comparison_protocol)
-        flags.append(f"--policy.optimizer_lr={table_lr(args.method, load_config(TASK_CONFIG))}")
+    # every method's optimiser preset reads it; by default Table II's, the same for all (comparison_protocol)
+    lr = table_lr(args.method, load_config(TASK_CONFIG)) if args.lr is None else args.lr
+    flags.append(f"--policy.optimizer_lr={lr}")
     train_cmd = [
         *tcfmp_train_command(),
         *flags,

@@ -9,15 +9,18 @@ One call = one (method, mode, seed) run:
 4. write `<out>/pusht/<mode>/<method>/seed<S>_<host>_<UTC timestamp>.json` atomically; while the
    checkpoints are evaluated, `<same name>.partial.json` holds the numbers so far.
 
-Methods (same data, steps, batch size, seed and eval seeds for all):
-- tcfmp_p1 .. tcfmp_p4: TC-FMP with the paper's prompt P1..P4 (text, CFG w = 3, Heun, config's steps);
+Methods (same data, steps, batch size, peak learning rate, seed and eval seeds for all: the comparison's
+protocol, `benchmarks/comparison_protocol.py`):
+- tcfmp_p1 .. tcfmp_p4: TC-FMP with the paper's prompt P1..P4 (text, CFG, the mode config's sampler and steps);
 - fmp: the same network without text (`use_text=false`, `cfg_drop_prob=0`), the same sampler (solver and
   steps of the mode's config; the 4000-step results of session 2 ran FMP with Euler-3 against TC-FMP's
   Heun-3, a confound this removes);
-- sfp: Streaming Flow Policy (policy type `sfp` of this package): same observations, horizons, image
-  encoder and optimiser preset; its velocity network is a FiLM MLP over one action (`SFP_HIDDEN_DIMS`),
-  so "the same widths" does not apply: the result file records its parameter count;
-- diffusion: LeRobot's built-in diffusion policy, classic PushT recipe, the same U-Net widths.
+- sfp: Streaming Flow Policy (policy type `sfp` of this package): same observations, horizons and image
+  encoder; its velocity network is a FiLM MLP over one action (`SFP_HIDDEN_DIMS`), so "the same widths"
+  does not apply: the result file records its parameter count;
+- diffusion: LeRobot's built-in diffusion policy with the same U-Net widths and the PushT recipe's other
+  settings, except the learning rate (the comparison's, not its preset 1e-4) and `observation.environment_state`
+  min/max-normalised (its default mapping leaves it raw).
 
     python benchmarks/pusht_comparison.py --method tcfmp_p1 --mode state --seed 0
     python benchmarks/pusht_comparison.py --method diffusion --mode state --seed 0 \
@@ -169,11 +172,9 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def lr_flags(method: str, mode: str, lr: float | None) -> list[str]:
-    """`--lr` for any method; by default the baselines (SFP, diffusion) train at the comparison's learning
-    rate (`comparison_protocol`: the mode config's, as TC-FMP/FMP), not their presets."""
-    if lr is None and method in ("sfp", "diffusion"):
-        lr = table_lr(method, load_config(MODE_CONFIGS[mode]))
-    return [] if lr is None else [f"--policy.optimizer_lr={lr}"]
+    """`--lr` for any method; by default the comparison's peak learning rate (`comparison_protocol`: the mode
+    config's, the same for every method; the baselines' presets, 1e-4, were set for much longer runs)."""
+    return [f"--policy.optimizer_lr={table_lr(method, load_config(MODE_CONFIGS[mode])) if lr is None else lr}"]
 
 
 def run(args: argparse.Namespace) -> Path:

@@ -1,5 +1,6 @@
 """The PushT comparison section of BENCHMARKS.md (TC-FMP paper, Table I), from the result files of
-`benchmarks/pusht_comparison.py`: one table per mode and training budget, the differences behind the
+`benchmarks/pusht_comparison.py`: one table per mode, training budget and settings (runs that differ from the
+comparison's protocol, `comparison_protocol.py`, get tables of their own), the differences behind the
 paper's claims, the training settings, the paper's numbers, and the return-by-prompt plot.
 
 Per run (one result file = one method, mode and training seed) and per metric (avg max reward x 100,
@@ -174,29 +175,37 @@ def _quote(token: str) -> str:
 def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int, str], dict[str, list[dict]]]:
     """Split a mode's runs by training steps and by whether they follow the comparison's protocol
     (`comparison_protocol`, at their own step count): one table per group, keyed (steps, "" for the
-    protocol's runs, else the fields in which the group's runs differ from it), the largest budget first and
-    the protocol's runs before the others."""
-    groups: dict[tuple[int, bool], dict[str, list[dict]]] = {}
-    fields: dict[tuple[int, bool], dict[str, None]] = {}
+    protocol's runs, else every difference of the group's runs, e.g. "lr: 0.0001, protocol 0.0014"), the
+    largest budget first, the protocol's runs before the others. Within a group a method whose runs differ
+    from each other gets one row per variant (keyed "method (differences)"), so runs with different settings
+    are never averaged. `--quick` smoke runs count as the protocol's (the table says they are smoke tests)."""
+    groups: dict[tuple[int, bool], dict[str, dict[str, list[dict]]]] = {}
     for method, runs in by_method.items():
         for run in runs:
-            diffs = [d.split(":")[0] for d in differences(run, config, steps=run["steps"])]
-            key = (int(run["steps"]), bool(diffs))
-            groups.setdefault(key, {}).setdefault(method, []).append(run)
-            fields.setdefault(key, {}).update(dict.fromkeys(diffs))
-    return {
-        (steps, ", ".join(fields[(steps, other)])): groups[(steps, other)]
-        for steps, other in sorted(groups, key=lambda k: (-k[0], k[1]))
-    }
+            diffs = "; ".join([] if run.get("quick") else differences(run, config, steps=run["steps"]))
+            variants = groups.setdefault((int(run["steps"]), bool(diffs)), {}).setdefault(method, {})
+            variants.setdefault(diffs, []).append(run)
+    out: dict[tuple[int, str], dict[str, list[dict]]] = {}
+    for steps, other in sorted(groups, key=lambda k: (-k[0], k[1])):
+        rows: dict[str, list[dict]] = {}
+        for method, variants in groups[(steps, other)].items():
+            for diffs, runs in variants.items():
+                rows[method if len(variants) == 1 else f"{method} ({diffs})"] = runs
+        every = dict.fromkeys(d for v in groups[(steps, other)].values() for diffs in v for d in diffs.split("; "))
+        out[(steps, "; ".join(d for d in every if d))] = rows
+    return out
 
 
 def budget_title(steps: int, other: str, largest: int) -> str:
     early = " (early training)" if steps < largest else ""
-    settings = f"; settings other than the comparison's ({other}: see the training settings)" if other else ""
+    settings = f"; settings other than the comparison's ({other})" if other else ""
     return f", {steps} training steps{early}{settings}"
 
 
-def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "") -> list[str]:
+def mode_table(
+    mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "", other_settings: str = ""
+) -> list[str]:
+    """One comparison table with its notes; `other_settings`: how its runs differ from the protocol ("" = not)."""
     lines = [f"## {MODE_TITLES[mode]}{title_suffix}", ""]
     cells = {m: aggregate(runs) for m, runs in by_method.items()}
     if any(c["quick"] for c in cells.values()):
@@ -275,12 +284,15 @@ def mode_table(mode: str, by_method: dict[str, list[dict]], results_arg: str, ti
         shared = {k: v[0] for k, v in budget.items() if len(v) == 1}
         prefix = "".join(f"{k}={v} " for k, v in shared.items())
         flags = "".join(f" --{k.lower()} {v}" for k, v in shared.items())
-        lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
+        if not other_settings:  # the sweep runs the protocol's settings only
+            lines.append(f"{prefix}bash benchmarks/sweep.sh   # all methods x seeds 0 1 2, resumable")
     for method in methods:
         if method in by_method:
-            lines.append(
-                f"{reproduce_command(by_method[method])}   # S = {', '.join(str(s) for s in cells[method]['seeds'])}"
-            )
+            cmd = reproduce_command(by_method[method])
+            lr = (by_method[method][0].get("optimizer") or {}).get("lr")
+            if other_settings and "--lr" not in cmd and lr is not None:
+                cmd += f" --lr {lr:g}"  # recorded before the runners' default became the protocol's lr
+            lines.append(f"{cmd}   # S = {', '.join(str(s) for s in cells[method]['seeds'])}")
         elif method not in NOT_IMPLEMENTED:
             lines.append(
                 f"python benchmarks/pusht_comparison.py --method {method} --mode {mode} --seed S{flags}   # not run yet"
@@ -311,8 +323,8 @@ def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list
         "Training settings (from the checkpoints' config.json / train_config.json):",
         "",
         "| Method | network widths | parameters | batch | optimiser | lr | betas | weight decay | grad clip | "
-        "scheduler | EMA | train data episodes |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "scheduler | EMA | train data episodes | environment_state normalisation |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
         *rows,
         "",
         "Network widths: U-Net `down_dims` (TC-FMP, FMP, Diffusion Policy) or the MLP `hidden_dims` "
@@ -339,6 +351,7 @@ def _settings(run: dict) -> tuple[str, ...]:
         scheduler,
         "yes" if cfg.get("use_ema") else "no",
         str(run.get("data", {}).get("episodes")),
+        str((cfg.get("normalization_mapping") or {}).get("ENV", "none: raw")),
     )
 
 
@@ -409,7 +422,7 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
             lines += mode_table(mode, {}, results_arg)
         largest = max((steps for steps, _ in budgets), default=0)
         for (steps, other), methods in budgets.items():
-            lines += mode_table(mode, methods, results_arg, budget_title(steps, other, largest))
+            lines += mode_table(mode, methods, results_arg, budget_title(steps, other, largest), other)
         if budgets:
             plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}

@@ -15,7 +15,7 @@ import os
 import statistics
 from pathlib import Path
 
-from comparison_protocol import TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
+from comparison_protocol import HORIZON_KEYS, TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
 from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
@@ -87,7 +87,7 @@ def split_by_protocol(
 
 
 def horizons_label(run: dict) -> str:
-    return " / ".join(str(run["horizons"][k]) for k in ("n_obs_steps", "horizon", "n_action_steps"))
+    return " / ".join(str(run["horizons"][k]) for k in HORIZON_KEYS)
 
 
 def method_label(method: str, runs: list[dict]) -> str:

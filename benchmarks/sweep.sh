@@ -2,8 +2,9 @@
 # The comparison sweeps (PushT, Table I; insertion, Table II): 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion
 # Policy) x seeds 0 1 2 [x noise low, high], one benchmarks/pusht_comparison.py (insertion_comparison.py) run
 # each. A run whose result file exists (<OUT>/<TASK>/<MODE or noise>/<method>/seed<S>_*.json, not *.partial.json)
-# at the same budget (steps, checkpoints) is skipped, so the sweep resumes where it stopped; runs at other
-# budgets stay and are reported in their own tables. Then writes the report.
+# with the sweep's budget (steps, checkpoints) and the comparison's protocol (benchmarks/comparison_protocol.py)
+# is skipped, so the sweep resumes where it stopped; runs with other settings stay and are reported in tables of
+# their own. Then writes the report.
 #
 #   bash benchmarks/sweep.sh
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
@@ -16,7 +17,7 @@
 # EPISODES (eval episodes per checkpoint, 50), SEEDS ("0 1 2"), METHODS (all seven), MODE (state; PushT),
 # NOISES ("low high"; insertion, result files <OUT>/insertion/<noise>/<method>/), OUT (benchmarks/results),
 # BATCH_SIZE (the config's), DIFFUSION_INFERENCE_STEPS (unset: DDPM-100; insertion: Table II's DDIM-10), DEVICE (cpu),
-# EXTRA_ARGS (more runner flags), REPORT (1: run benchmarks/report.py at the end; 0: skip).
+# EXTRA_ARGS (more runner flags, none that the protocol fixes), REPORT (1: run benchmarks/report.py at the end; 0: skip).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
@@ -46,25 +47,30 @@ ARGS+=(--device "${DEVICE:-cpu}")
 [ -n "${BATCH_SIZE:-}" ] && ARGS+=(--batch-size "$BATCH_SIZE")
 # shellcheck disable=SC2206
 [ -n "${EXTRA_ARGS:-}" ] && ARGS+=($EXTRA_ARGS)
+for flag in --lr --horizons --noise-temperature --ema-decay --guidance-scale --episode-clock --train-data \
+  --down-dims --eval-start-seed; do
+  case " ${EXTRA_ARGS:-} " in *" $flag "* | *" $flag="*)
+    echo "EXTRA_ARGS sets $flag, which the comparison's protocol fixes (benchmarks/comparison_protocol.py): the" \
+      "sweep would never count such a run as done. Run that probe with the runner itself." >&2
+    exit 2 ;;
+  esac
+done
 
 # The settings a finished run must have to count as done (runs with other settings are kept and reported
 # apart): the sweep's steps and checkpoints, Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS) and the
-# comparison's protocol (benchmarks/comparison_protocol.py: every method's learning rate, DP's input
-# normalisation; insertion: the config's horizons unless EXTRA_ARGS sets --horizons, the samplers), the
-# reports' rule.
+# comparison's protocol (benchmarks/comparison_protocol.py: every method's learning rate, batch and widths,
+# DP's input normalisation; insertion: the config's horizons, the samplers), the reports' rule.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
-HORIZONS_FLAG=()  # a sweep that sets --horizons accepts a run at those horizons
-case " ${EXTRA_ARGS:-} " in *" --horizons "*) HORIZONS_FLAG=(--any-horizons) ;; esac
 
-done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file at this budget?
+done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file with these settings?
   local f
   for f in "$OUT/$TASK/$1/$2/seed$3_"*.json; do
     [ -e "$f" ] || continue
     case "$f" in *.partial.json) continue ;; esac
     # the comparison's protocol (benchmarks/comparison_protocol.py), the reports' rule
     "$CHECK_PYTHON" benchmarks/comparison_protocol.py "$f" --config "$MODE_CONFIG" --steps "$BUDGET_STEPS" \
-      --checkpoints "$CHECKPOINTS" --diffusion-steps "${DIFFUSION_INFERENCE_STEPS:-none}" "${HORIZONS_FLAG[@]}" \
-      && return 0
+      --checkpoints "$CHECKPOINTS" --diffusion-steps "${DIFFUSION_INFERENCE_STEPS:-none}" \
+      ${BATCH_SIZE:+--batch-size "$BATCH_SIZE"} && return 0
   done
   return 1
 }

@@ -176,11 +176,13 @@ def test_report_renders_table_ii(bench, tmp_path):
 
 def test_sweep_insertion_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
-    policy = json.loads((BENCH.parent / "configs/insertion_state_cpu.json").read_text())["policy"]
+    config = json.loads((BENCH.parent / "configs/insertion_state_cpu.json").read_text())
+    policy = config["policy"]
     horizons = {k: policy[k] for k in ("n_obs_steps", "horizon", "n_action_steps")}
-    lr = json.loads((BENCH.parent / "configs/insertion_state_cpu.json").read_text())["policy"]["optimizer_lr"]
     finished = {"method": "fmp", "task": "insertion", "steps": 20, "n_checkpoints": 5, "horizons": horizons,
-                "optimizer": {"lr": lr}, "noise_temperature": policy["noise_temperature"],
+                "optimizer": {"lr": policy["optimizer_lr"]}, "batch_size": config["batch_size"],
+                "down_dims": policy["down_dims"], "eval": {"start_seed": 100000},
+                "noise_temperature": policy["noise_temperature"],
                 "policy_config": {"use_ema": policy["use_ema"], "ema_decay": policy["ema_decay"]}}  # fmt: skip
     other_horizons = {**finished, "horizons": {**horizons, "n_action_steps": horizons["n_action_steps"] + 1}}
     for noise, name, result in (

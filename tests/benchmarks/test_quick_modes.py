@@ -11,7 +11,7 @@ import sys
 from pathlib import Path
 
 import pytest
-from benchmark_helpers import BENCH, run_script, run_sweep
+from benchmark_helpers import BENCH, bench_env, run_script, run_sweep
 
 RUNNER = BENCH / "pusht_comparison.py"
 REPORT = BENCH / "report.py"
@@ -245,8 +245,10 @@ def test_sweep_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
     done = out / "pusht" / "state" / "fmp"
     done.mkdir(parents=True)
-    lr = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())["policy"]["optimizer_lr"]
-    budget = {"method": "fmp", "steps": 20, "n_checkpoints": 2, "optimizer": {"lr": lr}}
+    config = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())
+    lr = config["policy"]["optimizer_lr"]
+    budget = {"method": "fmp", "steps": 20, "n_checkpoints": 2, "optimizer": {"lr": lr},
+              "batch_size": config["batch_size"], "down_dims": config["policy"]["down_dims"]}  # fmt: skip
     (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps(budget, indent=2))
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
     # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either
@@ -314,3 +316,9 @@ def test_train_step_speed_quick(tmp_path):
         "adamw_fused+clip_foreach",
     }
     assert all(v["ms_per_step_median"] > 0 and len(v["ms_per_step_blocks"]) == 1 for v in result["variants"].values())
+
+
+def test_sweep_refuses_flags_the_protocol_fixes():
+    env = bench_env(EXTRA_ARGS="--lr 1e-3", PYTHON="echo", REPORT="0", STEPS="20")
+    proc = run_script(["bash", BENCH / "sweep.sh"], timeout=60, env=env)
+    assert proc.returncode == 2 and "EXTRA_ARGS sets --lr" in proc.stderr and "pusht_comparison" not in proc.stdout

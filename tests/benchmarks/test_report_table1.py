@@ -18,7 +18,8 @@ def _run(method: str, seed: int, lr: float, reward: float, env_norm: str = "MIN_
     cfg = {"type": "diffusion" if method == "diffusion" else "sfp", "normalization_mapping": {"ENV": env_norm}}
     checkpoint = {"avg_max_reward": reward, "pc_success": 0.0, "eval_ep_s": 1.0, "n_episodes": 2}
     return {
-        "method": method, "mode": "state", "seed": seed, "steps": int(STATE_CONFIG["steps"]), "batch_size": 128,
+        "method": method, "mode": "state", "seed": seed, "steps": int(STATE_CONFIG["steps"]),
+        "batch_size": STATE_CONFIG["batch_size"], "down_dims": STATE_CONFIG["policy"]["down_dims"],
         "optimizer": {"lr": lr}, "policy_config": cfg, "checkpoints": [checkpoint], "command": ["python", "x"],
     }  # fmt: skip
 
@@ -27,6 +28,7 @@ def test_runs_at_another_lr_get_their_own_table(tmp_path):
     runs = [
         _run("sfp", 0, LR, 0.8),
         _run("sfp", 0, 1e-4, 0.4),
+        _run("sfp", 1, 2e-4, 0.2),
         _run("diffusion", 0, LR, 0.7),
         _run("diffusion", 1, LR, 0.3, env_norm="IDENTITY"),
     ]
@@ -34,9 +36,13 @@ def test_runs_at_another_lr_get_their_own_table(tmp_path):
     steps = STATE_CONFIG["steps"]
     parts = text.split(f", {steps} training steps")
     assert len(parts) == 3, "one table at the protocol's settings, one for the others"
-    main, other = parts[1], parts[2]
+    main, other = parts[1:]
     assert main.startswith("\n") and "| Streaming Flow Policy | 1 (0) |" in main and "| 80.0 (1 seed) |" in main
     assert "| Diffusion Policy (LeRobot `diffusion`) | 1 (0) |" in main and "| 70.0 (1 seed) |" in main
-    assert other.startswith("; settings other than the comparison's (lr, environment_state")
-    assert "| Streaming Flow Policy | 1 (0) |" in other and "| 40.0 (1 seed) |" in other
-    assert "| Diffusion Policy (LeRobot `diffusion`) | 1 (1) |" in other
+    title = other.splitlines()[0]
+    assert title.startswith("; settings other than the comparison's (") and "lr: 0.0001, protocol" in title
+    assert "environment_state: 'IDENTITY', protocol 'MIN_MAX'" in title
+    assert "| Diffusion Policy (LeRobot `diffusion`) | 1 (1) |" in other and "| IDENTITY |" in other
+    # the two SFP runs differ from each other (lr 1e-4, 2e-4): a row each, never one average
+    assert "| sfp (lr: 0.0001, protocol" in other and "| sfp (lr: 0.0002, protocol" in other
+    assert "| Streaming Flow Policy | 2 " not in other

@@ -29,7 +29,9 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
         "method": method, "task": "insertion", "seed": seed, "noise": "low", "steps": steps, "complete": True,
         "quick": False,
         "horizons": dict(zip(comparison_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
-        "eval": {"max_episode_steps": 300}, "checkpoints": checkpoints, "optimizer": {"lr": LR},
+        "eval": {"max_episode_steps": 300, "start_seed": SEEDS[0]}, "checkpoints": checkpoints,
+        "optimizer": {"lr": LR}, "batch_size": CONFIG["batch_size"], "down_dims": POLICY["down_dims"],
+        "episode_clock_fps": None, "data": {"train_data": None},
     }  # fmt: skip
     if method == "diffusion":
         run["diffusion_inference_steps"] = comparison_protocol.TABLE_DIFFUSION_STEPS
@@ -49,10 +51,10 @@ def _split(root):
 
 def test_the_protocol_is_the_insertion_configs_budget_for_every_method():
     for method in ("tcfmp_p1", "fmp", "sfp", "diffusion"):
-        key = comparison_protocol.table_key(method, CONFIG)
+        key = comparison_protocol.table_key(method, CONFIG, "insertion")
         assert key["steps"] == STEPS and tuple(key["horizons"].values()) == H
         assert key["lr"] == comparison_protocol.table_lr(method, CONFIG)
-    dp = comparison_protocol.table_key("diffusion", CONFIG)
+    dp = comparison_protocol.table_key("diffusion", CONFIG, "insertion")
     assert dp["sampler"] == ("diffusion", comparison_protocol.TABLE_DIFFUSION_STEPS)
     assert dp["environment_state"] == "MIN_MAX"
 
@@ -97,6 +99,22 @@ def test_a_flow_run_enters_table_two_only_with_the_configs_sampler(tmp_path):
     _write(tmp_path, _flow(2, POLICY["noise_temperature"] + 1.0, ema), "seed2")  # a probe's temperature
     table, other = _split(tmp_path)
     assert [r["seed"] for r in table["low"]["fmp"]] == [1] and [r["seed"] for r in other["low"]["fmp"]] == [2]
+
+
+def test_the_papers_setting_only(tmp_path):
+    from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
+
+    assert comparison_protocol.EVAL_START_SEED == EVAL_START_SEED
+    _write(tmp_path, _flow(0, POLICY["noise_temperature"], POLICY["ema_decay"]), "seed0")
+    clocked = dict(_flow(1, POLICY["noise_temperature"], POLICY["ema_decay"]), episode_clock_fps=50)
+    dagger = dict(_flow(2, POLICY["noise_temperature"], POLICY["ema_decay"]), data={"train_data": {"root": "/x"}})
+    other_seeds = _flow(3, POLICY["noise_temperature"], POLICY["ema_decay"])
+    other_seeds["eval"] = {**other_seeds["eval"], "start_seed": 200000}
+    for run in (clocked, dagger, other_seeds):
+        _write(tmp_path, run, f"seed{run['seed']}")
+    table, other = _split(tmp_path)
+    assert [r["seed"] for r in table["low"]["fmp"]] == [0]
+    assert sorted(r["seed"] for r in other["low"]["fmp"]) == [1, 2, 3]
 
 
 def test_the_sweeps_check_names_what_differs(tmp_path, capsys):

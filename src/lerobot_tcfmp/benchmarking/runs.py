@@ -124,8 +124,7 @@ def horizon_flags(horizons: dict[str, int]) -> list[str]:
 # LeRobot's DiffusionConfig maps VISUAL, STATE and ACTION only; its normaliser leaves a feature type without
 # an entry un-normalised (IDENTITY), so `observation.environment_state` (PushT's keypoints in pixels, 0-512;
 # the insertion state's wrench, up to ~160 N) would reach its U-Net raw (it did in the runs before commit
-# 0da642b). Every method here gets ENV min/max, as
-# TC-FMP, FMP and SFP do (RecedingHorizonConfig).
+# 0da642b). Every method here gets ENV min/max, as TC-FMP, FMP and SFP do (RecedingHorizonConfig).
 DIFFUSION_NORMALIZATION = {"VISUAL": "MEAN_STD", "STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}
 # as a flag: a YAML flow mapping, which draccus parses ("key: value", the space is needed)
 DIFFUSION_NORMALIZATION_FLAG = "{" + ", ".join(f"{k}: {v}" for k, v in DIFFUSION_NORMALIZATION.items()) + "}"
