@@ -608,6 +608,38 @@ def heldout_loss_table(results_dir: Path) -> list[str]:
     return [*lines, ""]
 
 
+def chunk_error_table(results_dir: Path) -> list[str]:
+    """`benchmarks/insertion_chunk_error.py`'s results: each checkpoint's sampled chunk against the demonstrated
+    one on its own training windows, beside predicting 0."""
+    files = sorted((results_dir / "insertion" / "chunk_error").glob("*.json"))
+    if not files:
+        return []
+    lines = [
+        "### Offline chunk error on the training windows (diagnostic)",
+        "",
+        "Each checkpoint's sampled first H_a actions (its own sampler) against the demonstrated ones on evenly "
+        "spaced windows of its training demonstrations: mean squared error in normalised action units (MIN_MAX, "
+        "[-1, 1] per dimension), beside always predicting 0 (the middle of each range). At or above the second, "
+        "the policy reproduces nothing of its own demonstrations. Command: `python "
+        "benchmarks/insertion_chunk_error.py --run <result file>`.",
+        "",
+        "| method | noise | seed | peak lr | environment_state | step | windows | chunk MSE | MSE of predicting 0 | "
+        "ratio | success % (50 episodes) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for path in files:
+        r = json.loads(path.read_text())
+        lr = "not recorded" if r.get("lr") is None else f"{r['lr']:g}"
+        env = r.get("environment_state") or ("raw" if r["method"] == "diffusion" else "min/max")
+        for p in r["points"]:
+            lines.append(
+                f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {p['step'] // 1000}k | "
+                f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | "
+                f"{p['mse'] / p['mse_predict_zero']:.2f} | {p['pc_success']:.0f} |"
+            )
+    return [*lines, ""]
+
+
 def failures_table(results_dir: Path) -> list[str]:
     """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
     of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
@@ -684,6 +716,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += noise_split_table(results_dir)
     lines += failures_table(results_dir)
     lines += heldout_loss_table(results_dir)
+    lines += chunk_error_table(results_dir)
     lines += open_loop_table(results_dir)
     lines += predictability_table(results_dir)
     lines += paper_table()

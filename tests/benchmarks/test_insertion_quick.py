@@ -337,6 +337,25 @@ def test_heldout_loss_scores_every_checkpoint_on_fresh_demonstrations(bench, tmp
         hl.main([*argv, "--heldout-start-seed", "0"])
 
 
+def test_chunk_error_scores_every_checkpoint_against_its_demonstrations(bench, tmp_path):
+    sys.path.insert(0, str(BENCH))
+    import insertion_chunk_error as ce
+    import report_insertion
+
+    for method in ("tcfmp_p2", "diffusion"):
+        argv = ["--run", str(bench[method]), "--windows", "8", "--batch-size", "4", "--out", str(tmp_path)]
+        assert ce.main(argv) == 0
+    files = sorted((tmp_path / "insertion" / "chunk_error").glob("*.json"))
+    assert [json.loads(f.read_text())["method"] for f in files] == ["diffusion", "tcfmp_p2"]
+    for f in files:
+        r = json.loads(f.read_text())
+        assert [p["step"] for p in r["points"]] == [2, 4]
+        for p in r["points"]:
+            assert p["windows"] == 8 and p["mse"] > 0 and p["mse_predict_zero"] > 0 and len(p["mse_per_dim"]) == 18
+    rows = [line for line in report_insertion.chunk_error_table(tmp_path) if "| low | 0 |" in line]
+    assert len(rows) == 4
+
+
 def test_dagger_round_labels_rollouts_and_the_runner_trains_on_them(bench, tmp_path):
     """insertion_dagger.py rolls a quick checkpoint out, merges the labelled frames after the demonstrations;
     insertion_comparison.py --train-data trains FMP on the merged set and records it."""

@@ -1,0 +1,129 @@
+"""Offline action-chunk error of an insertion run's checkpoints (Table II diagnostic): does the policy's sampler
+reproduce the demonstrated actions on its own training windows, before any rollout?
+
+For each checkpoint: the first H_a actions the policy samples (its own `predict_action_chunk`, its own sampler)
+against the demonstrated ones, on evenly spaced windows of its training demonstrations, as the mean squared
+error in normalised action units (MIN_MAX: [-1, 1] per dimension), beside the error of always predicting 0 (the
+middle of each dimension's range). A policy at or above the second has learned nothing usable about its
+actions, whatever its training loss. SFP with `start_from_state=false` starts every chunk at 0 when it has no
+previous chunk (as here, offline), so its error includes that start.
+
+    python benchmarks/insertion_chunk_error.py \\
+        --run benchmarks/results/insertion/low/diffusion/seed0_<stamp>.json
+
+Writes `<out>/insertion/chunk_error/<noise>_<method>_seed<S>_<run stamp>.json`; `benchmarks/report.py` renders
+the table.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import logging
+import os
+import sys
+from pathlib import Path
+
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
+
+from insertion_heldout_loss import load_windows  # noqa: E402
+
+import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
+from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
+
+logger = logging.getLogger("insertion_chunk_error")
+
+
+def chunk_errors(pretrained_dir: Path, train_root: Path, windows: int, batch_size: int, seed: int = 0) -> dict:
+    """{"mse", "mse_predict_zero", "mse_per_dim", "mse_zero_per_dim", "windows"} of one checkpoint."""
+    import torch
+
+    from lerobot.configs.policies import PreTrainedConfig
+    from lerobot.datasets.lerobot_dataset import LeRobotDatasetMetadata
+    from lerobot.policies import make_policy, make_pre_post_processors
+    from lerobot.utils.import_utils import register_third_party_plugins
+
+    register_third_party_plugins()
+    cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
+    cfg.pretrained_path, cfg.device = pretrained_dir, "cpu"
+    policy = make_policy(cfg=cfg, ds_meta=LeRobotDatasetMetadata(f"local/{train_root.name}", root=train_root))
+    policy.eval()
+    preprocessor, _ = make_pre_post_processors(policy_cfg=cfg, pretrained_path=pretrained_dir)
+    w = load_windows(train_root, cfg)
+    starts = w.evenly_spaced_starts(windows)
+    current = cfg.n_obs_steps - 1
+    squared, zero = [], []
+    with torch.no_grad(), torch.random.fork_rng(devices=[]):
+        torch.manual_seed(seed)
+        for i in range(0, len(starts), batch_size):
+            batch = preprocessor(w.batch(starts[i : i + batch_size]))
+            if hasattr(policy, "reset"):
+                policy.reset()  # offline: no queued observations or previous chunk
+            predicted = policy.predict_action_chunk(batch)  # (B, H_a, A), normalised
+            truth = batch["action"][:, current : current + predicted.shape[1]]
+            squared.append(((predicted - truth) ** 2).mean(dim=1))
+            zero.append((truth**2).mean(dim=1))
+    squared, zero = torch.cat(squared), torch.cat(zero)
+    return {
+        "windows": len(starts),
+        "mse": squared.mean().item(),
+        "mse_predict_zero": zero.mean().item(),
+        "mse_per_dim": [round(v, 5) for v in squared.mean(0).tolist()],
+        "mse_zero_per_dim": [round(v, 5) for v in zero.mean(0).tolist()],
+    }
+
+
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
+    p.add_argument("--run", type=Path, required=True, help="an insertion_comparison.py result file")
+    p.add_argument("--last-only", action="store_true", help="only the run's last checkpoint")
+    p.add_argument("--windows", type=int, default=256, help="training windows (evenly spaced)")
+    p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
+    return p
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    run = json.loads(args.run.read_text())
+    if run.get("benchmark") != "insertion_comparison" or not run.get("complete"):
+        raise SystemExit(f"{args.run} is not a complete insertion_comparison.py result")
+    data = run["data"]
+    train_root = Path(data["train_data"]["root"] if data.get("train_data") else data["dataset_root"])
+    if not (train_root / "meta/info.json").is_file():
+        raise SystemExit(f"the run's training data {train_root} is gone: record it again with the run's command")
+    checkpoints = run["checkpoints"][-1:] if args.last_only else run["checkpoints"]
+    points = []
+    for c in checkpoints:
+        path = Path(c["path"])
+        if not (path / "config.json").is_file():
+            raise SystemExit(f"checkpoint {path} of {args.run} is gone")
+        errors = chunk_errors(path, train_root, args.windows, args.batch_size)
+        points.append({"step": c["step"], "pc_success": c["pc_success"], **errors})
+        logger.info("step %d: chunk MSE %.4f (0: %.4f)", c["step"], errors["mse"], errors["mse_predict_zero"])
+    result = {
+        "benchmark": "insertion_chunk_error",
+        "command": ["python", "benchmarks/insertion_chunk_error.py", *(argv if argv is not None else sys.argv[1:])],
+        "run": str(args.run),
+        "method": run["method"],
+        "seed": run["seed"],
+        "noise": run["noise"],
+        "lr": (run.get("optimizer") or {}).get("lr"),
+        "environment_state": ((run.get("policy_config") or {}).get("normalization_mapping") or {}).get("ENV"),
+        "points": points,
+        "machine": machine_info("cpu"),
+        "git": git_info(),
+    }
+    stamp = args.run.stem.rsplit("_", 1)[-1]
+    name = f"{run['noise']}_{run['method']}_seed{run['seed']}_{stamp}.json"
+    write_json_atomic(args.out / "insertion" / "chunk_error" / name, result)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
