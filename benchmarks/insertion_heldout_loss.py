@@ -16,7 +16,6 @@ Writes `<out>/insertion/heldout_loss/<recipe>_seed<S>.json`; `benchmarks/report.
 from __future__ import annotations
 
 import argparse
-import json
 import logging
 import os
 import sys
@@ -26,6 +25,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.insertion import load_comparison_run  # noqa: E402
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 
@@ -89,12 +89,7 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    run = json.loads(args.run.read_text())
-    if run.get("benchmark") != "insertion_comparison" or not run.get("complete"):
-        raise SystemExit(f"{args.run} is not a complete insertion_comparison.py result")
-    train_root = Path(run["data"]["train_data"] or run["data"]["dataset_root"])
-    if not (train_root / "meta/info.json").is_file():
-        raise SystemExit(f"the run's training data {train_root} is gone: record it again with the run's command")
+    run, train_root = load_comparison_run(args.run)
     gen = run["data"]["generation"]
     if args.heldout_start_seed <= gen["seeds"][1]:
         raise SystemExit(f"--heldout-start-seed {args.heldout_start_seed} overlaps the demonstrations' seeds")

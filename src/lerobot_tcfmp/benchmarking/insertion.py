@@ -4,7 +4,9 @@ and the report (`benchmarks/report_insertion.py`)."""
 
 from __future__ import annotations
 
+import json
 import statistics
+from pathlib import Path
 
 NOISES = ("low", "high")
 
@@ -21,3 +23,16 @@ def normalised_return(returns: list[float], seeds: list[int], reference: dict) -
     if best <= zero:
         raise ValueError(f"expert mean return {best:.2f} is not above the do-nothing one {zero:.2f}")
     return 100.0 * (statistics.fmean(returns) - zero) / (best - zero)
+
+
+def load_comparison_run(path: Path) -> tuple[dict, Path]:
+    """(result, training data root) of a complete `insertion_comparison.py` result file; SystemExit naming the
+    problem if it is not one or its training data is gone."""
+    run = json.loads(Path(path).read_text())
+    if run.get("benchmark") != "insertion_comparison" or not run.get("complete"):
+        raise SystemExit(f"{path} is not a complete insertion_comparison.py result")
+    data = run["data"]
+    root = Path(data["train_data"]["root"] if data.get("train_data") else data["dataset_root"])
+    if not (root / "meta/info.json").is_file():
+        raise SystemExit(f"the run's training data {root} is gone: record it again with the run's command")
+    return run, root
