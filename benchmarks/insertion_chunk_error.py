@@ -5,8 +5,9 @@ For each checkpoint: the first H_a actions the policy samples (its own `predict_
 against the demonstrated ones, on evenly spaced windows of its training demonstrations, as the mean squared
 error in normalised action units (MIN_MAX: [-1, 1] per dimension), beside the error of always predicting 0 (the
 middle of each dimension's range). A policy at or above the second has learned nothing usable about its
-actions, whatever its training loss. SFP with `start_from_state=false` starts every chunk at 0 when it has no
-previous chunk (as here, offline), so its error includes that start.
+actions, whatever its training loss. SFP streams each chunk on from where the previous one ended; here it starts
+on the demonstrated current action (as if its previous chunk had ended on the demonstration), so its first
+action is exact by construction.
 
     python benchmarks/insertion_chunk_error.py \\
         --run benchmarks/results/insertion/low/diffusion/seed0_<stamp>.json
@@ -61,8 +62,10 @@ def chunk_errors(pretrained_dir: Path, train_root: Path, windows: int, batch_siz
             batch = preprocessor(w.batch(starts[i : i + batch_size]))
             if hasattr(policy, "reset"):
                 policy.reset()  # offline: no queued observations or previous chunk
-            predicted = policy.predict_action_chunk(batch)  # (B, H_a, A), normalised
-            truth = batch["action"][:, current : current + predicted.shape[1]]
+            truth = batch["action"][:, current : current + cfg.n_action_steps]
+            # SFP streams on from where its previous chunk ended: start it on the demonstrated current action
+            start = {"start": truth[:, 0]} if cfg.type == "sfp" else {}
+            predicted = policy.predict_action_chunk(batch, **start)  # (B, H_a, A), normalised
             squared.append(((predicted - truth) ** 2).mean(dim=1))
             zero.append((truth**2).mean(dim=1))
     squared, zero = torch.cat(squared), torch.cat(zero)

@@ -620,7 +620,8 @@ def chunk_error_table(results_dir: Path) -> list[str]:
         "Each checkpoint's sampled first H_a actions (its own sampler) against the demonstrated ones on evenly "
         "spaced windows of its training demonstrations: mean squared error in normalised action units (MIN_MAX, "
         "[-1, 1] per dimension), beside always predicting 0 (the middle of each range). At or above the second, "
-        "the policy reproduces nothing of its own demonstrations. Command: `python "
+        "the policy reproduces nothing of its own demonstrations. SFP starts each chunk on the demonstrated current "
+        "action (it streams on from its previous chunk's end), so its first action is exact. Command: `python "
         "benchmarks/insertion_chunk_error.py --run <result file>`.",
         "",
         "| method | noise | seed | peak lr | environment_state | step | windows | chunk MSE | MSE of predicting 0 | "
