@@ -28,6 +28,7 @@ os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
 
 from insertion_heldout_loss import load_windows  # noqa: E402
+from insertion_noise_split import parse_override  # noqa: E402
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
 from lerobot_tcfmp.benchmarking.insertion import load_comparison_run  # noqa: E402
@@ -37,8 +38,11 @@ from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
 logger = logging.getLogger("insertion_chunk_error")
 
 
-def chunk_errors(pretrained_dir: Path, train_root: Path, windows: int, batch_size: int, seed: int = 0) -> dict:
-    """{"mse", "mse_predict_zero", "mse_per_dim", "mse_zero_per_dim", "windows"} of one checkpoint."""
+def chunk_errors(
+    pretrained_dir: Path, train_root: Path, windows: int, batch_size: int, overrides: dict | None = None, seed: int = 0
+) -> dict:
+    """{"mse", "mse_predict_zero", "mse_per_dim", "mse_zero_per_dim", "windows"} of one checkpoint; `overrides`
+    replaces saved config fields (e.g. another sampler), as the rollout diagnostics' `--override` does."""
     import torch
 
     from lerobot.configs.policies import PreTrainedConfig
@@ -49,6 +53,12 @@ def chunk_errors(pretrained_dir: Path, train_root: Path, windows: int, batch_siz
     register_third_party_plugins()
     cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
     cfg.pretrained_path, cfg.device = pretrained_dir, "cpu"
+    for field, value in (overrides or {}).items():
+        if not hasattr(cfg, field):
+            raise SystemExit(f"{type(cfg).__name__} has no field {field!r} to override")
+        setattr(cfg, field, value)
+    if overrides:
+        cfg.__post_init__()  # the config's own validation of the overridden values
     policy = make_policy(cfg=cfg, ds_meta=LeRobotDatasetMetadata(f"local/{train_root.name}", root=train_root))
     policy.eval()
     preprocessor, _ = make_pre_post_processors(policy_cfg=cfg, pretrained_path=pretrained_dir)
@@ -86,6 +96,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--last-only", action="store_true", help="only the run's last checkpoint")
     p.add_argument("--windows", type=int, default=256, help="training windows (evenly spaced)")
     p.add_argument("--batch-size", type=int, default=64)
+    p.add_argument(
+        "--override", type=parse_override, action="append", default=[], help="policy config field=value (repeat)"
+    )
+    p.add_argument("--tag", default="", help="suffix of the result file's name (e.g. for an --override)")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     return p
 
@@ -100,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
         path = Path(c["path"])
         if not (path / "config.json").is_file():
             raise SystemExit(f"checkpoint {path} of {args.run} is gone")
-        errors = chunk_errors(path, train_root, args.windows, args.batch_size)
+        errors = chunk_errors(path, train_root, args.windows, args.batch_size, dict(args.override))
         points.append({"step": c["step"], "pc_success": c["pc_success"], **errors})
         logger.info("step %d: chunk MSE %.4f (0: %.4f)", c["step"], errors["mse"], errors["mse_predict_zero"])
     result = {
@@ -112,12 +126,13 @@ def main(argv: list[str] | None = None) -> int:
         "noise": run["noise"],
         "lr": (run.get("optimizer") or {}).get("lr"),
         "environment_state": ((run.get("policy_config") or {}).get("normalization_mapping") or {}).get("ENV"),
+        "policy_overrides": dict(args.override),
         "points": points,
         "machine": machine_info("cpu"),
         "git": git_info(),
     }
     stamp = args.run.stem.rsplit("_", 1)[-1]
-    name = f"{run['noise']}_{run['method']}_seed{run['seed']}_{stamp}.json"
+    name = f"{run['noise']}_{run['method']}_seed{run['seed']}_{stamp}{'_' + args.tag if args.tag else ''}.json"
     write_json_atomic(args.out / "insertion" / "chunk_error" / name, result)
     return 0
 

@@ -624,17 +624,19 @@ def chunk_error_table(results_dir: Path) -> list[str]:
         "action (it streams on from its previous chunk's end), so its first action is exact. Command: `python "
         "benchmarks/insertion_chunk_error.py --run <result file>`.",
         "",
-        "| method | noise | seed | peak lr | environment_state | step | windows | chunk MSE | MSE of predicting 0 | "
-        "ratio | success % (50 episodes) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
+        "| method | noise | seed | peak lr | environment_state | sampler override | step | windows | chunk MSE | "
+        "MSE of predicting 0 | ratio | success % (50 episodes) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for path in files:
         r = json.loads(path.read_text())
         lr = "not recorded" if r.get("lr") is None else f"{r['lr']:g}"
         env = r.get("environment_state") or ("raw" if r["method"] == "diffusion" else "min/max")
+        override = ", ".join(f"{k}={v}" for k, v in (r.get("policy_overrides") or {}).items()) or "none"
         for p in r["points"]:
             lines.append(
-                f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {p['step'] // 1000}k | "
+                f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {override} | "
+                f"{p['step'] // 1000}k | "
                 f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | "
                 f"{p['mse'] / p['mse_predict_zero']:.2f} | {p['pc_success']:.0f} |"
             )
