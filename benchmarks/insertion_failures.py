@@ -22,6 +22,7 @@ from pathlib import Path
 import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id and the env type)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.episode_recorder import record_rollouts
+from lerobot_tcfmp.benchmarking.insertion import checkpoint_obs_type
 from lerobot_tcfmp.benchmarking.insertion_failures import InsertionTraceRecorder, expert_rollouts, summarize
 from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.data.atomic import write_json_atomic
@@ -72,7 +73,10 @@ def main(argv: list[str] | None = None) -> int:
         from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
 
         env_cfg = BimanualInsertionEnvConfig(
-            noise=args.noise, obs_type="state", instruction=args.instruction, episode_length=args.episode_length
+            noise=args.noise,
+            obs_type=checkpoint_obs_type(args.checkpoint),
+            instruction=args.instruction,
+            episode_length=args.episode_length,
         )
         records, numbers = record_rollouts(
             args.checkpoint,

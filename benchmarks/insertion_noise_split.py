@@ -21,6 +21,7 @@ from pathlib import Path
 
 import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id and the env type)
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED, evaluate_in_env
+from lerobot_tcfmp.benchmarking.insertion import checkpoint_obs_type
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.data.atomic import write_json_atomic
 from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH
@@ -95,7 +96,10 @@ def main(argv: list[str] | None = None) -> int:
     from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig
 
     env_cfg = BimanualInsertionEnvConfig(
-        noise=args.level, obs_type="state", instruction=args.instruction, episode_length=args.episode_length
+        noise=args.level,
+        obs_type=checkpoint_obs_type(args.checkpoint),
+        instruction=args.instruction,
+        episode_length=args.episode_length,
     )
     overrides = dict(args.override)
     path = args.out / "insertion" / "noise_split" / f"{args.name}.json"

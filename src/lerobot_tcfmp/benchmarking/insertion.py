@@ -36,3 +36,10 @@ def load_comparison_run(path: Path) -> tuple[dict, Path]:
     if not (root / "meta/info.json").is_file():
         raise SystemExit(f"the run's training data {root} is gone: record it again with the run's command")
     return run, root
+
+
+def checkpoint_obs_type(pretrained_dir: Path) -> str:
+    """The insertion env's `obs_type` a checkpoint needs: "environment_state_agent_pos" when its policy takes
+    `observation.environment_state` (LeRobot's diffusion, trained on the state copied there), else "state"."""
+    features = json.loads((Path(pretrained_dir) / "config.json").read_text()).get("input_features") or {}
+    return "environment_state_agent_pos" if "observation.environment_state" in features else "state"
