@@ -58,6 +58,25 @@ def test_state_to_action_map_matches_min_max_normalisation():
     assert torch.allclose(policy.model.start_point(obs, None), a_n, atol=1e-6)
 
 
+def test_without_the_state_the_first_chunk_starts_at_the_datasets_mean_action(tmp_path):
+    stats = {**STATS, "action": {**STATS["action"], "mean": torch.tensor([60.0, 300.0])}}
+    policy = SFPPolicy(tiny_sfp_config(start_from_state=False), dataset_stats=stats)
+    a_min, a_max = STATS["action"]["min"], STATS["action"]["max"]
+    mean_n = 2 * (stats["action"]["mean"] - a_min) / (a_max - a_min) - 1
+    assert policy.config.start_action == pytest.approx(mean_n.tolist())  # saved with the config
+    obs = {"observation.state": torch.zeros(3, 2, 2)}
+    assert torch.allclose(policy.model.start_point(obs, None), mean_n.expand(3, 2))
+    carry = torch.full((3, 2), 0.5)
+    assert torch.equal(policy.model.start_point(obs, carry), carry)  # later chunks: where the last one ended
+    policy.save_pretrained(tmp_path)
+    assert SFPPolicy.from_pretrained(tmp_path).config.start_action == pytest.approx(mean_n.tolist())
+    # a config from before the field (start_action null, no statistics given) keeps its old start, 0
+    old = SFPPolicy(tiny_sfp_config(start_from_state=False))
+    assert old.config.start_action is None and torch.equal(old.model.start_point(obs, None), torch.zeros(3, 2))
+    with pytest.raises(ValueError, match="start_action"):
+        tiny_sfp_config(start_from_state=False, start_action=(0.0, 0.0, 0.0)).validate_features()
+
+
 def test_streaming_is_euler_on_the_velocity_and_carries_over():
     policy = SFPPolicy(tiny_sfp_config(n_action_steps=4, integration_steps_per_action=2), dataset_stats=STATS)
     calls = []

@@ -34,7 +34,12 @@ class SFPConfig(RecedingHorizonConfig):
         integration_steps_per_action: Euler steps between two streamed actions (1 network pass each).
         start_from_state: start each episode's flow at the current `observation.state[:action_dim]`
             mapped into action units (position-controlled robots: PushT's agent position); later
-            chunks start where the previous one ended. False starts from the action mean (0).
+            chunks start where the previous one ended. False starts from `start_action`.
+        start_action: with `start_from_state=false`, the first chunk's start in normalised action units;
+            None = the dataset's mean action, set from the dataset statistics when the policy is built for
+            training (and saved with the config). Checkpoints saved before this field start from 0, the
+            middle of each MIN_MAX range, which is not the mean: for the insertion's rotation entries
+            (0.98..1, mean ~1) it is far off the demonstrated actions.
     """
 
     policy_label = "SFP"
@@ -45,6 +50,7 @@ class SFPConfig(RecedingHorizonConfig):
     stabilization_gain: float = 2.0
     integration_steps_per_action: int = 1
     start_from_state: bool = True
+    start_action: tuple[float, ...] | None = None
 
     def _validate(self) -> None:
         """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""
@@ -65,6 +71,11 @@ class SFPConfig(RecedingHorizonConfig):
 
     def validate_features(self) -> None:
         super().validate_features()
+        if self.start_action is not None and len(self.start_action) != self.action_feature.shape[0]:
+            raise ValueError(
+                f"`start_action` has {len(self.start_action)} values but the action has "
+                f"{self.action_feature.shape[0]} dims: give one per action dim, or null for the dataset's mean."
+            )
         if self.start_from_state and self.robot_state_feature.shape[0] < self.action_feature.shape[0]:
             raise ValueError(
                 f"`start_from_state=true` maps observation.state[:{self.action_feature.shape[0]}] to the action, "

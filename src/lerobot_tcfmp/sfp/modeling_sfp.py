@@ -41,6 +41,8 @@ class SFPPolicy(RecedingHorizonPolicy):
         """`dataset_stats` (from `make_policy` in training) fixes the state -> action map of the first
         flow start; a loaded checkpoint carries it in its weights."""
         super().__init__(config)
+        if dataset_stats is not None and not config.start_from_state and config.start_action is None:
+            config.start_action = mean_action(dataset_stats, config.normalization_mapping.get("ACTION"))
         self.model = SFPModel(config)
         if dataset_stats is not None:
             self.model.set_state_to_action_map(dataset_stats)
@@ -61,6 +63,19 @@ class SFPPolicy(RecedingHorizonPolicy):
         """Stream the next H_a actions (B, H_a, A) from where the last chunk ended, and carry the end."""
         actions, self._carry = self.model.stream(obs, self._carry)
         return actions
+
+
+def mean_action(stats: dict, mode) -> tuple[float, ...] | None:
+    """The dataset's mean action in normalised units (MIN_MAX: 2 (mean - min) / (max - min) - 1; MEAN_STD: 0);
+    None without the statistics it needs."""
+    try:
+        mean = torch.as_tensor(stats[ACTION]["mean"], dtype=torch.float32)
+        if str(getattr(mode, "value", mode)) == "MEAN_STD":
+            return tuple(0.0 for _ in mean)
+        a_min, a_max = (torch.as_tensor(stats[ACTION][k], dtype=torch.float32) for k in ("min", "max"))
+    except KeyError:
+        return None
+    return tuple(float(v) for v in 2 * (mean - a_min) / (a_max - a_min).clamp_min(1e-8) - 1)
 
 
 class SFPModel(nn.Module):
@@ -129,7 +144,10 @@ class SFPModel(nn.Module):
         a = self.state_to_action_scale.shape[0]
         if self.config.start_from_state:
             return state[:, :a] * self.state_to_action_scale + self.state_to_action_offset
-        return torch.zeros(state.shape[0], a, device=state.device, dtype=state.dtype)
+        if self.config.start_action is None:  # a checkpoint saved before `start_action`: its old start, 0
+            return torch.zeros(state.shape[0], a, device=state.device, dtype=state.dtype)
+        start = torch.as_tensor(self.config.start_action, device=state.device, dtype=state.dtype)
+        return start.expand(state.shape[0], a)
 
     def stream(self, obs: dict[str, Tensor], carry: Tensor | None = None) -> tuple[Tensor, Tensor]:
         """Observations (B, S, ...) -> (the H_a actions (B, H_a, A), the flow's end point (B, A))."""
