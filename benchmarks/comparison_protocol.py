@@ -13,7 +13,8 @@ The settings, read from the task's config (`configs/pusht_state_cpu.json`, `conf
 training steps, batch size and U-Net widths, the same peak learning rate for every method (the config's,
 `BASELINE_LR`), Diffusion Policy's `observation.environment_state` normalisation (min/max; LeRobot's default
 mapping leaves it raw); for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's noise
-temperature, EMA and guidance scale), Diffusion Policy's DDIM-`TABLE_DIFFUSION_STEPS`, the paper's setting
+temperature, EMA and guidance scale), SFP's first chunk from the dataset's mean action, Diffusion Policy's
+DDIM-`TABLE_DIFFUSION_STEPS`, the paper's setting
 (the demonstrations alone, no episode clock) and the evaluation seeds.
 """
 
@@ -76,8 +77,8 @@ def table_key(method: str, config: dict, task: str, diffusion_steps=_UNSET) -> d
             ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
             w = float(policy["guidance_scale"]) if method != "fmp" else None
             key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema, w)
-        elif method != "diffusion":
-            key["sampler"] = (method,)
+        elif method == "sfp":  # delta actions: the first chunk starts at the dataset's mean action
+            key["sampler"] = ("sfp", "mean action")
         if diffusion_steps is _UNSET:
             diffusion_steps = TABLE_DIFFUSION_STEPS
     if method == "diffusion" and diffusion_steps is not _UNSET:
@@ -113,6 +114,9 @@ def run_key(run: dict) -> dict:
         key["sampler"] = ("flow", temperature, ema, w)
     elif method == "diffusion":
         key["sampler"] = ("diffusion", run.get("diffusion_inference_steps"))
+    elif method == "sfp":  # where its first chunk starts (`start_action` came with commit 28a8998)
+        start = "state" if cfg.get("start_from_state", True) else "zero"
+        key["sampler"] = ("sfp", "mean action" if start == "zero" and cfg.get("start_action") else start)
     else:
         key["sampler"] = (method,)
     return key

@@ -33,6 +33,8 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
         "optimizer": {"lr": LR}, "batch_size": CONFIG["batch_size"], "down_dims": POLICY["down_dims"],
         "episode_clock_fps": None, "data": {"train_data": None},
     }  # fmt: skip
+    if method == "sfp":  # its first chunk from the dataset's mean action
+        run["policy_config"] = {"start_from_state": False, "start_action": [0.5] * 18}
     if method == "diffusion":
         run["diffusion_inference_steps"] = comparison_protocol.TABLE_DIFFUSION_STEPS
         run["policy_config"] = {"normalization_mapping": {"STATE": "MIN_MAX", "ENV": "MIN_MAX", "ACTION": "MIN_MAX"}}
@@ -63,12 +65,14 @@ def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
     _write(tmp_path, _run("sfp", 0, STEPS, H, [10.0, 30.0]), "seed0_new")
     _write(tmp_path, _run("sfp", 0, 20000, (4, 16, 8), [90.0, 90.0]), "seed0_old")
     _write(tmp_path, _run("sfp", 1, STEPS, H, [70.0, 70.0], optimizer={"lr": LR / 10}), "seed1_other_lr")
+    start0 = _run("sfp", 2, STEPS, H, [60.0, 60.0], policy_config={"start_from_state": False})  # before start_action
+    _write(tmp_path, start0, "seed2_start0")
     _write(tmp_path, _run("diffusion", 0, STEPS, H, [0.0, 20.0]), "seed0")
     raw = _run("diffusion", 1, STEPS, H, [60.0, 60.0], policy_config={"normalization_mapping": {"STATE": "MIN_MAX"}})
     _write(tmp_path, raw, "seed1_raw_env")
     table, other = _split(tmp_path)
     assert [r["steps"] for r in table["low"]["sfp"]] == [STEPS]
-    assert sorted(r["seed"] for r in other["low"]["sfp"]) == [0, 1]
+    assert sorted(r["seed"] for r in other["low"]["sfp"]) == [0, 1, 2]
     assert [r["seed"] for r in table["low"]["diffusion"]] == [0] and [r["seed"] for r in other["low"]["diffusion"]] == [
         1
     ]
