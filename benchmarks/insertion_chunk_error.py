@@ -4,10 +4,10 @@ reproduce the demonstrated actions on its own training windows, before any rollo
 For each checkpoint: the first H_a actions the policy samples (its own `predict_action_chunk`, its own sampler)
 against the demonstrated ones, on evenly spaced windows of its training demonstrations, as the mean squared
 error in normalised action units (MIN_MAX: [-1, 1] per dimension), beside the error of always predicting 0 (the
-middle of each dimension's range). A policy at or above the second has learned nothing usable about its
-actions, whatever its training loss. SFP streams each chunk on from where the previous one ended; here it starts
-on the demonstrated current action (as if its previous chunk had ended on the demonstration), so its first
-action is exact by construction.
+middle of each dimension's range) and of always predicting the dataset's mean action (the best constant).
+A policy at or above the second has learned nothing usable about its actions, whatever its training loss. SFP
+streams each chunk on from where the previous one ended; here it starts on the demonstrated current action (as
+if its previous chunk had ended on the demonstration), and only the actions it predicts, 2..H_a, are scored.
 
     python benchmarks/insertion_chunk_error.py \\
         --run benchmarks/results/insertion/low/diffusion/seed0_<stamp>.json
@@ -31,9 +31,11 @@ from insertion_heldout_loss import load_windows  # noqa: E402
 from insertion_noise_split import parse_override  # noqa: E402
 
 import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.checkpoint_eval import apply_policy_overrides  # noqa: E402
 from lerobot_tcfmp.benchmarking.insertion import load_comparison_run  # noqa: E402
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
 from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
+from lerobot_tcfmp.sfp.modeling_sfp import mean_action  # noqa: E402
 
 logger = logging.getLogger("insertion_chunk_error")
 
@@ -53,19 +55,18 @@ def chunk_errors(
     register_third_party_plugins()
     cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
     cfg.pretrained_path, cfg.device = pretrained_dir, "cpu"
-    for field, value in (overrides or {}).items():
-        if not hasattr(cfg, field):
-            raise SystemExit(f"{type(cfg).__name__} has no field {field!r} to override")
-        setattr(cfg, field, value)
-    if overrides:
-        cfg.__post_init__()  # the config's own validation of the overridden values
-    policy = make_policy(cfg=cfg, ds_meta=LeRobotDatasetMetadata(f"local/{train_root.name}", root=train_root))
+    apply_policy_overrides(cfg, overrides)
+    meta = LeRobotDatasetMetadata(f"local/{train_root.name}", root=train_root)
+    policy = make_policy(cfg=cfg, ds_meta=meta)
     policy.eval()
+    mean = torch.tensor(mean_action(meta.stats, cfg.normalization_mapping.get("ACTION")))
     preprocessor, _ = make_pre_post_processors(policy_cfg=cfg, pretrained_path=pretrained_dir)
     w = load_windows(train_root, cfg)
     starts = w.evenly_spaced_starts(windows)
     current = cfg.n_obs_steps - 1
-    squared, zero = [], []
+    # SFP's first action is its start, the demonstrated one here: score the actions it predicts
+    first = 1 if cfg.type == "sfp" else 0
+    squared, zero, at_mean = [], [], []
     with torch.no_grad(), torch.random.fork_rng(devices=[]):
         torch.manual_seed(seed)
         for i in range(0, len(starts), batch_size):
@@ -76,13 +77,17 @@ def chunk_errors(
             # SFP streams on from where its previous chunk ended: start it on the demonstrated current action
             start = {"start": truth[:, 0]} if cfg.type == "sfp" else {}
             predicted = policy.predict_action_chunk(batch, **start)  # (B, H_a, A), normalised
+            truth, predicted = truth[:, first:], predicted[:, first:]
             squared.append(((predicted - truth) ** 2).mean(dim=1))
             zero.append((truth**2).mean(dim=1))
+            at_mean.append(((truth - mean) ** 2).mean(dim=1))
     squared, zero = torch.cat(squared), torch.cat(zero)
     return {
         "windows": len(starts),
+        "scored_actions": f"{first + 1}..{cfg.n_action_steps} of the chunk's first {cfg.n_action_steps}",
         "mse": squared.mean().item(),
         "mse_predict_zero": zero.mean().item(),
+        "mse_predict_mean": torch.cat(at_mean).mean().item(),
         "mse_per_dim": [round(v, 5) for v in squared.mean(0).tolist()],
         "mse_zero_per_dim": [round(v, 5) for v in zero.mean(0).tolist()],
     }

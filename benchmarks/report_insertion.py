@@ -608,6 +608,14 @@ def heldout_loss_table(results_dir: Path) -> list[str]:
     return [*lines, ""]
 
 
+def _mean_cell(point: dict) -> str:
+    return f"{point['mse_predict_mean']:.4f}" if "mse_predict_mean" in point else "not measured"
+
+
+def _ratio_cell(point: dict) -> str:
+    return f"{point['mse'] / point['mse_predict_mean']:.2f}" if "mse_predict_mean" in point else "not measured"
+
+
 def chunk_error_table(results_dir: Path) -> list[str]:
     """`benchmarks/insertion_chunk_error.py`'s results: each checkpoint's sampled chunk against the demonstrated
     one on its own training windows, beside predicting 0."""
@@ -619,14 +627,15 @@ def chunk_error_table(results_dir: Path) -> list[str]:
         "",
         "Each checkpoint's sampled first H_a actions (its own sampler) against the demonstrated ones on evenly "
         "spaced windows of its training demonstrations: mean squared error in normalised action units (MIN_MAX, "
-        "[-1, 1] per dimension), beside always predicting 0 (the middle of each range). At or above the second, "
-        "the policy reproduces nothing of its own demonstrations. SFP starts each chunk on the demonstrated current "
-        "action (it streams on from its previous chunk's end), so its first action is exact. Command: `python "
+        "[-1, 1] per dimension), beside always predicting 0 (the middle of each range) or the dataset's mean "
+        "action (the best constant). At or above the latter, the policy reproduces nothing of its own "
+        "demonstrations. SFP starts each chunk on the demonstrated current action (it streams on from its "
+        "previous chunk's end) and is scored on the actions it predicts (2..H_a). Command: `python "
         "benchmarks/insertion_chunk_error.py --run <result file>`.",
         "",
         "| method | noise | seed | peak lr | environment_state | sampler override | step | windows | chunk MSE | "
-        "MSE of predicting 0 | ratio | success % (50 episodes) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "predicting 0 | predicting the mean action | chunk MSE / mean's | success % (50 episodes) |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for path in files:
         r = json.loads(path.read_text())
@@ -637,8 +646,8 @@ def chunk_error_table(results_dir: Path) -> list[str]:
             lines.append(
                 f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {override} | "
                 f"{p['step'] // 1000}k | "
-                f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | "
-                f"{p['mse'] / p['mse_predict_zero']:.2f} | {p['pc_success']:.0f} |"
+                f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | {_mean_cell(p)} | "
+                f"{_ratio_cell(p)} | {p['pc_success']:.0f} |"
             )
     return [*lines, ""]
 

@@ -352,6 +352,7 @@ def test_chunk_error_scores_every_checkpoint_against_its_demonstrations(bench, t
         assert [p["step"] for p in r["points"]] == [2, 4]
         for p in r["points"]:
             assert p["windows"] == 8 and p["mse"] > 0 and p["mse_predict_zero"] > 0 and len(p["mse_per_dim"]) == 18
+            assert p["mse_predict_mean"] > 0 and p["scored_actions"].startswith("1..")
     rows = [line for line in report_insertion.chunk_error_table(tmp_path) if "| low | 0 |" in line]
     assert len(rows) == 4
 

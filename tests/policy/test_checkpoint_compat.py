@@ -32,7 +32,7 @@ _spec.loader.exec_module(fixture)
 # with their defaults.
 ADDED_FIELDS: dict[str, set[str]] = {
     "tcfmp": {"noise_temperature", "episode_clock_fps", "episode_clock_embed_dim"},
-    "sfp": {"freeze_backbone"},
+    "sfp": {"freeze_backbone", "start_action"},
 }
 POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
 LEROBOT_07_FIELDS = {"dtype", "trust_remote_code"}  # PreTrainedConfig fields new in LeRobot 0.7

@@ -7,7 +7,7 @@ import sys
 import pytest
 import torch
 
-from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.configs.types import FeatureType, NormalizationMode, PolicyFeature
 
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 
@@ -70,9 +70,18 @@ def test_without_the_state_the_first_chunk_starts_at_the_datasets_mean_action(tm
     assert torch.equal(policy.model.start_point(obs, carry), carry)  # later chunks: where the last one ended
     policy.save_pretrained(tmp_path)
     assert SFPPolicy.from_pretrained(tmp_path).config.start_action == pytest.approx(mean_n.tolist())
-    # a config from before the field (start_action null, no statistics given) keeps its old start, 0
+    # a config from before the field (start_action null) keeps its old start, 0, also when LeRobot's make_policy
+    # hands the dataset statistics to a loaded checkpoint (resume, fine-tuning)
     old = SFPPolicy(tiny_sfp_config(start_from_state=False))
     assert old.config.start_action is None and torch.equal(old.model.start_point(obs, None), torch.zeros(3, 2))
+    loaded = SFPPolicy(tiny_sfp_config(start_from_state=False, pretrained_path=str(tmp_path)), dataset_stats=stats)
+    assert loaded.config.start_action is None
+    mean_std = tiny_sfp_config(start_from_state=False)
+    mean_std.normalization_mapping = {**mean_std.normalization_mapping, "ACTION": NormalizationMode.MEAN_STD}
+    assert SFPPolicy(mean_std, dataset_stats=stats).config.start_action == (0.0, 0.0)
+    no_mean = tiny_sfp_config(start_from_state=False)
+    with pytest.raises(ValueError, match="lack 'mean'"):
+        SFPPolicy(no_mean, dataset_stats=STATS)
     with pytest.raises(ValueError, match="start_action"):
         tiny_sfp_config(start_from_state=False, start_action=(0.0, 0.0, 0.0)).validate_features()
 

@@ -24,6 +24,17 @@ EVAL_START_SEED = 100_000  # the first evaluation seed of every benchmark
 EVAL_BATCH_SIZE = 10  # envs stepped together
 
 
+def apply_policy_overrides(policy_cfg, overrides: dict | None) -> None:
+    """Replace saved config fields of a loaded checkpoint (e.g. its sampler) and re-run the config's own
+    validation; ValueError naming a field the config does not have."""
+    for field, value in (overrides or {}).items():
+        if not hasattr(policy_cfg, field):
+            raise ValueError(f"{type(policy_cfg).__name__} has no field {field!r} to override")
+        setattr(policy_cfg, field, value)
+    if overrides:
+        policy_cfg.__post_init__()
+
+
 @contextlib.contextmanager
 def quiet_progress_bars():
     """Within the block, `lerobot_eval`'s tqdm bars are disabled; restored on exit.
@@ -87,12 +98,7 @@ def evaluate_in_env(
     policy_cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
     policy_cfg.pretrained_path = pretrained_dir
     policy_cfg.device = device
-    for field, value in (policy_overrides or {}).items():
-        if not hasattr(policy_cfg, field):
-            raise ValueError(f"{type(policy_cfg).__name__} has no field {field!r} to override")
-        setattr(policy_cfg, field, value)
-    if policy_overrides:
-        policy_cfg.__post_init__()  # the config's own validation of the overridden values
+    apply_policy_overrides(policy_cfg, policy_overrides)
 
     set_seed(start_seed)  # eval_main seeds torch/numpy with --seed, which is also the first env seed
     envs = (

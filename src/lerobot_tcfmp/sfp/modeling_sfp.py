@@ -39,9 +39,11 @@ class SFPPolicy(RecedingHorizonPolicy):
 
     def __init__(self, config: SFPConfig, dataset_stats: dict | None = None, **kwargs):
         """`dataset_stats` (from `make_policy` in training) fixes the state -> action map of the first
-        flow start; a loaded checkpoint carries it in its weights."""
+        flow start, and with `start_from_state=false` an unset `start_action` (the dataset's mean action);
+        a loaded checkpoint (`config.pretrained_path`) keeps both as saved, including an older one's start 0."""
         super().__init__(config)
-        if dataset_stats is not None and not config.start_from_state and config.start_action is None:
+        fresh = dataset_stats is not None and not config.pretrained_path
+        if fresh and not config.start_from_state and config.start_action is None:
             config.start_action = mean_action(dataset_stats, config.normalization_mapping.get("ACTION"))
         self.model = SFPModel(config)
         if dataset_stats is not None:
@@ -65,17 +67,28 @@ class SFPPolicy(RecedingHorizonPolicy):
         return actions
 
 
-def mean_action(stats: dict, mode) -> tuple[float, ...] | None:
-    """The dataset's mean action in normalised units (MIN_MAX: 2 (mean - min) / (max - min) - 1; MEAN_STD: 0);
-    None without the statistics it needs."""
+def mean_action(stats: dict, mode) -> tuple[float, ...]:
+    """The dataset's mean action in normalised units: MIN_MAX 2 (mean - min) / (max - min) - 1, MEAN_STD 0,
+    IDENTITY the mean itself. ValueError naming the fix for another mode or missing statistics."""
+    mode = str(getattr(mode, "value", mode))
     try:
         mean = torch.as_tensor(stats[ACTION]["mean"], dtype=torch.float32)
-        if str(getattr(mode, "value", mode)) == "MEAN_STD":
+        if mode == "MEAN_STD":
             return tuple(0.0 for _ in mean)
-        a_min, a_max = (torch.as_tensor(stats[ACTION][k], dtype=torch.float32) for k in ("min", "max"))
-    except KeyError:
-        return None
-    return tuple(float(v) for v in 2 * (mean - a_min) / (a_max - a_min).clamp_min(1e-8) - 1)
+        if mode == "IDENTITY":
+            return tuple(float(v) for v in mean)
+        if mode == "MIN_MAX":
+            a_min, a_max = (torch.as_tensor(stats[ACTION][k], dtype=torch.float32) for k in ("min", "max"))
+            return tuple(float(v) for v in 2 * (mean - a_min) / (a_max - a_min).clamp_min(1e-8) - 1)
+    except KeyError as e:
+        raise ValueError(
+            f"SFP's start_action defaults to the dataset's mean action, but the action statistics lack {e}: "
+            "set --policy.start_action=[...] (normalised action units) or --policy.start_from_state=true."
+        ) from e
+    raise ValueError(
+        f"SFP's default start_action (the dataset's mean action) supports MIN_MAX, MEAN_STD and IDENTITY action "
+        f"normalisation, not {mode}: set --policy.start_action=[...] in normalised action units."
+    )
 
 
 class SFPModel(nn.Module):
