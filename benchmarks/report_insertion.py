@@ -100,6 +100,10 @@ def method_label(method: str, runs: list[dict]) -> str:
         mappings = [(r.get("policy_config") or {}).get("normalization_mapping") for r in runs]
         if any(m is not None and m.get("ENV") != "MIN_MAX" for m in mappings):  # before commit 0da642b
             label += ", environment_state raw"
+    if method == "sfp":
+        starts = {run_key(r)["sampler"][1] for r in runs if "steps" in r and r.get("policy_config")}
+        if starts - {"mean action"}:  # before commit 28a8998: the first chunk from 0
+            label += ", first chunk from " + "/".join(sorted("0" if s == "zero" else s for s in starts))
     return label
 
 
