@@ -649,7 +649,7 @@ def chunk_error_table(results_dir: Path) -> list[str]:
         for p in r["points"]:
             lines.append(
                 f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {override} | "
-                f"{p['step'] // 1000}k | "
+                f"{p['step'] / 1000:g}k | "
                 f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | {_mean_cell(p)} | "
                 f"{_ratio_cell(p)} | {p['pc_success']:.0f} |"
             )
