@@ -23,9 +23,12 @@ from report_stats import (
     METHOD_ORDER,
     TOP_K,
     difference,
+    fmt_difference,
+    fmt_seeds,
     fmt_set,
     fmt_spread,
     load_finished_runs,
+    rerun_ranks,
     spread,
     top_k_mean,
     verdict,
@@ -87,8 +90,9 @@ def summarize_run(run: dict) -> dict:
 def aggregate(runs: list[dict]) -> dict:
     """Numbers of one (mode, method) cell across its runs (one per seed)."""
     per_run = [summarize_run(r) for r in runs]
+    seeds = [r["seed"] for r in runs]
     out = {
-        key: spread([s[key] for s in per_run])
+        key: spread([s[key] for s in per_run], seeds)
         for key in ("reward_top5", "reward_best", "success_top5", "success_best", "rollout_s")
     }
     out["seeds"] = sorted({r["seed"] for r in runs})
@@ -130,23 +134,26 @@ def comparison_table(cells: dict[str, dict]) -> list[str]:
         r = difference(cells[a]["reward_top5"], cells[b]["reward_top5"])
         sc = difference(cells[a]["success_top5"], cells[b]["success_top5"])
         rb = difference(cells[a]["reward_best"], cells[b]["reward_best"])
+        if r["diff"] is None:
+            rows.append(f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | no seed in common | | | | | |")
+            continue
         se = "" if r["se"] is None else f"{r['se']:.1f}"
-        sse = "" if sc["se"] is None else f" ± {sc['se']:.1f}"
-        bse = "" if rb["se"] is None else f" ± {rb['se']:.1f}"
         rows.append(
-            f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {r['diff']:+.1f} | {se} | "
-            f"{verdict(r)} | {rb['diff']:+.1f}{bse} ({verdict(rb)}) | {sc['diff']:+.1f}{sse} |"
+            f"| {METHOD_LABELS.get(a, a)} - {METHOD_LABELS.get(b, b)} | {fmt_seeds(r)} | {r['diff']:+.1f} | {se} | "
+            f"{verdict(r)} | {fmt_difference(rb)} ({verdict(rb)}) | {fmt_difference(sc)} |"
         )
     if not rows:
         return []
     return [
         "",
-        "Differences (first minus second; 'mean of 5 best' metrics, means over seeds; SE = standard "
-        "error of the difference of the two seed means; 'within the spread' = less than 2 SE):",
+        "Differences (first minus second; 'mean of 5 best' metrics, on the training seeds both methods have, "
+        "means over those seeds; SE = standard error of the difference of the two seed means (Welch); 'higher' / "
+        "'lower' where |difference| exceeds Student's t at Welch's degrees of freedom (95 %, two-sided), else "
+        "'within the spread'):",
         "",
-        "| comparison | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
+        "| comparison | seeds | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
         "success % ± SE |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
         *rows,
     ]
 
@@ -178,13 +185,20 @@ def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int,
     protocol's runs, else every difference of the group's runs, e.g. "lr: 0.0001, protocol 0.0014"), the
     largest budget first, the protocol's runs before the others. Within a group a method whose runs differ
     from each other gets one row per variant (keyed "method (differences)"), so runs with different settings
-    are never averaged. `--quick` smoke runs count as the protocol's (the table says they are smoke tests)."""
+    are never averaged, and a seed counts once: its older reruns with the same settings are a variant of their
+    own ("superseded rerun"). `--quick` smoke runs count as the protocol's (the table says they are smoke
+    tests)."""
     groups: dict[tuple[int, bool], dict[str, dict[str, list[dict]]]] = {}
     for method, runs in by_method.items():
+        same: dict[tuple[int, str], list[dict]] = {}
         for run in runs:
             diffs = "; ".join([] if run.get("quick") else differences(run, config, steps=run["steps"]))
-            variants = groups.setdefault((int(run["steps"]), bool(diffs)), {}).setdefault(method, {})
-            variants.setdefault(diffs, []).append(run)
+            same.setdefault((int(run["steps"]), diffs), []).append(run)
+        for (steps, diffs), alike in same.items():
+            for run, rank in zip(alike, rerun_ranks(alike)):
+                label = "; ".join(d for d in (diffs, "superseded rerun" if rank else "") if d)
+                variants = groups.setdefault((steps, bool(label)), {}).setdefault(method, {})
+                variants.setdefault(label if rank < 2 else f"{label} {rank}", []).append(run)
     out: dict[tuple[int, str], dict[str, list[dict]]] = {}
     for steps, other in sorted(groups, key=lambda k: (-k[0], k[1])):
         rows: dict[str, list[dict]] = {}
@@ -423,8 +437,9 @@ def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Pat
         largest = max((steps for steps, _ in budgets), default=0)
         for (steps, other), methods in budgets.items():
             lines += mode_table(mode, methods, results_arg, budget_title(steps, other, largest), other)
-        if budgets:
-            plotted[mode] = next(iter(budgets.values()))  # the plot shows the largest budget
+        if budgets:  # the plot shows the protocol's runs at the largest budget that has them
+            protocol = [methods for (_, other), methods in budgets.items() if not other]
+            plotted[mode] = protocol[0] if protocol else next(iter(budgets.values()))
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
     plot_returns(cells, plot)
     lines += [

@@ -20,9 +20,13 @@ from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
     difference,
+    fmt_difference,
+    fmt_seeds,
     fmt_set,
     fmt_spread,
     load_finished_runs,
+    newest_per_seed,
+    rerun_ranks,
     spread,
     top_k_mean,
     verdict,
@@ -76,13 +80,21 @@ def split_by_protocol(
     grouped: dict[str, dict[str, list[dict]]], config: dict
 ) -> tuple[dict[str, dict[str, list[dict]]], dict[str, dict[str, list[dict]]]]:
     """(runs with Table II's settings (`comparison_protocol.in_table`), all other runs), each noise -> method ->
-    runs. `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table."""
+    runs. `--quick` smoke runs (only loaded with --include-quick; the table then says so) go to the table. The
+    table counts a seed once: an older rerun of a seed (`newest_per_seed`) goes with the others, marked
+    `_newer_in_table`."""
     at, other = {}, {}
     for noise, by_method in grouped.items():
         for method, runs in by_method.items():
-            for run in runs:
-                target = at if run.get("quick") or in_table(run, config) else other
-                target.setdefault(noise, {}).setdefault(method, []).append(run)
+            table = [run for run in runs if run.get("quick") or in_table(run, config)]
+            newest, older = newest_per_seed(table)
+            for run in older:
+                run["_newer_in_table"] = True
+            rest = [run for run in runs if not any(run is t for t in newest)]
+            if newest:
+                at.setdefault(noise, {})[method] = newest
+            if rest:
+                other.setdefault(noise, {})[method] = rest
     return at, other
 
 
@@ -93,6 +105,8 @@ def horizons_label(run: dict) -> str:
 def method_label(method: str, runs: list[dict]) -> str:
     """The method's name; for LeRobot's diffusion also its sampler (DDPM-100 unless the run used DDIM-N)."""
     label = METHOD_LABELS[method]
+    if runs and all(r.get("_superseded") for r in runs):
+        label += ", superseded rerun (the seed has a newer run)"
     if method == "diffusion" and runs:
         steps = {r.get("diffusion_inference_steps") for r in runs}
         samplers = sorted(f"DDIM-{n}" if n else "DDPM-100" for n in steps)
@@ -141,18 +155,19 @@ def summarize_run(run: dict, reference: dict | None) -> dict:
 
 def aggregate(runs: list[dict], reference: dict | None) -> dict:
     per_run = [summarize_run(r, reference) for r in runs]
+    seeds = [r["seed"] for r in runs]
     cell = {
         "seeds": sorted(r["seed"] for r in runs),
         "steps": sorted({r["steps"] for r in runs}),
         "n_checkpoints": sorted({s["n_checkpoints"] for s in per_run}),
         "episodes": sorted({s["episodes"] for s in per_run}),
         "quick": any(r.get("quick") for r in runs),
-        "rollout_s": spread([s["rollout_s"] for s in per_run]),
+        "rollout_s": spread([s["rollout_s"] for s in per_run], seeds),
     }
     for metric in METRICS:
         for kind in ("top5", "best"):
             vals = [s[f"{metric}_{kind}"] for s in per_run]
-            cell[f"{metric}_{kind}"] = None if any(v is None for v in vals) else spread(vals)
+            cell[f"{metric}_{kind}"] = None if any(v is None for v in vals) else spread(vals, seeds)
     return cell
 
 
@@ -191,40 +206,82 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
             f"Normalised return not measured: run `python benchmarks/insertion_reference.py --noise {noise}`.",
         ]
     else:
-        lines += [
-            "",
-            f"References on seeds {reference['seeds'][0]}-{reference['seeds'][-1]}: do-nothing mean return "
-            f"{reference['do_nothing']['mean_return']:.1f}, expert {reference['expert']['mean_return']:.1f} "
-            f"(success {reference['expert']['pc_success']:.0f} %).",
-        ]
+        lines += ["", reference_line(reference, [r for runs in by_method.values() for r in runs])]
     lines += differences_table(cells)
     return lines
+
+
+def reference_line(reference: dict, runs: list[dict]) -> str:
+    """The do-nothing and expert mean returns on the seeds the table's runs were evaluated on (the ones
+    the normalised return uses), or on the reference's seeds if the runs' seeds differ or it lacks them."""
+    seed_sets = {tuple(c["seeds"]) for r in runs for c in r["checkpoints"]}
+    index = {s: i for i, s in enumerate(reference["seeds"])}
+    seeds = list(next(iter(seed_sets))) if len(seed_sets) == 1 else []
+    if not seeds or any(s not in index for s in seeds):
+        seeds = list(reference["seeds"])
+        where = f"the reference's seeds {seeds[0]}-{seeds[-1]}"
+    else:
+        where = f"the evaluation seeds {seeds[0]}-{seeds[-1]} (the normalisation's)"
+
+    def mean(policy: str, field: str) -> float:
+        return statistics.fmean(reference[policy][field][index[s]] for s in seeds)
+
+    return (
+        f"References on {where}: do-nothing mean return {mean('do_nothing', 'returns'):.1f}, expert "
+        f"{mean('expert', 'returns'):.1f} (success {100 * mean('expert', 'successes'):.0f} %)."
+    )
 
 
 def differences_table(cells: dict[str, dict]) -> list[str]:
     rows = []
     for a, b in COMPARISONS:
         if a not in cells or b not in cells:
-            rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | not run | | |")
+            rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | not run | | | |")
             continue
-        parts = []
+        parts, seeds = [], ""
         for metric in ("success", "normalised", "return"):
             x, y = cells[a][f"{metric}_top5"], cells[b][f"{metric}_top5"]
             if x is None or y is None:
                 parts.append("not measured")
                 continue
             d = difference(x, y)
-            se = "" if d["se"] is None else f" ± {d['se']:.1f}"
-            parts.append(f"{d['diff']:+.1f}{se} ({verdict(d)})")
-        rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | " + " | ".join(parts) + " |")
+            seeds = fmt_seeds(d)
+            parts.append(fmt_difference(d) + ("" if d["diff"] is None else f" ({verdict(d)})"))
+        rows.append(f"| {METHOD_LABELS[a]} - {METHOD_LABELS[b]} | {seeds} | " + " | ".join(parts) + " |")
     return [
         "",
-        "Differences (first minus second, mean of 5 best, means over seeds ± standard error of the "
-        "difference; 'within the spread' = less than 2 SE):",
+        "Differences (first minus second, mean of 5 best, on the training seeds both methods have: means over "
+        "those seeds ± standard error of the difference (Welch); 'higher' / 'lower' where |difference| exceeds "
+        "Student's t at Welch's degrees of freedom (95 %, two-sided), else 'within the spread'):",
         "",
-        "| comparison | success % | normalised return | return [31] |",
-        "|---|---|---|---|",
+        "| comparison | seeds | success % | normalised return | return [31] |",
+        "|---|---|---|---|---|",
         *rows,
+    ]
+
+
+def compute_lines(table: dict[str, dict[str, list[dict]]], other: dict[str, dict[str, list[dict]]]) -> list[str]:
+    """The CPU time the comparison's runs took (training + evaluation wall time, from their result files)."""
+
+    def hours(groups: dict[str, dict[str, list[dict]]]) -> tuple[int, float, float]:
+        runs = [r for by in groups.values() for rs in by.values() for r in rs if not r.get("quick")]
+        train = sum(float(r.get("train_wall_s") or 0.0) for r in runs) / 3600
+        return len(runs), train, sum(float(r.get("eval_wall_s") or 0.0) for r in runs) / 3600
+
+    (n, train, evaluation), (n_other, train_o, eval_o) = hours(table), hours(other)
+    if not n and not n_other:
+        return []
+    machines = sorted(
+        {f"{r['machine'].get('cpu_cores_usable', r['machine'].get('cpu_cores'))} x {r['machine'].get('cpu_model')}"
+         for g in (table, other) for by in g.values() for rs in by.values() for r in rs if r.get("machine")}
+    )  # fmt: skip
+    runs, others = f"{n} run{'s' * (n != 1)}", f"{n_other} run{'s' * (n_other != 1)}"
+    return [
+        f"Compute: the {runs} in Table II took {train + evaluation:.1f} h of wall time ({train:.1f} h training, "
+        f"{evaluation:.1f} h evaluation); the {others} with other settings below {train_o + eval_o:.1f} h; one "
+        f"run at a time on {', '.join(machines) or 'not recorded'} (cores x CPU model; the result files record "
+        "each run's machine).",
+        "",
     ]
 
 
@@ -234,10 +291,16 @@ def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dic
     rows = []
     for noise in NOISES:
         for method in METHOD_ORDER:
-            by_key: dict[str, list[dict]] = {}
+            same: dict[str, list[dict]] = {}
             for run in other.get(noise, {}).get(method, []):
-                by_key.setdefault(json.dumps(run_key(run), sort_keys=True), []).append(run)
-            for key, runs in sorted(by_key.items(), key=lambda kv: (int(kv[1][0]["steps"]), kv[0])):
+                same.setdefault(json.dumps(run_key(run), sort_keys=True), []).append(run)
+            by_key: dict[tuple[str, int], list[dict]] = {}
+            for key, runs in same.items():  # a seed counts once per row: its older reruns get rows of their own
+                for run, rank in zip(runs, rerun_ranks(runs)):
+                    rank += bool(run.get("_newer_in_table"))  # the seed's newest run is in Table II
+                    run["_superseded"] = rank > 0
+                    by_key.setdefault((key, rank), []).append(run)
+            for (key, _), runs in sorted(by_key.items(), key=lambda kv: (int(kv[1][0]["steps"]), kv[0])):
                 c, lr = aggregate(runs, references.get(noise)), json.loads(key)["lr"]
                 rows.append(
                     f"| {noise} | {method_label(method, runs)} | {runs[0]['steps']} | {horizons_label(runs[0])} | "
@@ -724,6 +787,7 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     for noise in NOISES:
         lines += noise_table(noise, table.get(noise, {}), references[noise])
         lines.append("")
+    lines += compute_lines(table, other)
     lines += other_budgets_table(other, references)
     lines += recipe_table(
         results_dir, table.get("low", {}).get("tcfmp_p1", []), other.get("low", {}).get("tcfmp_p1", [])

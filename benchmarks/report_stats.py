@@ -3,7 +3,9 @@
 
 "mean of 5 best" = mean of the 5 highest checkpoint values (the TC-FMP paper's metric; every checkpoint
 if there are fewer); across training seeds: mean ± sample std (ddof = 1) and min-max; differences of two
-cells with Welch's standard error.
+cells over the seeds both have, with Welch's standard error and a verdict against Student's t at Welch's
+degrees of freedom (2 or 3 seeds per cell leave 1-4 degrees of freedom, where 2 SE is far from a 95 % bar).
+A table holds one run per method and seed: `newest_per_seed` sets reruns apart.
 """
 
 from __future__ import annotations
@@ -57,7 +59,38 @@ def top_k_mean(values: list[float], k: int = TOP_K) -> float:
     return sum(best) / len(best)
 
 
-def spread(values: list[float]) -> dict:
+def t_975(df: float) -> float:
+    """The 0.975 quantile of Student's t at `df` (Welch's, fractional) degrees of freedom: the two-sided
+    95 % bar in standard errors."""
+    from scipy.stats import t
+
+    if not df >= 1:
+        raise ValueError(f"degrees of freedom must be >= 1, got {df}")
+    return float(t.ppf(0.975, df))
+
+
+def rerun_ranks(runs: list[dict]) -> list[int]:
+    """Per run of `runs`, how many newer runs of its training seed there are (0: the seed's newest run).
+    Newest by `created_utc`, then by file name."""
+
+    def made(run: dict) -> tuple[str, str]:
+        return str(run.get("created_utc") or ""), str(run.get("_path") or "")
+
+    return [sum(o["seed"] == r["seed"] and made(o) > made(r) for o in runs) for r in runs]
+
+
+def newest_per_seed(runs: list[dict]) -> tuple[list[dict], list[dict]]:
+    """(the newest run of each training seed, the older reruns of a seed), both in `runs`' order: a table
+    cell counts a seed once."""
+    ranks = rerun_ranks(runs)
+    return [r for r, k in zip(runs, ranks) if k == 0], [r for r, k in zip(runs, ranks) if k > 0]
+
+
+def spread(values: list[float], seeds: list | None = None) -> dict:
+    """Mean ± sample std, min-max of `values` (one per training seed; `seeds` in the same order, which
+    lets `difference` compare cells on the seeds both have)."""
+    if seeds is not None and len(seeds) != len(values):
+        raise ValueError(f"{len(values)} values but {len(seeds)} seeds")
     return {
         "mean": statistics.fmean(values),
         "std": statistics.stdev(values) if len(values) > 1 else None,
@@ -65,28 +98,61 @@ def spread(values: list[float]) -> dict:
         "max": max(values),
         "n": len(values),
         "values": list(values),
+        "seeds": None if seeds is None else list(seeds),
     }
 
 
+def _on_seeds(cell: dict, seeds: list) -> dict:
+    by_seed = dict(zip(cell["seeds"], cell["values"]))
+    return spread([by_seed[s] for s in seeds], seeds)
+
+
 def difference(a: dict, b: dict) -> dict:
-    """Difference of two cells' seed means, with the standard error of that difference
-    (sqrt(s_a^2 / n_a + s_b^2 / n_b), Welch's form; None unless both cells have >= 2 seeds)."""
+    """Difference of two cells' seed means over the seeds both cells have (all of each where a cell does
+    not record its seeds), with the standard error of that difference (sqrt(s_a^2 / n_a + s_b^2 / n_b),
+    Welch's form) and Welch-Satterthwaite's degrees of freedom (None unless both sides have >= 2 seeds).
+    `diff` is None when the cells share no seed."""
+    seeds = None
+    if a.get("seeds") is not None and b.get("seeds") is not None:
+        seeds = sorted(set(a["seeds"]) & set(b["seeds"]))
+        if not seeds:
+            return {"diff": None, "se": None, "df": None, "seeds": []}
+        a, b = _on_seeds(a, seeds), _on_seeds(b, seeds)
     diff = a["mean"] - b["mean"]
-    se = None
+    se = df = None
     if a["std"] is not None and b["std"] is not None:
-        se = (a["std"] ** 2 / a["n"] + b["std"] ** 2 / b["n"]) ** 0.5
-    return {"diff": diff, "se": se}
+        va, vb = a["std"] ** 2 / a["n"], b["std"] ** 2 / b["n"]
+        se = (va + vb) ** 0.5
+        if se > 0:
+            df = (va + vb) ** 2 / (va**2 / (a["n"] - 1) + vb**2 / (b["n"] - 1))
+    return {"diff": diff, "se": se, "df": df, "seeds": seeds}
 
 
 def verdict(d: dict) -> str:
+    """Higher / lower when |diff| / SE exceeds Student's t (95 %, two-sided) at Welch's degrees of freedom,
+    else "within the spread"."""
+    if d["diff"] is None:
+        return "no seed in common"
     if d["se"] is None:
         return "spread not measured (1 seed)"
     if d["se"] == 0:
         return "no spread" if d["diff"] == 0 else "differs (zero spread)"
-    z = d["diff"] / d["se"]
-    if abs(z) < 2:
-        return f"within the spread ({z:+.1f} SE)"
-    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE)"
+    z, t = d["diff"] / d["se"], t_975(d["df"])
+    if abs(z) < t:
+        return f"within the spread ({z:+.1f} SE; 95 % needs {t:.1f})"
+    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE; 95 % needs {t:.1f})"
+
+
+def fmt_difference(d: dict, digits: int = 1) -> str:
+    """ "+x.x ± se" (no ± with one seed; "no seed in common")."""
+    if d["diff"] is None:
+        return "no seed in common"
+    se = "" if d["se"] is None else f" ± {d['se']:.{digits}f}"
+    return f"{d['diff']:+.{digits}f}{se}"
+
+
+def fmt_seeds(d: dict) -> str:
+    return "all" if d["seeds"] is None else ", ".join(map(str, d["seeds"]))
 
 
 def fmt_spread(s: dict, digits: int = 1) -> str:

@@ -46,3 +46,28 @@ def test_runs_at_another_lr_get_their_own_table(tmp_path):
     # the two SFP runs differ from each other (lr 1e-4, 2e-4): a row each, never one average
     assert "| sfp (lr: 0.0001, protocol" in other and "| sfp (lr: 0.0002, protocol" in other
     assert "| Streaming Flow Policy | 2 " not in other
+
+
+def test_a_rerun_of_a_seed_is_a_row_of_its_own(tmp_path):
+    old, new = _run("sfp", 0, LR, 0.4), _run("sfp", 0, LR, 0.8)
+    old["created_utc"], new["created_utc"] = "20261201T000000Z", "20261202T000000Z"
+    text = "\n".join(report_comparison.comparison_sections([old, new], "R", tmp_path / "p.png", tmp_path / "B.md"))
+    main, other = text.split(f", {STATE_CONFIG['steps']} training steps")[1:]
+    assert "| Streaming Flow Policy | 1 (0) |" in main and "| 80.0 (1 seed) |" in main
+    assert other.splitlines()[0] == "; settings other than the comparison's (superseded rerun)"
+    assert "| Streaming Flow Policy | 1 (0) |" in other and "| 40.0 (1 seed) |" in other
+
+
+def test_differences_are_taken_on_shared_seeds():
+    import report_stats
+
+    a = report_stats.spread([10.0, 50.0], [0, 1])
+    b = report_stats.spread([20.0], [0])
+    d = report_stats.difference(b, a)
+    assert d["diff"] == 10.0 and d["seeds"] == [0] and d["se"] is None
+    assert report_stats.verdict(report_stats.difference(b, report_stats.spread([5.0], [3]))) == "no seed in common"
+    # 3 seeds a side: Welch's df ~ 3.7, so 95 % needs ~2.9 SE, not 2
+    x, y = report_stats.spread([61.0, 60.0, 59.0], [0, 1, 2]), report_stats.spread([55.0, 57.0, 56.0], [0, 1, 2])
+    d = report_stats.difference(x, y)
+    assert abs(d["df"] - 4.0) < 1e-9 and "95 % needs 2.8" in report_stats.verdict(d)
+    assert report_stats.verdict(d).startswith("higher")

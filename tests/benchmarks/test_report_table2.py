@@ -29,7 +29,8 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
         "method": method, "task": "insertion", "seed": seed, "noise": "low", "steps": steps, "complete": True,
         "quick": False,
         "horizons": dict(zip(comparison_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
-        "eval": {"max_episode_steps": 300, "start_seed": SEEDS[0]}, "checkpoints": checkpoints,
+        "eval": {"max_episode_steps": 300, "start_seed": SEEDS[0], "episodes_per_checkpoint": 2},
+        "checkpoints": checkpoints, "train_wall_s": 1800.0, "eval_wall_s": 1800.0,
         "optimizer": {"lr": LR}, "batch_size": CONFIG["batch_size"], "down_dims": POLICY["down_dims"],
         "episode_clock_fps": None, "data": {"train_data": None},
     }  # fmt: skip
@@ -134,3 +135,54 @@ def test_the_sweeps_check_names_what_differs(tmp_path, capsys):
 def test_diffusion_label_names_its_sampler():
     assert report_insertion.method_label("diffusion", [{"diffusion_inference_steps": None}]).endswith(", DDPM-100")
     assert report_insertion.method_label("sfp", [{}]) == "Streaming Flow Policy"
+
+
+def _protocol_flow(method: str, seed: int, success: list[float], **extra) -> dict:
+    """A TC-FMP / FMP run with the protocol's sampler settings."""
+    cfg = {key: POLICY[key] for key in ("use_ema", "ema_decay", "noise_temperature", "guidance_scale")}
+    return _run(
+        method, seed, STEPS, H, success, noise_temperature=POLICY["noise_temperature"], policy_config=cfg, **extra
+    )
+
+
+def test_a_rerun_of_a_seed_counts_once(tmp_path):
+    _write(tmp_path, _protocol_flow("fmp", 0, [10.0], created_utc="20261201T000000Z"), "seed0_old")
+    _write(tmp_path, _protocol_flow("fmp", 0, [30.0], created_utc="20261202T000000Z"), "seed0_new")
+    _write(tmp_path, _protocol_flow("fmp", 1, [50.0], created_utc="20261201T000000Z"), "seed1")
+    table, other = _split(tmp_path)
+    assert sorted((r["seed"], r["checkpoints"][0]["pc_success"]) for r in table["low"]["fmp"]) == [(0, 30.0), (1, 50.0)]
+    assert [r["checkpoints"][0]["pc_success"] for r in other["low"]["fmp"]] == [10.0]
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    assert "| Flow Matching Policy (FMP) | 2 (0, 1) |" in text and "| 40.0 ± 14.1 (30.0-50.0) |" in text
+    other_part = text.split("### Runs with other settings (not in Table II)")[1]
+    assert "| low | Flow Matching Policy (FMP), superseded rerun (the seed has a newer run) |" in other_part
+    assert (
+        "Compute: the 2 runs in Table II took 2.0 h of wall time (1.0 h training, 1.0 h evaluation)" in text
+        and "the 1 run with other settings" in text
+    )
+
+
+def test_differences_use_the_seeds_both_methods_have(tmp_path):
+    for seed, success in ((0, 10.0), (1, 50.0)):
+        _write(tmp_path, _protocol_flow("tcfmp_p1", seed, [success]), f"seed{seed}")
+    _write(tmp_path, _protocol_flow("tcfmp_p4", 0, [20.0]), "seed0")
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    row = next(line for line in text.splitlines() if line.startswith("| TC-FMP, P4 - TC-FMP, P1 |"))
+    # P4 - P1 on seed 0 alone (+10), not P4's seed 0 against P1's mean over seeds 0 and 1 (-10)
+    assert row.startswith("| TC-FMP, P4 - TC-FMP, P1 | 0 | +10.0 (spread not measured (1 seed))")
+
+
+def test_the_reference_line_uses_the_evaluation_seeds(tmp_path):
+    reference = {
+        "noise": "low", "episode_length": 300, "seeds": [*SEEDS, 100002],
+        "do_nothing": {"returns": [-100.0, -120.0, -500.0], "successes": [0, 0, 0]},
+        "expert": {"returns": [80.0, 90.0, 0.0], "successes": [1, 1, 0]},
+    }  # fmt: skip
+    (tmp_path / "insertion").mkdir(parents=True)
+    (tmp_path / "insertion" / "reference_low.json").write_text(json.dumps(reference))
+    _write(tmp_path, _protocol_flow("fmp", 0, [50.0]), "seed0")
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    assert (
+        "References on the evaluation seeds 100000-100001 (the normalisation's): do-nothing mean return -110.0, "
+        "expert 85.0 (success 100 %)." in text
+    )

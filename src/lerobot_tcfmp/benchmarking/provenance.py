@@ -14,8 +14,27 @@ from pathlib import Path
 REPO_ROOT = Path(__file__).resolve().parents[3]
 
 
+# The installed versions recorded with every result: the libraries whose changes can move a number (the
+# simulators' physics, LeRobot's normalisers and eval loop, torch's kernels).
+RECORDED_PACKAGES = ("lerobot", "torch", "mujoco", "gymnasium", "gym-pusht", "pymunk", "numpy")
+
+
+def package_versions(names: tuple[str, ...] = RECORDED_PACKAGES) -> dict[str, str | None]:
+    """Installed version of each distribution in `names` (None where it is not installed)."""
+    from importlib import metadata
+
+    versions: dict[str, str | None] = {}
+    for name in names:
+        try:
+            versions[name] = metadata.version(name)
+        except metadata.PackageNotFoundError:
+            versions[name] = None
+    return versions
+
+
 def machine_info(device: str) -> dict:
-    """Host, CPU model and cores (visible and usable), torch and Python versions, device (and its GPU)."""
+    """Host, CPU model and cores (visible and usable), torch and Python versions, the recorded packages'
+    versions, device (and its GPU)."""
     import torch
 
     cpu = platform.processor() or ""
@@ -32,6 +51,7 @@ def machine_info(device: str) -> dict:
         "cpu_cores": os.cpu_count(),
         "torch": torch.__version__,
         "python": platform.python_version(),
+        "packages": package_versions(),
         "device": device,
     }
     if hasattr(os, "sched_getaffinity"):
