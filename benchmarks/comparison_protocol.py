@@ -6,16 +6,18 @@ skip rule (`sweep.sh`: a finished run with other settings is run again). Stdlib 
 with any Python:
 
     python3 benchmarks/comparison_protocol.py RESULT.json --config CONFIG [--steps N] [--batch-size B]
-        [--checkpoints K] [--diffusion-steps N|none]
+        [--checkpoints K] [--episodes E] [--diffusion-steps N|none]
         # exit 0: the run has the protocol's settings; 1: it does not (the differences on stderr)
 
 The settings, read from the task's config (`configs/pusht_state_cpu.json`, `configs/insertion_state_cpu.json`):
 training steps, batch size and U-Net widths, the same peak learning rate for every method (the config's,
 `BASELINE_LR`), Diffusion Policy's `observation.environment_state` normalisation (min/max; LeRobot's default
-mapping leaves it raw); for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's noise
-temperature, EMA and guidance scale), SFP's first chunk from the dataset's mean action, Diffusion Policy's
-DDIM-`TABLE_DIFFUSION_STEPS`, the paper's setting
-(the demonstrations alone, no episode clock) and the evaluation seeds.
+mapping leaves it raw); for the insertion task also the horizons, TC-FMP/FMP's sampler (the config's solver,
+steps, noise temperature, EMA and guidance scale), SFP's first chunk from the dataset's mean action, Diffusion
+Policy's DDIM-`TABLE_DIFFUSION_STEPS`, the paper's setting (the demonstrations alone, no episode clock), the
+demonstrations (`TABLE_DEMOS`) and the evaluation (`TABLE_EVALUATION`: checkpoints, rollouts per checkpoint,
+episode length; first seed `EVAL_START_SEED`). PushT's sweeps choose their checkpoints and rollouts
+(`--checkpoints`, `--episodes`).
 """
 
 from __future__ import annotations
@@ -38,6 +40,11 @@ TABLE_DIFFUSION_STEPS = 10
 BASELINE_LR: dict[str, float | None] = {"sfp": None, "diffusion": None}
 # The insertion runs' first evaluation seed (lerobot_tcfmp.benchmarking.checkpoint_eval.EVAL_START_SEED).
 EVAL_START_SEED = 100000
+# Table II's evaluation: evenly spaced checkpoints, rollouts per checkpoint, episode length (the env's 300 steps,
+# 6 s at 50 Hz); insertion_comparison.py's defaults.
+TABLE_EVALUATION = {"checkpoints": 5, "episodes": 50, "max_episode_steps": 300}
+# Table II's demonstrations: the generator's format (lerobot_tcfmp.data.insertion_demos.DEMO_FORMAT) and count.
+TABLE_DEMOS = {"format": 2, "episodes": 200}
 _UNSET = object()
 
 
@@ -73,10 +80,13 @@ def table_key(method: str, config: dict, task: str, diffusion_steps=_UNSET) -> d
     if task == "insertion":
         key["horizons"] = {k: int(policy[k]) for k in HORIZON_KEYS}
         key["setting"] = {"train_data": None, "episode_clock_fps": None, "eval_start_seed": EVAL_START_SEED}
+        key["evaluation"] = dict(TABLE_EVALUATION)
+        key["demos"] = dict(TABLE_DEMOS)
         if method in FLOW_METHODS:
             ema = float(policy["ema_decay"]) if policy.get("use_ema") else None
             w = float(policy["guidance_scale"]) if method != "fmp" else None
-            key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema, w)
+            solver = (policy["solver"], int(policy["num_inference_steps"]))
+            key["sampler"] = ("flow", float(policy.get("noise_temperature", 1.0)), ema, w, *solver)
         elif method == "sfp":  # delta actions: the first chunk starts at the dataset's mean action
             key["sampler"] = ("sfp", "mean action")
         if diffusion_steps is _UNSET:
@@ -101,17 +111,25 @@ def run_key(run: dict) -> dict:
         key["environment_state"] = (cfg.get("normalization_mapping") or {}).get("ENV", "IDENTITY")
     if run.get("horizons"):
         key["horizons"] = {k: int(run["horizons"][k]) for k in HORIZON_KEYS}
+    data, evaluation = run.get("data") or {}, run.get("eval") or {}
     key["setting"] = {
-        "train_data": (run.get("data") or {}).get("train_data"),
+        "train_data": data.get("train_data"),
         "episode_clock_fps": run.get("episode_clock_fps"),
-        "eval_start_seed": (run.get("eval") or {}).get("start_seed"),
+        "eval_start_seed": evaluation.get("start_seed"),
     }
+    key["evaluation"] = {
+        "checkpoints": run.get("n_checkpoints"),
+        "episodes": evaluation.get("episodes_per_checkpoint"),
+        "max_episode_steps": evaluation.get("max_episode_steps"),
+    }
+    key["demos"] = {"format": (data.get("generation") or {}).get("format", 1), "episodes": data.get("episodes")}
     if method in FLOW_METHODS:
         temperature = run.get("noise_temperature")
         temperature = float(cfg.get("noise_temperature", 1.0) if temperature is None else temperature)
         ema = float(cfg["ema_decay"]) if cfg.get("use_ema") else None
         w = None if method == "fmp" or cfg.get("guidance_scale") is None else float(cfg["guidance_scale"])
-        key["sampler"] = ("flow", temperature, ema, w)
+        steps = cfg.get("num_inference_steps")
+        key["sampler"] = ("flow", temperature, ema, w, cfg.get("solver"), None if steps is None else int(steps))
     elif method == "diffusion":
         key["sampler"] = ("diffusion", run.get("diffusion_inference_steps"))
     elif method == "sfp":  # where its first chunk starts (`start_action` came with commit 28a8998)
@@ -123,16 +141,30 @@ def run_key(run: dict) -> dict:
 
 
 def differences(
-    run: dict, config: dict, *, steps: int | None = None, batch_size: int | None = None, diffusion_steps=_UNSET
+    run: dict,
+    config: dict,
+    *,
+    steps: int | None = None,
+    batch_size: int | None = None,
+    checkpoints: int | None = None,
+    episodes: int | None = None,
+    diffusion_steps=_UNSET,
 ) -> list[str]:
     """The fields in which `run` differs from the protocol (empty: it is a comparison run), each as
-    "field: recorded, protocol wanted". `steps`, `batch_size` replace the config's (a sweep's budget)."""
+    "field: recorded, protocol wanted". `steps`, `batch_size`, `checkpoints`, `episodes` replace the
+    protocol's (a sweep's budget; PushT's protocol fixes no checkpoints or rollouts, so there they add one)."""
     want = table_key(run["method"], config, run_task(run), diffusion_steps)
     have = run_key(run)
     if steps is not None:
         want["steps"] = int(steps)
     if batch_size is not None:
         want["batch_size"] = int(batch_size)
+    if checkpoints is not None or episodes is not None:
+        want["evaluation"] = dict(want.get("evaluation") or {})
+        for field, value in (("checkpoints", checkpoints), ("episodes", episodes)):
+            if value is not None:
+                want["evaluation"][field] = int(value)
+        have["evaluation"] = {k: have["evaluation"].get(k) for k in want["evaluation"]}
     out = []
     for field, value in want.items():
         got = have.get(field)
@@ -157,6 +189,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--steps", type=int, default=None, help="the sweep's step count (default: the config's)")
     p.add_argument("--batch-size", type=int, default=None, help="the sweep's batch size (default: the config's)")
     p.add_argument("--checkpoints", type=int, default=None, help="the sweep's checkpoint count")
+    p.add_argument("--episodes", type=int, default=None, help="the sweep's rollouts per checkpoint")
     p.add_argument(
         "--diffusion-steps",
         type=_diffusion_steps,
@@ -168,9 +201,15 @@ def main(argv: list[str] | None = None) -> int:
     if not run.get("complete", True):
         return 1
     config = load_config(args.config)
-    why = differences(run, config, steps=args.steps, batch_size=args.batch_size, diffusion_steps=args.diffusion_steps)
-    if args.checkpoints is not None and run.get("n_checkpoints") != args.checkpoints:
-        why.append(f"checkpoints: {run.get('n_checkpoints')!r}, sweep {args.checkpoints!r}")
+    why = differences(
+        run,
+        config,
+        steps=args.steps,
+        batch_size=args.batch_size,
+        checkpoints=args.checkpoints,
+        episodes=args.episodes,
+        diffusion_steps=args.diffusion_steps,
+    )
     for line in why:
         print(f"[comparison_protocol] {args.result.name}: {line}", file=sys.stderr)
     return 1 if why else 0

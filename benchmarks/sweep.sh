@@ -2,9 +2,9 @@
 # The comparison sweeps (PushT, Table I; insertion, Table II): 7 methods (TC-FMP P1-P4, FMP, SFP, Diffusion
 # Policy) x seeds 0 1 2 [x noise low, high], one benchmarks/pusht_comparison.py (insertion_comparison.py) run
 # each. A run whose result file exists (<OUT>/<TASK>/<MODE or noise>/<method>/seed<S>_*.json, not *.partial.json)
-# with the sweep's budget (steps, checkpoints) and the comparison's protocol (benchmarks/comparison_protocol.py)
-# is skipped, so the sweep resumes where it stopped; runs with other settings stay and are reported in tables of
-# their own. Then writes the report.
+# with the sweep's budget (steps, checkpoints, rollouts) and the comparison's protocol
+# (benchmarks/comparison_protocol.py) is skipped, so the sweep resumes where it stopped; runs with other settings
+# stay and are reported in tables of their own. Then writes the report.
 #
 #   bash benchmarks/sweep.sh
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
@@ -57,7 +57,7 @@ for flag in --lr --horizons --noise-temperature --ema-decay --guidance-scale --e
 done
 
 # The settings a finished run must have to count as done (runs with other settings are kept and reported
-# apart): the sweep's steps and checkpoints, Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS) and the
+# apart): the sweep's steps, checkpoints and rollouts per checkpoint, Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS) and the
 # comparison's protocol (benchmarks/comparison_protocol.py: every method's learning rate, batch and widths,
 # DP's input normalisation; insertion: the config's horizons, the samplers), the reports' rule.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
@@ -69,7 +69,7 @@ done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished resul
     case "$f" in *.partial.json) continue ;; esac
     # the comparison's protocol (benchmarks/comparison_protocol.py), the reports' rule
     "$CHECK_PYTHON" benchmarks/comparison_protocol.py "$f" --config "$MODE_CONFIG" --steps "$BUDGET_STEPS" \
-      --checkpoints "$CHECKPOINTS" --diffusion-steps "${DIFFUSION_INFERENCE_STEPS:-none}" \
+      --checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --diffusion-steps "${DIFFUSION_INFERENCE_STEPS:-none}" \
       ${BATCH_SIZE:+--batch-size "$BATCH_SIZE"} && return 0
   done
   return 1

@@ -174,6 +174,9 @@ def test_report_renders_table_ii(bench, tmp_path):
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
+SAMPLER_KEYS = ("use_ema", "ema_decay", "solver", "num_inference_steps")
+
+
 def test_sweep_insertion_skips_finished_runs(tmp_path):
     out = tmp_path / "results"
     config = json.loads((BENCH.parent / "configs/insertion_state_cpu.json").read_text())
@@ -181,9 +184,11 @@ def test_sweep_insertion_skips_finished_runs(tmp_path):
     horizons = {k: policy[k] for k in ("n_obs_steps", "horizon", "n_action_steps")}
     finished = {"method": "fmp", "task": "insertion", "steps": 20, "n_checkpoints": 5, "horizons": horizons,
                 "optimizer": {"lr": policy["optimizer_lr"]}, "batch_size": config["batch_size"],
-                "down_dims": policy["down_dims"], "eval": {"start_seed": 100000},
+                "down_dims": policy["down_dims"],
+                "eval": {"start_seed": 100000, "episodes_per_checkpoint": 3, "max_episode_steps": 300},
+                "data": {"train_data": None, "episodes": 200, "generation": {"format": 2}},
                 "noise_temperature": policy["noise_temperature"],
-                "policy_config": {"use_ema": policy["use_ema"], "ema_decay": policy["ema_decay"]}}  # fmt: skip
+                "policy_config": {k: policy[k] for k in SAMPLER_KEYS}}  # fmt: skip
     other_horizons = {**finished, "horizons": {**horizons, "n_action_steps": horizons["n_action_steps"] + 1}}
     for noise, name, result in (
         ("low", "seed0_host_20260101T000000Z.json", finished),

@@ -248,7 +248,8 @@ def test_sweep_skips_finished_runs(tmp_path):
     config = json.loads((BENCH.parent / "configs/pusht_state_cpu.json").read_text())
     lr = config["policy"]["optimizer_lr"]
     budget = {"method": "fmp", "steps": 20, "n_checkpoints": 2, "optimizer": {"lr": lr},
-              "batch_size": config["batch_size"], "down_dims": config["policy"]["down_dims"]}  # fmt: skip
+              "batch_size": config["batch_size"], "down_dims": config["policy"]["down_dims"],
+              "eval": {"episodes_per_checkpoint": 3}}  # fmt: skip
     (done / "seed0_host_20260101T000000Z.json").write_text(json.dumps(budget, indent=2))
     (done / "seed1_host_20260101T000000Z.partial.json").write_text(json.dumps(budget, indent=2))
     # a finished run at another budget (e.g. the 4000-step early-training runs) does not count either

@@ -17,6 +17,8 @@ STEPS = int(CONFIG["steps"])
 H = tuple(POLICY[k] for k in comparison_protocol.HORIZON_KEYS)
 LR = POLICY["optimizer_lr"]
 SEEDS = [100000, 100001]
+EVALUATION, DEMOS = comparison_protocol.TABLE_EVALUATION, comparison_protocol.TABLE_DEMOS
+SAMPLER_KEYS = ("use_ema", "ema_decay", "noise_temperature", "guidance_scale", "solver", "num_inference_steps")
 
 
 def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], success: list[float], **extra) -> dict:
@@ -28,11 +30,14 @@ def _run(method: str, seed: int, steps: int, horizons: tuple[int, int, int], suc
     run = {
         "method": method, "task": "insertion", "seed": seed, "noise": "low", "steps": steps, "complete": True,
         "quick": False,
-        "horizons": dict(zip(comparison_protocol.HORIZON_KEYS, horizons, strict=True)), "n_checkpoints": len(success),
-        "eval": {"max_episode_steps": 300, "start_seed": SEEDS[0], "episodes_per_checkpoint": 2},
+        "horizons": dict(zip(comparison_protocol.HORIZON_KEYS, horizons, strict=True)),
+        "n_checkpoints": EVALUATION["checkpoints"],
+        "eval": {"max_episode_steps": EVALUATION["max_episode_steps"], "start_seed": SEEDS[0],
+                 "episodes_per_checkpoint": EVALUATION["episodes"]},
         "checkpoints": checkpoints, "train_wall_s": 1800.0, "eval_wall_s": 1800.0,
         "optimizer": {"lr": LR}, "batch_size": CONFIG["batch_size"], "down_dims": POLICY["down_dims"],
-        "episode_clock_fps": None, "data": {"train_data": None},
+        "episode_clock_fps": None,
+        "data": {"train_data": None, "episodes": DEMOS["episodes"], "generation": {"format": DEMOS["format"]}},
     }  # fmt: skip
     if method == "sfp":  # its first chunk from the dataset's mean action
         run["policy_config"] = {"start_from_state": False, "start_action": [0.5] * 18}
@@ -93,6 +98,7 @@ def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
 
 def _flow(seed: int, temperature: float, ema: float | None) -> dict:
     cfg = {"use_ema": ema is not None, "ema_decay": ema or 0.999, "noise_temperature": temperature}
+    cfg |= {"solver": POLICY["solver"], "num_inference_steps": POLICY["num_inference_steps"]}
     return _run("fmp", seed, STEPS, H, [50.0], noise_temperature=temperature, policy_config=cfg)
 
 
@@ -139,7 +145,7 @@ def test_diffusion_label_names_its_sampler():
 
 def _protocol_flow(method: str, seed: int, success: list[float], **extra) -> dict:
     """A TC-FMP / FMP run with the protocol's sampler settings."""
-    cfg = {key: POLICY[key] for key in ("use_ema", "ema_decay", "noise_temperature", "guidance_scale")}
+    cfg = {key: POLICY[key] for key in SAMPLER_KEYS}
     return _run(
         method, seed, STEPS, H, success, noise_temperature=POLICY["noise_temperature"], policy_config=cfg, **extra
     )
@@ -186,3 +192,32 @@ def test_the_reference_line_uses_the_evaluation_seeds(tmp_path):
         "References on the evaluation seeds 100000-100001 (the normalisation's): do-nothing mean return -110.0, "
         "expert 85.0 (success 100 %)." in text
     )
+
+
+def test_the_evaluation_the_demonstrations_and_the_solver_are_the_protocols(tmp_path):
+    import insertion_comparison
+
+    from lerobot_tcfmp.data.insertion_demos import DEMO_FORMAT
+    from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH
+
+    assert (insertion_comparison.DEFAULT_CHECKPOINTS, insertion_comparison.DEFAULT_EVAL_EPISODES) == (
+        EVALUATION["checkpoints"],
+        EVALUATION["episodes"],
+    )
+    assert EVALUATION["max_episode_steps"] == EPISODE_LENGTH
+    assert DEMOS == {"format": DEMO_FORMAT, "episodes": insertion_comparison.DATA_EPISODES}
+    _write(tmp_path, _protocol_flow("fmp", 0, [50.0]), "seed0")
+    heun = _protocol_flow("fmp", 1, [50.0])
+    heun["policy_config"] = {**heun["policy_config"], "solver": "heun"}
+    more = dict(_protocol_flow("fmp", 2, [50.0]), n_checkpoints=EVALUATION["checkpoints"] * 2)
+    fewer = _protocol_flow("fmp", 3, [50.0])
+    fewer["eval"] = {**fewer["eval"], "episodes_per_checkpoint": 10}
+    raw = _protocol_flow("fmp", 4, [50.0])
+    raw["data"] = {**raw["data"], "generation": {"format": 1}}
+    for run in (heun, more, fewer, raw):
+        _write(tmp_path, run, f"seed{run['seed']}")
+    table, other = _split(tmp_path)
+    assert [r["seed"] for r in table["low"]["fmp"]] == [0]
+    assert sorted(r["seed"] for r in other["low"]["fmp"]) == [1, 2, 3, 4]
+    why = comparison_protocol.differences(heun, CONFIG)
+    assert len(why) == 1 and why[0].startswith("sampler:") and "'heun'" in why[0]
