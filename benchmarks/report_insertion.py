@@ -211,6 +211,49 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
     return lines
 
 
+def prompt_claim(cells: dict[str, dict[str, dict]]) -> list[str]:
+    """What Table II says about the paper's claim that a more specific prompt (P4) raises the return over the
+    plain one (P1): P4 - P1 per noise level (mean of 5 best; success and normalised return), against the
+    spread over the seeds both have (`report_stats.verdict`)."""
+    parts, found = [], {"higher": [], "lower": [], "within": [], "untested": []}
+    for noise in NOISES:
+        p1, p4 = cells.get(noise, {}).get("tcfmp_p1"), cells.get(noise, {}).get("tcfmp_p4")
+        if p1 is None or p4 is None:
+            parts.append(f"noise {noise}: not run")
+            found["untested"].append(noise)
+            continue
+        metrics, kinds = [], set()
+        for metric, name in (("success", "success"), ("normalised", "normalised return")):
+            if p1[f"{metric}_top5"] is None or p4[f"{metric}_top5"] is None:
+                continue
+            d = difference(p4[f"{metric}_top5"], p1[f"{metric}_top5"])
+            v = verdict(d)
+            kinds.add(next((k for k in ("higher", "lower", "within") if v.startswith(k)), "untested"))
+            metrics.append(f"{name} {fmt_difference(d)} ({v})")
+        seeds = fmt_seeds(difference(p4["success_top5"], p1["success_top5"]))
+        parts.append(f"noise {noise}, seeds {seeds}: " + "; ".join(metrics))
+        kind = next((k for k in ("higher", "lower") if k in kinds), "within" if kinds == {"within"} else "untested")
+        found[kind].append(noise)
+    said = []
+    if found["higher"]:
+        said.append(f"support it at noise {' and '.join(found['higher'])}")
+    if found["lower"]:
+        said.append(f"contradict it at noise {' and '.join(found['lower'])}")
+    if found["within"]:
+        said.append(
+            f"neither support nor refute it at noise {' and '.join(found['within'])} (within the spread over "
+            "training seeds)"
+        )
+    if found["untested"]:
+        said.append(f"cannot test it yet at noise {' and '.join(found['untested'])} (fewer than 2 shared seeds)")
+    return [
+        "**The prompts** (the paper: more specific prompts raise the return). TC-FMP P4 - P1, mean of 5 best: "
+        + "; ".join(parts)
+        + f". The data {'; '.join(said)}.",
+        "",
+    ]
+
+
 def reference_line(reference: dict, runs: list[dict]) -> str:
     """The do-nothing and expert mean returns on the seeds the table's runs were evaluated on (the ones
     the normalised return uses), or on the reference's seeds if the runs' seeds differ or it lacks them."""
@@ -787,6 +830,8 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     for noise in NOISES:
         lines += noise_table(noise, table.get(noise, {}), references[noise])
         lines.append("")
+    cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in table.items()}
+    lines += prompt_claim(cells)
     lines += compute_lines(table, other)
     lines += other_budgets_table(other, references)
     lines += recipe_table(
@@ -801,7 +846,6 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     lines += predictability_table(results_dir)
     lines += paper_table()
     plot = results_dir / "insertion" / "table2.png"
-    cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in table.items()}
     plot_normalised(cells, plot)
     lines += [
         f"![normalised return by method]({os.path.relpath(plot, out.parent)})",

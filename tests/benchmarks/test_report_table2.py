@@ -221,3 +221,17 @@ def test_the_evaluation_the_demonstrations_and_the_solver_are_the_protocols(tmp_
     assert sorted(r["seed"] for r in other["low"]["fmp"]) == [1, 2, 3, 4]
     why = comparison_protocol.differences(heun, CONFIG)
     assert len(why) == 1 and why[0].startswith("sampler:") and "'heun'" in why[0]
+
+
+def test_the_prompt_sentence_follows_the_differences(tmp_path):
+    for seed, (p1, p4) in enumerate(((10.0, 20.0), (50.0, 60.0))):
+        _write(tmp_path, _protocol_flow("tcfmp_p1", seed, [p1]), f"seed{seed}")
+        _write(tmp_path, _protocol_flow("tcfmp_p4", seed, [p4]), f"seed{seed}")
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    line = next(line for line in text.splitlines() if line.startswith("**The prompts**"))
+    assert "noise low, seeds 0, 1: success +10.0 ± 28.3 (within the spread (+0.4 SE; 95 % needs 4.3))" in line
+    assert "neither support nor refute it at noise low" in line and "cannot test it yet at noise high" in line
+    _write(tmp_path, _protocol_flow("tcfmp_p4", 2, [90.0]), "seed2")  # a third seed for both: all three compared
+    _write(tmp_path, _protocol_flow("tcfmp_p1", 2, [11.0]), "seed2")
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    assert "seeds 0, 1, 2: success" in next(line for line in text.splitlines() if line.startswith("**The prompts**"))
