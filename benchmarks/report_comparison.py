@@ -204,7 +204,8 @@ def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int,
         rows: dict[str, list[dict]] = {}
         for method, variants in groups[(steps, other)].items():
             for diffs, runs in variants.items():
-                rows[method if len(variants) == 1 else f"{method} ({diffs})"] = runs
+                plain = len(variants) == 1 and "superseded rerun" not in diffs
+                rows[method if plain else f"{method} ({diffs})"] = runs
         every = dict.fromkeys(d for v in groups[(steps, other)].values() for diffs in v for d in diffs.split("; "))
         out[(steps, "; ".join(d for d in every if d))] = rows
     return out

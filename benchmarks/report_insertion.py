@@ -103,7 +103,9 @@ def horizons_label(run: dict) -> str:
 
 
 def method_label(method: str, runs: list[dict]) -> str:
-    """The method's name; for LeRobot's diffusion also its sampler (DDPM-100 unless the run used DDIM-N)."""
+    """The method's name; "superseded rerun" when every run is an older rerun of its seed; for LeRobot's
+    diffusion also its sampler (DDPM-100 unless the run used DDIM-N) and a raw environment_state; for SFP a
+    first chunk other than the mean action."""
     label = METHOD_LABELS[method]
     if runs and all(r.get("_superseded") for r in runs):
         label += ", superseded rerun (the seed has a newer run)"
@@ -214,7 +216,8 @@ def noise_table(noise: str, by_method: dict[str, list[dict]], reference: dict | 
 def prompt_claim(cells: dict[str, dict[str, dict]]) -> list[str]:
     """What Table II says about the paper's claim that a more specific prompt (P4) raises the return over the
     plain one (P1): P4 - P1 per noise level (mean of 5 best; success and normalised return), against the
-    spread over the seeds both have (`report_stats.verdict`)."""
+    spread over the seeds both have (`report_stats.verdict`). The verdict is the normalised return's (the
+    claim is about the return), the success rate's where the return is not measured."""
     parts, found = [], {"higher": [], "lower": [], "within": [], "untested": []}
     for noise in NOISES:
         p1, p4 = cells.get(noise, {}).get("tcfmp_p1"), cells.get(noise, {}).get("tcfmp_p4")
@@ -222,17 +225,20 @@ def prompt_claim(cells: dict[str, dict[str, dict]]) -> list[str]:
             parts.append(f"noise {noise}: not run")
             found["untested"].append(noise)
             continue
-        metrics, kinds = [], set()
+        shared = difference(p4["success_top5"], p1["success_top5"])
+        if shared["diff"] is None:
+            parts.append(f"noise {noise}: no training seed in common")
+            found["untested"].append(noise)
+            continue
+        metrics, kind = [], "untested"
         for metric, name in (("success", "success"), ("normalised", "normalised return")):
             if p1[f"{metric}_top5"] is None or p4[f"{metric}_top5"] is None:
                 continue
             d = difference(p4[f"{metric}_top5"], p1[f"{metric}_top5"])
             v = verdict(d)
-            kinds.add(next((k for k in ("higher", "lower", "within") if v.startswith(k)), "untested"))
+            kind = next((k for k in ("higher", "lower", "within") if v.startswith(k)), "untested")
             metrics.append(f"{name} {fmt_difference(d)} ({v})")
-        seeds = fmt_seeds(difference(p4["success_top5"], p1["success_top5"]))
-        parts.append(f"noise {noise}, seeds {seeds}: " + "; ".join(metrics))
-        kind = next((k for k in ("higher", "lower") if k in kinds), "within" if kinds == {"within"} else "untested")
+        parts.append(f"noise {noise}, seeds {fmt_seeds(shared)}: " + "; ".join(metrics))
         found[kind].append(noise)
     said = []
     if found["higher"]:
@@ -245,11 +251,14 @@ def prompt_claim(cells: dict[str, dict[str, dict]]) -> list[str]:
             "training seeds)"
         )
     if found["untested"]:
-        said.append(f"cannot test it yet at noise {' and '.join(found['untested'])} (fewer than 2 shared seeds)")
+        said.append(
+            f"cannot test it yet at noise {' and '.join(found['untested'])} (not run, or fewer than 2 shared "
+            "seeds, or no spread)"
+        )
     return [
         "**The prompts** (the paper: more specific prompts raise the return). TC-FMP P4 - P1, mean of 5 best: "
         + "; ".join(parts)
-        + f". The data {'; '.join(said)}.",
+        + f". By the normalised return (the success rate where it is not measured), the data {'; '.join(said)}.",
         "",
     ]
 
@@ -321,7 +330,7 @@ def compute_lines(table: dict[str, dict[str, list[dict]]], other: dict[str, dict
     runs, others = f"{n} run{'s' * (n != 1)}", f"{n_other} run{'s' * (n_other != 1)}"
     return [
         f"Compute: the {runs} in Table II took {train + evaluation:.1f} h of wall time ({train:.1f} h training, "
-        f"{evaluation:.1f} h evaluation); the {others} with other settings below {train_o + eval_o:.1f} h; one "
+        f"{evaluation:.1f} h evaluation); the {others} listed apart below {train_o + eval_o:.1f} h; one "
         f"run at a time on {', '.join(machines) or 'not recorded'} (cores x CPU model; the result files record "
         "each run's machine).",
         "",
@@ -329,8 +338,9 @@ def compute_lines(table: dict[str, dict[str, list[dict]]], other: dict[str, dict
 
 
 def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dict[str, dict | None]) -> list[str]:
-    """Runs whose settings differ from Table II's (`comparison_protocol`: earlier configs, probes): one row per
-    noise, method and settings; not part of Table II."""
+    """Runs not in Table II: settings other than its (`comparison_protocol`: earlier configs, probes, another
+    evaluation or demonstrations) and older reruns of a seed; one row per noise, method, settings and rerun
+    rank."""
     rows = []
     for noise in NOISES:
         for method in METHOD_ORDER:
@@ -357,9 +367,10 @@ def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dic
     return [
         "### Runs with other settings (not in Table II)",
         "",
-        "Comparison runs whose steps, horizons, learning rate or sampler settings differ from Table II's "
-        "(`benchmarks/comparison_protocol.py`: earlier configs, probes, the baselines' earlier settings); same "
-        "metrics, never averaged with the table above.",
+        "Comparison runs whose settings differ from Table II's (`benchmarks/comparison_protocol.py`: steps, "
+        "horizons, learning rate, sampler, evaluation or demonstrations; earlier configs, probes, the baselines' "
+        'earlier settings) and older reruns of a seed ("superseded rerun"); same metrics, never averaged with '
+        "the table above.",
         "",
         "| noise | method | steps | H_o / H_p / H_a | peak lr | seeds | checkpoints x rollouts | "
         "success %, mean of 5 best | success %, best | normalised return, mean of 5 best | rollout s / episode |",

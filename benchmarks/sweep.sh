@@ -57,9 +57,10 @@ for flag in --lr --horizons --noise-temperature --ema-decay --guidance-scale --e
 done
 
 # The settings a finished run must have to count as done (runs with other settings are kept and reported
-# apart): the sweep's steps, checkpoints and rollouts per checkpoint, Diffusion Policy's sampler (DIFFUSION_INFERENCE_STEPS) and the
-# comparison's protocol (benchmarks/comparison_protocol.py: every method's learning rate, batch and widths,
-# DP's input normalisation; insertion: the config's horizons, the samplers), the reports' rule.
+# apart): the sweep's steps, checkpoints and rollouts per checkpoint, Diffusion Policy's sampler
+# (DIFFUSION_INFERENCE_STEPS) and the comparison's protocol (benchmarks/comparison_protocol.py: every method's
+# learning rate, batch and widths, DP's input normalisation; insertion: the config's horizons, the samplers,
+# the demonstrations, the evaluation), the reports' rule.
 BUDGET_STEPS=${STEPS:-$("$PYTHON" -c 'import json, sys; print(json.load(open(sys.argv[1]))["steps"])' "$MODE_CONFIG")}
 
 done_run() {  # $1 variant (mode or noise), $2 method, $3 seed: a finished result file with these settings?

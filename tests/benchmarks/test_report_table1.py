@@ -55,7 +55,7 @@ def test_a_rerun_of_a_seed_is_a_row_of_its_own(tmp_path):
     main, other = text.split(f", {STATE_CONFIG['steps']} training steps")[1:]
     assert "| Streaming Flow Policy | 1 (0) |" in main and "| 80.0 (1 seed) |" in main
     assert other.splitlines()[0] == "; settings other than the comparison's (superseded rerun)"
-    assert "| Streaming Flow Policy | 1 (0) |" in other and "| 40.0 (1 seed) |" in other
+    assert "| sfp (superseded rerun) | 1 (0) |" in other and "| 40.0 (1 seed) |" in other
 
 
 def test_differences_are_taken_on_shared_seeds():
@@ -66,7 +66,7 @@ def test_differences_are_taken_on_shared_seeds():
     d = report_stats.difference(b, a)
     assert d["diff"] == 10.0 and d["seeds"] == [0] and d["se"] is None
     assert report_stats.verdict(report_stats.difference(b, report_stats.spread([5.0], [3]))) == "no seed in common"
-    # 3 seeds a side: Welch's df ~ 3.7, so 95 % needs ~2.9 SE, not 2
+    # 3 seeds a side, equal spreads: Welch's df = 4, so 95 % needs 2.8 SE, not 2
     x, y = report_stats.spread([61.0, 60.0, 59.0], [0, 1, 2]), report_stats.spread([55.0, 57.0, 56.0], [0, 1, 2])
     d = report_stats.difference(x, y)
     assert abs(d["df"] - 4.0) < 1e-9 and "95 % needs 2.8" in report_stats.verdict(d)

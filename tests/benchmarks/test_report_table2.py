@@ -164,7 +164,7 @@ def test_a_rerun_of_a_seed_counts_once(tmp_path):
     assert "| low | Flow Matching Policy (FMP), superseded rerun (the seed has a newer run) |" in other_part
     assert (
         "Compute: the 2 runs in Table II took 2.0 h of wall time (1.0 h training, 1.0 h evaluation)" in text
-        and "the 1 run with other settings" in text
+        and "the 1 run listed apart" in text
     )
 
 
@@ -231,6 +231,7 @@ def test_the_prompt_sentence_follows_the_differences(tmp_path):
     line = next(line for line in text.splitlines() if line.startswith("**The prompts**"))
     assert "noise low, seeds 0, 1: success +10.0 ± 28.3 (within the spread (+0.4 SE; 95 % needs 4.3))" in line
     assert "neither support nor refute it at noise low" in line and "cannot test it yet at noise high" in line
+    assert "By the normalised return (the success rate where it is not measured)" in line
     _write(tmp_path, _protocol_flow("tcfmp_p4", 2, [90.0]), "seed2")  # a third seed for both: all three compared
     _write(tmp_path, _protocol_flow("tcfmp_p1", 2, [11.0]), "seed2")
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
