@@ -33,7 +33,7 @@ from report_stats import (
 )
 
 from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
-from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return
+from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return, reference_mean
 
 METRICS = ("success", "normalised", "return")
 CUT_METHODS = ("tcfmp_p2", "tcfmp_p3")  # cut for CPU time (the issue: "cut P2/P3 first")
@@ -90,7 +90,8 @@ def split_by_protocol(
             newest, older = newest_per_seed(table)
             for run in older:
                 run["_newer_in_table"] = True
-            rest = [run for run in runs if not any(run is t for t in newest)]
+            kept = {id(run) for run in newest}
+            rest = [run for run in runs if id(run) not in kept]
             if newest:
                 at.setdefault(noise, {})[method] = newest
             if rest:
@@ -267,16 +268,15 @@ def reference_line(reference: dict, runs: list[dict]) -> str:
     """The do-nothing and expert mean returns on the seeds the table's runs were evaluated on (the ones
     the normalised return uses), or on the reference's seeds if the runs' seeds differ or it lacks them."""
     seed_sets = {tuple(c["seeds"]) for r in runs for c in r["checkpoints"]}
-    index = {s: i for i, s in enumerate(reference["seeds"])}
     seeds = list(next(iter(seed_sets))) if len(seed_sets) == 1 else []
-    if not seeds or any(s not in index for s in seeds):
+    if reference_mean(reference, "expert", "returns", seeds) is None:
         seeds = list(reference["seeds"])
         where = f"the reference's seeds {seeds[0]}-{seeds[-1]}"
     else:
         where = f"the evaluation seeds {seeds[0]}-{seeds[-1]} (the normalisation's)"
 
     def mean(policy: str, field: str) -> float:
-        return statistics.fmean(reference[policy][field][index[s]] for s in seeds)
+        return reference_mean(reference, policy, field, seeds)
 
     return (
         f"References on {where}: do-nothing mean return {mean('do_nothing', 'returns'):.1f}, expert "

@@ -11,15 +11,23 @@ from pathlib import Path
 NOISES = ("low", "high")
 
 
+def reference_mean(reference: dict, policy: str, field: str, seeds: list[int]) -> float | None:
+    """Mean of `reference[policy][field]` ("do_nothing" / "expert"; "returns" / "successes") over `seeds`; None if
+    `seeds` is empty or the reference does not cover every one of them."""
+    index = {s: i for i, s in enumerate(reference["seeds"])}
+    if not seeds or any(s not in index for s in seeds):
+        return None
+    return statistics.fmean(reference[policy][field][index[s]] for s in seeds)
+
+
 def normalised_return(returns: list[float], seeds: list[int], reference: dict) -> float | None:
     """100 x (mean return - do-nothing mean) / (expert mean - do-nothing mean), both references taken on
     `seeds` (the policy's evaluation seeds); None if the reference does not cover them or the episode
     length differs from the one in `reference` (callers check that)."""
-    index = {s: i for i, s in enumerate(reference["seeds"])}
-    if not seeds or any(s not in index for s in seeds):
+    zero = reference_mean(reference, "do_nothing", "returns", seeds)
+    best = reference_mean(reference, "expert", "returns", seeds)
+    if zero is None or best is None:
         return None
-    zero = statistics.fmean(reference["do_nothing"]["returns"][index[s]] for s in seeds)
-    best = statistics.fmean(reference["expert"]["returns"][index[s]] for s in seeds)
     if best <= zero:
         raise ValueError(f"expert mean return {best:.2f} is not above the do-nothing one {zero:.2f}")
     return 100.0 * (statistics.fmean(returns) - zero) / (best - zero)
