@@ -148,7 +148,7 @@ def comparison_table(cells: dict[str, dict]) -> list[str]:
         "",
         "Differences (first minus second; 'mean of 5 best' metrics, on the training seeds both methods have, "
         "means over those seeds; SE = standard error of the difference of the two seed means (Welch); 'higher' / "
-        "'lower' where |difference| exceeds Student's t at Welch's degrees of freedom (95 %, two-sided), else "
+        "'lower' where |difference| / SE exceeds Student's t at Welch's degrees of freedom (95 %, two-sided), else "
         "'within the spread'):",
         "",
         "| comparison | seeds | avg max reward x100 | SE | verdict | best checkpoint, avg max reward x100 ± SE | "
@@ -179,6 +179,20 @@ def _quote(token: str) -> str:
     return f"'{token}'" if any(c in token for c in ' []"') else token
 
 
+def evaluation_budget(run: dict) -> tuple[int, int]:
+    """(checkpoints, rollouts per checkpoint) a run was evaluated with."""
+    return len(run["checkpoints"]), int(run["checkpoints"][0]["n_episodes"])
+
+
+def table_evaluation_budgets(runs: list[dict]) -> dict[int, tuple[int, int]]:
+    """Per training step count, the evaluation budget most of its runs have (ties: the larger one)."""
+    counts: dict[int, dict[tuple[int, int], int]] = {}
+    for run in runs:
+        per_steps = counts.setdefault(int(run["steps"]), {})
+        per_steps[evaluation_budget(run)] = per_steps.get(evaluation_budget(run), 0) + 1
+    return {steps: max(c, key=lambda b: (c[b], b[0] * b[1])) for steps, c in counts.items()}
+
+
 def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int, str], dict[str, list[dict]]]:
     """Split a mode's runs by training steps and by whether they follow the comparison's protocol
     (`comparison_protocol`, at their own step count): one table per group, keyed (steps, "" for the
@@ -187,12 +201,18 @@ def by_budget(by_method: dict[str, list[dict]], config: dict) -> dict[tuple[int,
     from each other gets one row per variant (keyed "method (differences)"), so runs with different settings
     are never averaged, and a seed counts once: its older reruns with the same settings are a variant of their
     own ("superseded rerun"). `--quick` smoke runs count as the protocol's (the table says they are smoke
-    tests)."""
+    tests). PushT's protocol fixes no evaluation budget: at each step count the most common one (checkpoints x
+    rollouts per checkpoint; ties: the larger) is the table's, and a run evaluated otherwise differs by it."""
     groups: dict[tuple[int, bool], dict[str, dict[str, list[dict]]]] = {}
+    budgets = table_evaluation_budgets([run for runs in by_method.values() for run in runs])
     for method, runs in by_method.items():
         same: dict[tuple[int, str], list[dict]] = {}
         for run in runs:
-            diffs = "; ".join([] if run.get("quick") else differences(run, config, steps=run["steps"]))
+            diffs = [] if run.get("quick") else differences(run, config, steps=run["steps"])
+            budget, wanted = evaluation_budget(run), budgets[int(run["steps"])]
+            if budget != wanted and not run.get("quick"):
+                diffs.append(f"evaluation: {budget[0]} x {budget[1]}, table's {wanted[0]} x {wanted[1]}")
+            diffs = "; ".join(diffs)
             same.setdefault((int(run["steps"]), diffs), []).append(run)
         for (steps, diffs), alike in same.items():
             for run, rank in zip(alike, rerun_ranks(alike)):

@@ -303,8 +303,9 @@ def differences_table(cells: dict[str, dict]) -> list[str]:
     return [
         "",
         "Differences (first minus second, mean of 5 best, on the training seeds both methods have: means over "
-        "those seeds ± standard error of the difference (Welch); 'higher' / 'lower' where |difference| exceeds "
-        "Student's t at Welch's degrees of freedom (95 %, two-sided), else 'within the spread'):",
+        "those seeds ± standard error of the difference (Welch); 'higher' / 'lower' where |difference| / SE exceeds "
+        "Student's t at Welch's degrees of freedom (95 %, two-sided; printed as '95 % needs t SE'), else 'within the "
+        "spread'):",
         "",
         "| comparison | seeds | success % | normalised return | return [31] |",
         "|---|---|---|---|---|",

@@ -139,8 +139,8 @@ def verdict(d: dict) -> str:
         return "no spread" if d["diff"] == 0 else "differs (zero spread)"
     z, t = d["diff"] / d["se"], t_975(d["df"])
     if abs(z) < t:
-        return f"within the spread ({z:+.1f} SE; 95 % needs {t:.1f})"
-    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE; 95 % needs {t:.1f})"
+        return f"within the spread ({z:+.1f} SE; 95 % needs {t:.1f} SE)"
+    return f"{'higher' if z > 0 else 'lower'} ({z:+.1f} SE; 95 % needs {t:.1f} SE)"
 
 
 def fmt_difference(d: dict, digits: int = 1) -> str:

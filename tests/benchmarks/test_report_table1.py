@@ -69,5 +69,15 @@ def test_differences_are_taken_on_shared_seeds():
     # 3 seeds a side, equal spreads: Welch's df = 4, so 95 % needs 2.8 SE, not 2
     x, y = report_stats.spread([61.0, 60.0, 59.0], [0, 1, 2]), report_stats.spread([55.0, 57.0, 56.0], [0, 1, 2])
     d = report_stats.difference(x, y)
-    assert abs(d["df"] - 4.0) < 1e-9 and "95 % needs 2.8" in report_stats.verdict(d)
+    assert abs(d["df"] - 4.0) < 1e-9 and "95 % needs 2.8 SE" in report_stats.verdict(d)
     assert report_stats.verdict(d).startswith("higher")
+
+
+def test_a_run_evaluated_with_another_budget_is_not_averaged_in(tmp_path):
+    runs = [_run("sfp", 0, LR, 0.8), _run("sfp", 1, LR, 0.6), _run("sfp", 2, LR, 0.1)]
+    runs[2]["checkpoints"] = runs[2]["checkpoints"] * 2  # 2 checkpoints x 2 rollouts, the others 1 x 2
+    text = "\n".join(report_comparison.comparison_sections(runs, "R", tmp_path / "p.png", tmp_path / "B.md"))
+    main, other = text.split(f", {STATE_CONFIG['steps']} training steps")[1:]
+    assert "| Streaming Flow Policy | 2 (0, 1) |" in main and "| 70.0 ± 14.1" in main
+    assert other.splitlines()[0] == "; settings other than the comparison's (evaluation: 2 x 2, table's 1 x 2)"
+    assert "| Streaming Flow Policy | 1 (2) |" in other and "| 10.0 (1 seed) |" in other

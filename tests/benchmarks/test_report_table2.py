@@ -229,7 +229,7 @@ def test_the_prompt_sentence_follows_the_differences(tmp_path):
         _write(tmp_path, _protocol_flow("tcfmp_p4", seed, [p4]), f"seed{seed}")
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
     line = next(line for line in text.splitlines() if line.startswith("**The prompts**"))
-    assert "noise low, seeds 0, 1: success +10.0 ± 28.3 (within the spread (+0.4 SE; 95 % needs 4.3))" in line
+    assert "noise low, seeds 0, 1: success +10.0 ± 28.3 (within the spread (+0.4 SE; 95 % needs 4.3 SE))" in line
     assert "neither support nor refute it at noise low" in line and "cannot test it yet at noise high" in line
     assert "By the normalised return (the success rate where it is not measured)" in line
     _write(tmp_path, _protocol_flow("tcfmp_p4", 2, [90.0]), "seed2")  # a third seed for both: all three compared
