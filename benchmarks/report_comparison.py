@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import os
 import statistics
+from collections import Counter, defaultdict
 from pathlib import Path
 
 from comparison_protocol import differences, load_config
@@ -186,10 +187,9 @@ def evaluation_budget(run: dict) -> tuple[int, int]:
 
 def table_evaluation_budgets(runs: list[dict]) -> dict[int, tuple[int, int]]:
     """Per training step count, the evaluation budget most of its runs have (ties: the larger one)."""
-    counts: dict[int, dict[tuple[int, int], int]] = {}
+    counts: dict[int, Counter] = defaultdict(Counter)
     for run in runs:
-        per_steps = counts.setdefault(int(run["steps"]), {})
-        per_steps[evaluation_budget(run)] = per_steps.get(evaluation_budget(run), 0) + 1
+        counts[int(run["steps"])][evaluation_budget(run)] += 1
     return {steps: max(c, key=lambda b: (c[b], b[0] * b[1])) for steps, c in counts.items()}
 
 
