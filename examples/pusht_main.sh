@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The main job: convert the offline PushT demos, train TC-FMP with lerobot-train, evaluate it in gym-pusht
-# with lerobot-eval, print success rate and average max reward. CPU-sized (state-based) by default.
+# The main job: convert the offline PushT demos, train TC-FMP with tcfmp-train (lerobot-train's flags, the data
+# held in memory), evaluate it in gym-pusht with lerobot-eval, print success rate and average max reward.
+# CPU-sized (state-based) by default.
 #
 #   bash examples/pusht_main.sh                        # state mode, configs/pusht_state_cpu.json
 #   MODE=image bash examples/pusht_main.sh             # the paper's image recipe (GPU-sized)
@@ -11,7 +12,7 @@
 # the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
 # PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr), DEMOS (convert only the first N
 # demonstration episodes; for smoke tests), TRAIN_FLAGS (extra tcfmp-train flags, last so they win, e.g.
-# TRAIN_FLAGS="--policy.down_dims=[64,128,256] --steps=12000"), EVAL_ONLY=1 (skip conversion and training:
+# TRAIN_FLAGS="--policy.use_ema=true --steps=12000"), EVAL_ONLY=1 (skip conversion and training:
 # evaluate the existing run in OUT again, with the config's current sampler, into OUT/eval_<time>).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -72,7 +73,8 @@ SAMPLER=""
 [ -n "${EVAL_ONLY:-}" ] && SAMPLER=$(python -c 'import json, sys; p = json.load(open(sys.argv[1]))["policy"]
 keys = ("solver", "num_inference_steps", "guidance_scale", "n_action_steps", "noise_temperature")
 print(" ".join(f"--policy.{k}={p[k]}" for k in keys if k in p))' "$CONFIG")
-# The installed LeRobot's flags for gym-pusht (lerobot_tcfmp/compat.py: 0.6.1 and 0.7 differ), 10 envs at a time.
+# The installed LeRobot's flags for gym-pusht (lerobot_tcfmp/compat.py: 0.6.1 and 0.7 differ), 10 envs at a time
+# (LeRobot 0.7 without images: all episodes in one batch, as recording needs).
 # (`python -c`, not `-m`: the package imports compat first, and runpy would warn about it.)
 EVAL_FLAGS=$(python -c 'import sys; from lerobot_tcfmp.compat import main; main(sys.argv[1:])' \
   --eval-flags "$OBS_TYPE" "$EPISODES" 10)
