@@ -284,6 +284,7 @@ def mode_table(
             f"Some runs have fewer than {TOP_K} checkpoints: their 'mean of 5 best' is the mean of "
             "all their checkpoints.",
         ]
+    lines += machines_note(by_method, methods)
     data = sorted({e for c in cells.values() for e in c["data_episodes"]})
     if data:
         lines += [
@@ -335,6 +336,33 @@ def mode_table(
     lines.append(f"python benchmarks/report.py --results {results_arg}")
     lines += ["```", ""]
     return lines
+
+
+def _cpu(run: dict) -> str:
+    return (run.get("machine") or {}).get("cpu_model") or "CPU not recorded"
+
+
+def machines_note(by_method: dict[str, list[dict]], methods: list[str]) -> list[str]:
+    """Which CPU each run ran on, when a table's runs come from more than one: rollout (and training) times are
+    only comparable on one machine, and the table's time column averages whatever its seeds ran on."""
+    if len({_cpu(r) for runs in by_method.values() for r in runs}) < 2:
+        return []
+    parts = []
+    for method in methods:
+        seeds_by_cpu: dict[str, list[int]] = {}
+        for r in by_method.get(method, []):
+            seeds_by_cpu.setdefault(_cpu(r), []).append(r["seed"])
+        if seeds_by_cpu:
+            where = "; ".join(
+                f"{cpu} (seed{'s' if len(seeds) > 1 else ''} {', '.join(str(x) for x in sorted(seeds))})"
+                for cpu, seeds in sorted(seeds_by_cpu.items())
+            )
+            parts.append(f"{METHOD_LABELS.get(method, method)}: {where}")
+    return [
+        "",
+        "These runs ran on more than one machine, whose CPUs differ in speed: compare rollout times only between "
+        "runs on the same CPU. " + ". ".join(parts) + ".",
+    ]
 
 
 def settings_table(by_method: dict[str, list[dict]], methods: list[str]) -> list[str]:

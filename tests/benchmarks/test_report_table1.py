@@ -81,3 +81,16 @@ def test_a_run_evaluated_with_another_budget_is_not_averaged_in(tmp_path):
     assert "| Streaming Flow Policy | 2 (0, 1) |" in main and "| 70.0 ± 14.1" in main
     assert other.splitlines()[0] == "; settings other than the comparison's (evaluation: 2 x 2, table's 1 x 2)"
     assert "| Streaming Flow Policy | 1 (2) |" in other and "| 10.0 (1 seed) |" in other
+
+
+def test_the_table_names_each_runs_cpu_when_they_differ(tmp_path):
+    runs = [_run("sfp", 0, LR, 0.8), _run("sfp", 1, LR, 0.6), _run("diffusion", 0, LR, 0.7)]
+    for r in runs:
+        r["machine"] = {"cpu_model": "Intel Xeon"}
+    text = "\n".join(report_comparison.comparison_sections(runs, "R", tmp_path / "p.png", tmp_path / "B.md"))
+    assert "more than one machine" not in text, "one CPU: no note"
+    runs[1]["machine"] = {"cpu_model": "AMD EPYC"}
+    text = "\n".join(report_comparison.comparison_sections(runs, "R", tmp_path / "p.png", tmp_path / "B.md"))
+    note = next(line for line in text.splitlines() if "more than one machine" in line)
+    assert "Streaming Flow Policy: AMD EPYC (seed 1); Intel Xeon (seed 0)" in note
+    assert "Diffusion Policy (LeRobot `diffusion`): Intel Xeon (seed 0)" in note
