@@ -54,6 +54,7 @@ from lerobot_tcfmp.benchmarking.insertion import NOISES  # noqa: E402
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
 from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     QUICK_COMMON,
+    add_resume_flag,
     budget_flags,
     horizon_flags,
     policy_flags,
@@ -245,6 +246,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     p.add_argument("--delete-checkpoints", action="store_true", help="delete the checkpoints once evaluated")
+    add_resume_flag(p)
     return p
 
 
@@ -373,7 +375,9 @@ def run(args: argparse.Namespace) -> Path:
             device=args.device,
         )
 
-    return train_and_evaluate(train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints)
+    return train_and_evaluate(
+        train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints, args.resume
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -7,7 +7,8 @@ One call = one (method, mode, seed) run:
 3. evaluate EVERY checkpoint in gym-pusht with LeRobot's eval code (`lerobot_tcfmp.benchmarking.pusht`),
    same seeds (100000, 100001, ...) for every method;
 4. write `<out>/pusht/<mode>/<method>/seed<S>_<host>_<UTC timestamp>.json` atomically; while the
-   checkpoints are evaluated, `<same name>.partial.json` holds the numbers so far.
+   checkpoints are evaluated, `<same name>.partial.json` holds the numbers so far, and the same command with
+   `--resume` continues such a run (no training; only the checkpoints it lacks).
 
 Methods (same data, steps, batch size, peak learning rate, seed and eval seeds for all: the comparison's
 protocol, `benchmarks/comparison_protocol.py`):
@@ -61,6 +62,7 @@ from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
 )
 from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     QUICK_COMMON,
+    add_resume_flag,
     budget_flags,
     result_header,
     run_budget,
@@ -168,6 +170,7 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="delete the run's checkpoints once they are evaluated (kept by default)",
     )
+    add_resume_flag(p)
     return p
 
 
@@ -244,7 +247,9 @@ def run(args: argparse.Namespace) -> Path:
             episode_length=max_episode_steps,
         )
 
-    return train_and_evaluate(train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints)
+    return train_and_evaluate(
+        train_cmd, train_dir, n_ckpt, result, result_path, evaluate, args.delete_checkpoints, args.resume
+    )
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -166,8 +166,9 @@ def episode_note(cell: dict) -> str:
 
 # ----------------------------------------------------------------------------------------------- markdown
 def reproduce_command(runs: list[dict]) -> str:
-    """A run's recorded command with its seed generalised to S."""
-    cmd = list(runs[0].get("command") or [])
+    """A run's recorded command with its seed generalised to S (and without `--resume`, which only says how a
+    stopped run was continued)."""
+    cmd = [t for t in runs[0].get("command") or [] if t != "--resume"]
     for i, tok in enumerate(cmd):
         if tok == "--seed" and i + 1 < len(cmd):
             cmd[i + 1] = "S"

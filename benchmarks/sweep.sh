@@ -3,8 +3,9 @@
 # Policy) x seeds 0 1 2 [x noise low, high], one benchmarks/pusht_comparison.py (insertion_comparison.py) run
 # each. A run whose result file exists (<OUT>/<TASK>/<MODE or noise>/<method>/seed<S>_*.json, not *.partial.json)
 # with the sweep's budget (steps, checkpoints, rollouts) and the comparison's protocol
-# (benchmarks/comparison_protocol.py) is skipped, so the sweep resumes where it stopped; runs with other settings
-# stay and are reported in tables of their own. Then writes the report.
+# (benchmarks/comparison_protocol.py) is skipped, so the sweep resumes where it stopped; a run stopped during its
+# evaluation (its *.partial.json) is continued with the runner's --resume, no training again; runs with other
+# settings stay and are reported in tables of their own. Then writes the report.
 #
 #   bash benchmarks/sweep.sh
 #   STEPS=4000 CHECKPOINTS=10 EPISODES=20 SEEDS="0 1" bash benchmarks/sweep.sh
@@ -41,7 +42,7 @@ case "$TASK" in
   *) echo "TASK must be pusht or insertion, got $TASK" >&2; exit 2 ;;
 esac
 
-ARGS=(--checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --out "$OUT")
+ARGS=(--checkpoints "$CHECKPOINTS" --episodes "$EPISODES" --out "$OUT" --resume)
 ARGS+=(--device "${DEVICE:-cpu}")
 [ -n "${STEPS:-}" ] && ARGS+=(--steps "$STEPS")
 [ -n "${BATCH_SIZE:-}" ] && ARGS+=(--batch-size "$BATCH_SIZE")

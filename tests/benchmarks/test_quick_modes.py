@@ -140,6 +140,27 @@ def test_quick_diffusion(bench_dir, quick_results):
     assert cfg["normalization_mapping"]["ENV"] == "MIN_MAX"  # LeRobot's default leaves it raw
 
 
+def test_resume_continues_a_quick_run_stopped_during_its_evaluation(bench_dir, quick_results, tmp_path):
+    done = _quick_run("fmp", bench_dir, quick_results)
+    finished = json.loads(done.read_text())
+    assert Path(finished["train_dir"]).is_dir()
+    # the state a session that ended after the first checkpoint's evaluation leaves behind
+    stopped = {**finished, "complete": False, "checkpoints": finished["checkpoints"][:1]}
+    del stopped["eval_wall_s"]
+    target = tmp_path / "results" / "pusht" / "state" / "fmp"
+    target.mkdir(parents=True)
+    (target / done.name.replace(".json", ".partial.json")).write_text(json.dumps(stopped))
+    cmd = [sys.executable, RUNNER, "--method", "fmp", "--mode", "state", "--seed", "0", "--quick"]
+    cmd += ["--out", tmp_path / "results", "--data-root", bench_dir / "data", "--work-dir", tmp_path / "work"]
+    proc = run_script([*cmd, "--resume"], timeout=300)
+    assert proc.returncode == 0, proc.stderr[-6000:]
+    assert "training skipped" in proc.stderr and "Training:" not in proc.stderr
+    assert not (tmp_path / "work").exists()  # nothing trained
+    r = _check_schema(target / done.name, "fmp")
+    assert r["checkpoints"][0] == finished["checkpoints"][0]  # kept, not evaluated again
+    assert r["resumed"][0]["checkpoints_done"] == [2]
+
+
 def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     for method in QUICK_METHODS:
         _quick_run(method, bench_dir, quick_results)
@@ -276,6 +297,7 @@ def test_sweep_skips_finished_runs(tmp_path):
     assert any("--method diffusion --seed 0 " in line for line in launched)  # the other lr: run again
     for line in launched:
         assert "--steps 20" in line and "--checkpoints 2" in line and "--episodes 3" in line, line
+        assert "--resume" in line, line  # a run stopped during its evaluation is continued, not trained again
 
 
 def test_report_differences_against_spread():

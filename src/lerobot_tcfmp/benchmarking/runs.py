@@ -3,7 +3,9 @@
 
 One run = train with `tcfmp-train` into K evenly spaced checkpoints, evaluate every checkpoint, and write
 one result file with the config, seed, machine, commit and per-checkpoint numbers:
-`<name>.partial.json` while the checkpoints are evaluated, `<name>.json` (atomically) when all are.
+`<name>.partial.json` from the end of training and after every evaluated checkpoint, `<name>.json`
+(atomically) when all are. A run stopped during its evaluation (a session that ends, a crash) continues with
+`--resume`: the same command finds its partial file and evaluates only the checkpoints it lacks.
 """
 
 from __future__ import annotations
@@ -204,6 +206,75 @@ def list_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
     return sorted(out)
 
 
+# The fields of a run's own result (what the runner sets before training) that may differ between a run and
+# its continuation (`--resume`): the command line (which has `--resume`) and the start time. Every other field
+# (budget, data, evaluation, ...) and the training flags must match.
+NOT_RESUME_KEYS = ("command", "created_utc")
+
+
+def train_command_key(flags: list[str]) -> list[str]:
+    """A run's tcfmp-train flags without the ones naming its folder (`--output_dir`, `--job_name`)."""
+    return [f for f in flags if not f.startswith(("--output_dir=", "--job_name="))]
+
+
+def find_resumable(result: dict, result_path: Path, train_flags: list[str], n_checkpoints: int) -> Path | None:
+    """The newest `<seed S>_*.partial.json` beside `result_path` left by a run of the same benchmark, budget,
+    evaluation and training flags as `result` whose `n_checkpoints` checkpoints are all still on disk (None if
+    there is none): the run `--resume` continues."""
+    own = json.loads(json.dumps({k: v for k, v in result.items() if k not in NOT_RESUME_KEYS}))  # as stored
+    candidates = sorted(  # newest first: by the UTC timestamp that ends the name
+        result_path.parent.glob(f"seed{result['seed']}_*.partial.json"), key=lambda p: p.name.rsplit("_", 1)[-1]
+    )[::-1]
+    for path in candidates:
+        try:
+            old = json.loads(path.read_text())
+        except (OSError, json.JSONDecodeError) as e:
+            logger.warning("Not resuming from %s: unreadable (%s)", path, e)
+            continue
+        same = all(old.get(k) == v for k, v in own.items()) and train_command_key(
+            old.get("train_command", [])[1:]
+        ) == train_command_key(train_flags)
+        if not same or "train_dir" not in old:
+            logger.info("Not resuming from %s: another budget, evaluation or training command", path)
+            continue
+        ckpt_root = Path(old["train_dir"]) / "checkpoints"
+        n_found = len(list_checkpoints(ckpt_root.parent)) if ckpt_root.is_dir() else 0
+        if n_found != n_checkpoints:
+            logger.warning(
+                "Not resuming from %s: %d of its %d checkpoints are in %s (deleted, or results copied from another "
+                "machine); delete that partial file once it is of no use",
+                path, n_found, n_checkpoints, ckpt_root,
+            )  # fmt: skip
+            continue
+        return path
+    return None
+
+
+def _evaluate_all(
+    checkpoints: list[tuple[int, Path]],
+    result: dict,
+    partial_path: Path,
+    evaluate: Callable[[Path], dict],
+) -> None:
+    """Evaluate each checkpoint `result["checkpoints"]` lacks, writing `partial_path` after each."""
+    done = {c["step"] for c in result["checkpoints"]}
+    for step, model_dir in checkpoints:
+        if step in done:
+            continue
+        logger.info("Evaluating checkpoint %d/%d (step %d)", len(result["checkpoints"]) + 1, len(checkpoints), step)
+        result["checkpoints"].append({"step": step, "path": str(model_dir), **evaluate(model_dir)})
+        result["checkpoints"].sort(key=lambda c: c["step"])
+        write_json_atomic(partial_path, result)
+
+
+def _checkpoints_of(train_dir: Path, n_checkpoints: int) -> list[tuple[int, Path]]:
+    checkpoints = list_checkpoints(train_dir) if (train_dir / "checkpoints").is_dir() else []
+    if len(checkpoints) != n_checkpoints:
+        found = [s for s, _ in checkpoints]
+        raise RuntimeError(f"expected {n_checkpoints} checkpoints in {train_dir}, found {found}")
+    return checkpoints
+
+
 def train_and_evaluate(
     train_cmd: list[str],
     train_dir: Path,
@@ -212,46 +283,69 @@ def train_and_evaluate(
     result_path: Path,
     evaluate: Callable[[Path], dict],
     delete_checkpoints: bool = False,
+    resume: bool = False,
 ) -> Path:
     """Train with `train_cmd` (a tcfmp-train command writing into `train_dir`), then evaluate each of its
     `n_checkpoints` checkpoints with `evaluate(pretrained_model_dir) -> numbers`.
 
     `result` holds the run's own fields; this adds the policy config, parameter count, optimiser and
-    scheduler (from the last checkpoint), train command, machine, commit, wall times and the
-    per-checkpoint numbers, writing `<stem>.partial.json` after every checkpoint and `result_path`
-    (with `complete: true`) at the end. Returns `result_path`.
+    scheduler (from the last checkpoint), train command and folder, machine, commit, wall times and the
+    per-checkpoint numbers, writing `<stem>.partial.json` once trained and after every checkpoint, and
+    `result_path` (with `complete: true`) at the end. Returns the result file's path.
+
+    With `resume`, a partial file of the same run (`find_resumable`) is continued instead: no training, only
+    the checkpoints it lacks are evaluated, into its own result file; `resumed` in the result lists when, on
+    which machine and at which commit each continuation ran. Without such a file, the run starts afresh.
     """
     device = result.get("device", "cpu")
-    logger.info("Training: %s", " ".join(train_cmd))
-    t0 = time.perf_counter()
-    subprocess.run(train_cmd, check=True, cwd=REPO_ROOT)
-    train_s = time.perf_counter() - t0
-    checkpoints = list_checkpoints(train_dir)
-    if len(checkpoints) != n_checkpoints:
-        found = [s for s, _ in checkpoints]
-        raise RuntimeError(f"expected {n_checkpoints} checkpoints in {train_dir}, found {found}")
-    last_model = checkpoints[-1][1]
-    train_config = json.loads((last_model / "train_config.json").read_text())
     n_prefix = len(tcfmp_train_command())
-    result.update(
-        {
-            "complete": False,
-            "policy_config": json.loads((last_model / "config.json").read_text()),
-            "params": count_parameters(last_model),
-            "optimizer": train_config.get("optimizer"),
-            "scheduler": train_config.get("scheduler"),
-            "train_command": ["tcfmp-train", *train_cmd[n_prefix:]],
-            "machine": machine_info(device),
-            "git": git_info(),
-            "train_wall_s": train_s,
-            "checkpoints": [],
-        }
-    )
-    partial_path = result_path.with_name(result_path.stem + ".partial.json")
-    for step, model_dir in checkpoints:
-        logger.info("Evaluating checkpoint %d/%d (step %d)", len(result["checkpoints"]) + 1, n_checkpoints, step)
-        result["checkpoints"].append({"step": step, "path": str(model_dir), **evaluate(model_dir)})
-        write_json_atomic(partial_path, result)
+    previous = find_resumable(result, result_path, train_cmd[n_prefix:], n_checkpoints) if resume else None
+    if previous is not None:
+        result = json.loads(previous.read_text())
+        result_path = previous.with_name(previous.name.removesuffix(".partial.json") + ".json")
+        partial_path = previous
+        train_dir = Path(result["train_dir"])
+        checkpoints = _checkpoints_of(train_dir, n_checkpoints)
+        logger.info(
+            "Resuming %s: %d of %d checkpoints evaluated; training skipped",
+            previous, len(result["checkpoints"]), n_checkpoints,
+        )  # fmt: skip
+        result.setdefault("resumed", []).append(
+            {
+                "utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
+                "machine": machine_info(device),
+                "git": git_info(),
+                "checkpoints_done": [c["step"] for c in result["checkpoints"]],
+            }
+        )
+    else:
+        if resume:
+            logger.info("Nothing to resume beside %s: training afresh", result_path)
+        logger.info("Training: %s", " ".join(train_cmd))
+        t0 = time.perf_counter()
+        subprocess.run(train_cmd, check=True, cwd=REPO_ROOT)
+        train_s = time.perf_counter() - t0
+        checkpoints = _checkpoints_of(train_dir, n_checkpoints)
+        last_model = checkpoints[-1][1]
+        train_config = json.loads((last_model / "train_config.json").read_text())
+        result.update(
+            {
+                "complete": False,
+                "policy_config": json.loads((last_model / "config.json").read_text()),
+                "params": count_parameters(last_model),
+                "optimizer": train_config.get("optimizer"),
+                "scheduler": train_config.get("scheduler"),
+                "train_command": ["tcfmp-train", *train_cmd[n_prefix:]],
+                "train_dir": str(train_dir),
+                "machine": machine_info(device),
+                "git": git_info(),
+                "train_wall_s": train_s,
+                "checkpoints": [],
+            }
+        )
+        partial_path = result_path.with_name(result_path.stem + ".partial.json")
+        write_json_atomic(partial_path, result)  # a run stopped from here on can be resumed
+    _evaluate_all(checkpoints, result, partial_path, evaluate)
     result["complete"] = True
     result["eval_wall_s"] = sum(c["eval_s"] for c in result["checkpoints"])
     write_json_atomic(result_path, result)
@@ -261,6 +355,16 @@ def train_and_evaluate(
         shutil.rmtree(train_dir / "checkpoints", ignore_errors=True)
         logger.info("Deleted %s", train_dir / "checkpoints")
     return result_path
+
+
+def add_resume_flag(parser) -> None:
+    """`--resume` of a benchmark runner (`train_and_evaluate(resume=...)`)."""
+    parser.add_argument(
+        "--resume",
+        action="store_true",
+        help="continue the newest unfinished run (<name>.partial.json) of this method, seed, budget and "
+        "evaluation: evaluate only the checkpoints it lacks, no training; without one, run afresh",
+    )
 
 
 def runner_main(build_parser: Callable, run: Callable, argv: list[str] | None = None) -> int:
