@@ -370,7 +370,7 @@ def run(args: argparse.Namespace) -> Path:
         f"--policy.device={args.device}",
         disable_tracking_flag(),
     ]
-    checkpoints = list_checkpoints(train_dir) if (train_dir / "checkpoints").is_dir() else []
+    checkpoints = list_checkpoints(train_dir)
     train_s = None
     if [s for s, _ in checkpoints][-1:] != [steps]:  # no finished training run to reuse
         shutil.rmtree(train_dir, ignore_errors=True)

@@ -124,12 +124,13 @@ def test_resume_without_a_partial_file_trains_afresh(tmp_path, fake_train):
     assert not list((tmp_path / "results").glob("*.partial.json"))
 
 
-def test_a_partial_file_whose_checkpoints_are_gone_is_not_resumed(tmp_path, fake_train, caplog):
+@pytest.mark.parametrize(("deleted", "n_left"), [("checkpoints/000006", 2), ("", 0)])  # one checkpoint, the run
+def test_a_partial_file_whose_checkpoints_are_gone_is_not_resumed(tmp_path, fake_train, caplog, deleted, n_left):
     with pytest.raises(RuntimeError):
         _run(tmp_path, fake_train, "seed0_h_20260101T000000Z", _evaluator([], fail_at=4), resume=False)
-    shutil.rmtree(tmp_path / "work" / "seed0_h_20260101T000000Z" / "checkpoints" / "000006")
+    shutil.rmtree(tmp_path / "work" / "seed0_h_20260101T000000Z" / deleted)
     seen = []
     path = _run(tmp_path, fake_train, "seed0_h_20260102T000000Z", _evaluator(seen), resume=True)
     assert len(fake_train.calls) == 2 and seen == [2, 4, 6] and path.name == "seed0_h_20260102T000000Z.json"
-    assert "2 of its 3 checkpoints" in caplog.text and "delete that partial file" in caplog.text
+    assert f"{n_left} of its 3 checkpoints" in caplog.text and "delete that partial file" in caplog.text
     assert (tmp_path / "results" / "seed0_h_20260101T000000Z.partial.json").exists()

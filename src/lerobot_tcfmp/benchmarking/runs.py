@@ -198,7 +198,10 @@ def count_parameters(model_dir: Path) -> int:
 
 
 def list_checkpoints(train_dir: Path) -> list[tuple[int, Path]]:
+    """The complete checkpoints (step, pretrained_model folder) of a tcfmp-train run, by step; [] if none."""
     ckpt_root = train_dir / "checkpoints"
+    if not ckpt_root.is_dir():  # no training run there (yet, or deleted)
+        return []
     out = []
     for d in sorted(ckpt_root.iterdir()):
         if d.name.isdigit() and (d / "pretrained_model" / "config.json").is_file():
@@ -237,13 +240,13 @@ def find_resumable(result: dict, result_path: Path, train_flags: list[str], n_ch
         if not same or "train_dir" not in old:
             logger.info("Not resuming from %s: another budget, evaluation or training command", path)
             continue
-        ckpt_root = Path(old["train_dir"]) / "checkpoints"
-        n_found = len(list_checkpoints(ckpt_root.parent)) if ckpt_root.is_dir() else 0
+        old_dir = Path(old["train_dir"])
+        n_found = len(list_checkpoints(old_dir))
         if n_found != n_checkpoints:
             logger.warning(
                 "Not resuming from %s: %d of its %d checkpoints are in %s (deleted, or results copied from another "
                 "machine); delete that partial file once it is of no use",
-                path, n_found, n_checkpoints, ckpt_root,
+                path, n_found, n_checkpoints, old_dir / "checkpoints",
             )  # fmt: skip
             continue
         return path
@@ -268,7 +271,7 @@ def _evaluate_all(
 
 
 def _checkpoints_of(train_dir: Path, n_checkpoints: int) -> list[tuple[int, Path]]:
-    checkpoints = list_checkpoints(train_dir) if (train_dir / "checkpoints").is_dir() else []
+    checkpoints = list_checkpoints(train_dir)
     if len(checkpoints) != n_checkpoints:
         found = [s for s, _ in checkpoints]
         raise RuntimeError(f"expected {n_checkpoints} checkpoints in {train_dir}, found {found}")
