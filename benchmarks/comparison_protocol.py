@@ -38,7 +38,7 @@ TABLE_DIFFUSION_STEPS = 10
 # same peak learning rate. LeRobot's diffusion preset (1e-4) and SFP's (1e-4, RecedingHorizonConfig's) were
 # set for runs of 100k+ steps, not these budgets (docs/bimanual_insertion.md, "Baseline settings").
 BASELINE_LR: dict[str, float | None] = {"sfp": None, "diffusion": None}
-# The insertion runs' first evaluation seed (lerobot_tcfmp.benchmarking.checkpoint_eval.EVAL_START_SEED).
+# The insertion runs' first evaluation seed (lerobot_tcfmp.rollout.evaluate.EVAL_START_SEED).
 EVAL_START_SEED = 100000
 # Table II's evaluation: evenly spaced checkpoints, rollouts per checkpoint, episode length (the env's 300 steps,
 # 6 s at 50 Hz); insertion_comparison.py's defaults.

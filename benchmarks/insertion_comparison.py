@@ -30,29 +30,20 @@ U-Net widths and horizons).
 
 from __future__ import annotations
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import json
 import logging
-import os
 import shutil
 from pathlib import Path
 
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-os.environ.setdefault("WANDB_MODE", "disabled")
-os.environ.setdefault("TQDM_DISABLE", "1")
+from comparison_protocol import TABLE_DIFFUSION_STEPS, load_config, table_lr
 
-from comparison_protocol import TABLE_DIFFUSION_STEPS, load_config, table_lr  # noqa: E402
-
-import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
-from lerobot_tcfmp.benchmarking.checkpoint_eval import (  # noqa: E402
-    EVAL_BATCH_SIZE,
-    EVAL_START_SEED,
-    evaluate_in_env,
-)
-from lerobot_tcfmp.benchmarking.insertion import NOISES  # noqa: E402
-from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
-from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
+import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.insertion import NOISES
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
+from lerobot_tcfmp.benchmarking.runs import (
     QUICK_COMMON,
     add_resume_flag,
     budget_flags,
@@ -65,9 +56,14 @@ from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     tcfmp_train_command,
     train_and_evaluate,
 )
-from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH, FPS  # noqa: E402  (6 s at 50 Hz)
-from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS as PROMPT_TEXTS  # noqa: E402
+from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH, FPS  # 6 s at 50 Hz
+from lerobot_tcfmp.envs.bimanual_insertion.prompts import PROMPTS as PROMPT_TEXTS
+from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.rollout.evaluate import (
+    EVAL_BATCH_SIZE,
+    EVAL_START_SEED,
+    evaluate_in_env,
+)
 
 logger = logging.getLogger("insertion_comparison")
 

@@ -8,21 +8,21 @@ camera images, and the time to record demonstration datasets; writes a markdown 
 
 from __future__ import annotations
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import os
 import tempfile
 import time
 from pathlib import Path
 
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
+import numpy as np
 
-import numpy as np  # noqa: E402
-
-import lerobot_tcfmp.envs  # noqa: E402, F401  (sets MUJOCO_GL before mujoco is imported)
-from lerobot_tcfmp.benchmarking.provenance import machine_info  # noqa: E402
-from lerobot_tcfmp.data.insertion_demos import generate  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv  # noqa: E402
-from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert  # noqa: E402
+import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL before mujoco is imported)
+from lerobot_tcfmp.benchmarking.provenance import machine_info
+from lerobot_tcfmp.data.insertion_demos import generate
+from lerobot_tcfmp.envs.bimanual_insertion.env import BimanualInsertionEnv
+from lerobot_tcfmp.envs.bimanual_insertion.expert import InsertionExpert
 
 
 def expert_success(noise: str, seeds: int, max_steps: int = 300) -> dict:

@@ -24,11 +24,11 @@ import time
 from pathlib import Path
 
 import lerobot_tcfmp.envs  # noqa: F401  (sets MUJOCO_GL, registers the gym id)
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
-from lerobot_tcfmp.data.atomic import write_json_atomic
 from lerobot_tcfmp.envs.bimanual_insertion.constants import EPISODE_LENGTH
+from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.rollout.evaluate import EVAL_START_SEED
 
 logger = logging.getLogger("insertion_reference")
 

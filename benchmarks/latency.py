@@ -13,10 +13,11 @@ of TC-FMP and Diffusion Policy at equal U-Net widths, batch 64 by default.
     python benchmarks/latency.py --quick --out /tmp/lat   # tiny, for the tests
 """
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import json
 import logging
-import os
 import statistics
 import time
 from pathlib import Path
@@ -333,7 +334,6 @@ def main(argv=None):
     )
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", force=True)
-    os.environ.setdefault("HF_HUB_OFFLINE", "1")
     if args.default_only:
         result = run_default(args)
         args.out.mkdir(parents=True, exist_ok=True)

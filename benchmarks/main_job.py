@@ -15,6 +15,8 @@ learning curve, with the training time at which it was saved.
 
 from __future__ import annotations
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import json
 import logging
@@ -26,17 +28,13 @@ import time
 from datetime import UTC, datetime
 from pathlib import Path
 
-# Offline and quiet, for this process and the main job it runs (set before anything imports huggingface_hub).
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-os.environ.setdefault("WANDB_MODE", "disabled")
-os.environ.setdefault("TQDM_DISABLE", "1")
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
+from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS, evaluate_checkpoint
+from lerobot_tcfmp.benchmarking.runs import list_checkpoints
+from lerobot_tcfmp.files import write_json_atomic
 
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED  # noqa: E402
-from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
-from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS, evaluate_checkpoint  # noqa: E402
-from lerobot_tcfmp.benchmarking.runs import list_checkpoints  # noqa: E402
-from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
+# Offline and quiet, for this process and the main job it runs (set before anything imports huggingface_hub).
+from lerobot_tcfmp.rollout.evaluate import EVAL_START_SEED
 
 logger = logging.getLogger("main_job")
 WALL_RE = re.compile(r"main job wall time ([0-9.]+) min")

@@ -31,6 +31,8 @@ protocol, `benchmarks/comparison_protocol.py`):
 
 from __future__ import annotations
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import json
 import logging
@@ -40,16 +42,10 @@ import subprocess
 import sys
 from pathlib import Path
 
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-os.environ.setdefault("WANDB_MODE", "disabled")
-os.environ.setdefault("TQDM_DISABLE", "1")  # bars without an explicit disable= stay quiet; progress is logged
+from comparison_protocol import load_config, table_lr
 
-from comparison_protocol import load_config, table_lr  # noqa: E402
-
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
-from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT  # noqa: E402
-from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
+from lerobot_tcfmp.benchmarking.pusht import (
     METHODS,
     MODE_CONFIGS,
     OBS_TYPES,
@@ -60,7 +56,7 @@ from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
     method_flags,
     mode_defaults,
 )
-from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
+from lerobot_tcfmp.benchmarking.runs import (
     QUICK_COMMON,
     add_resume_flag,
     budget_flags,
@@ -71,6 +67,7 @@ from lerobot_tcfmp.benchmarking.runs import (  # noqa: E402
     tcfmp_train_command,
     train_and_evaluate,
 )
+from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED
 
 logger = logging.getLogger("pusht_comparison")
 
@@ -97,7 +94,7 @@ def ensure_dataset(data_root: Path, mode: str, episodes: int | None, zarr: Path 
     cmd = [
         sys.executable,
         "-m",
-        "lerobot_tcfmp.data.pusht_converter",
+        "lerobot_tcfmp.scripts.convert_pusht",
         "--root",
         str(tmp),
         "--no-progress",

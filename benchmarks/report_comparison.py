@@ -1,14 +1,15 @@
-"""The PushT comparison section of BENCHMARKS.md (TC-FMP paper, Table I), from the result files of
+"""BENCHMARKS.md's Table I section: the PushT comparison (TC-FMP paper, Table I), from the result files of
 `benchmarks/pusht_comparison.py`: one table per mode, training budget and settings (runs that differ from the
-comparison's protocol, `comparison_protocol.py`, get tables of their own), the differences behind the
-paper's claims, the training settings, the paper's numbers, and the return-by-prompt plot.
+comparison's protocol, `comparison_protocol.py`, get tables of their own when they compare two methods or more;
+a single method's other settings are a trial, named in one line), the differences behind the paper's claims,
+the training settings, our numbers beside the paper's, and the return-by-prompt plot.
 
 Per run (one result file = one method, mode and training seed) and per metric (avg max reward x 100,
 success rate %), over its checkpoints: "mean of 5 best" = mean of the 5 highest checkpoint values (the
 paper's Table I metric; every checkpoint if there are fewer than 5), "best" = the highest. Each metric
 picks its own 5 best checkpoints. Across the seeds of a method: mean ± sample std (ddof = 1) and
-min-max. Rollout time = eval wall time / episodes, averaged over checkpoints and seeds. Called by
-`report.py`.
+min-max. Rollout time = eval wall time / episodes, averaged over checkpoints and seeds. Registered with
+`report_sections` (rendered by `report.py`).
 """
 
 from __future__ import annotations
@@ -19,38 +20,44 @@ from collections import Counter, defaultdict
 from pathlib import Path
 
 from comparison_protocol import differences, load_config
+from report_sections import Context, HeadlineRow, headline, section, seed_range
 from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
     TOP_K,
     difference,
     fmt_difference,
+    fmt_mean_std,
     fmt_seeds,
     fmt_set,
     fmt_spread,
     load_finished_runs,
+    paper_numbers,
+    ranking_lines,
     rerun_ranks,
+    short_label,
     spread,
     top_k_mean,
     verdict,
 )
 
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
 from lerobot_tcfmp.benchmarking.pusht import MODE_CONFIGS, PROMPTS
 
+HEADING = "Table I: PushT comparison"
 MODES = ("state", "image")
 MODE_TITLES = {
     "state": "State-based PushT (16 keypoints + agent position; ours, not in the paper)",
-    "image": "Image-based PushT (96 x 96 RGB + agent position; the paper's setting)",
+    "image": "Image-based PushT (96 x 96 RGB + agent position; the paper's observation)",
 }
 NOT_IMPLEMENTED: set[str] = set()
-# TC-FMP paper, Table I (PushT, image-based): only the numbers the paper states.
-PAPER_ROWS = [
-    ("Diffusion Policy", "91.8", "96.0", "7 s"),
-    ("Flow Matching Policy", "84.5", "86.6", "4 s"),
-    ("Streaming Flow Policy", "89.5", "91.9", "1 s"),
-    ("TC-FMP, P1-P4 (range over prompts)", "89.2 to 95.9", "91.3 to 100.0", "10 s"),
-]
-PAPER_DP_RETURN = 91.8
+TRIALS_DOC = REPO_ROOT / "docs" / "experiments" / "pusht_recipe_trials.md"
+# TC-FMP paper, Table I (image-based PushT), as printed: method -> (avg return, max return (x 100), rollout time).
+# Its P2 and P3 rows print an average above their maximum.
+PAPER = paper_numbers()
+PAPER_TABLE_I = {m: tuple(v) for m, v in PAPER["table_i"]["rows"].items()}
+PAPER_PROTOCOL = PAPER["protocol"]
+PAPER_DP_RETURN = PAPER_TABLE_I["diffusion"][0]
 PLOT_METHODS = ("tcfmp_p1", "tcfmp_p2", "tcfmp_p3", "tcfmp_p4", "fmp", "sfp")
 PLOT_LABELS = {"tcfmp_p1": "P1", "tcfmp_p2": "P2", "tcfmp_p3": "P3", "tcfmp_p4": "P4", "fmp": "FMP", "sfp": "SFP"}
 # Differences the paper's claims rest on: more specific prompts (P2-P4 vs P1), text vs none, vs DP.
@@ -106,6 +113,7 @@ def aggregate(runs: list[dict]) -> dict:
     out["quick"] = any(r.get("quick") for r in runs)
     out["episode_steps"] = sorted({r.get("eval", {}).get("max_episode_steps", 300) for r in runs})
     out["data_episodes"] = sorted({r.get("data", {}).get("episodes") for r in runs} - {None})
+    out["eval_seeds"] = sorted({s for r in runs for c in r["checkpoints"] for s in c.get("seeds") or []})
     return out
 
 
@@ -242,7 +250,7 @@ def mode_table(
     mode: str, by_method: dict[str, list[dict]], results_arg: str, title_suffix: str = "", other_settings: str = ""
 ) -> list[str]:
     """One comparison table with its notes; `other_settings`: how its runs differ from the protocol ("" = not)."""
-    lines = [f"## {MODE_TITLES[mode]}{title_suffix}", ""]
+    lines = [f"### {MODE_TITLES[mode]}{title_suffix}", ""]
     cells = {m: aggregate(runs) for m, runs in by_method.items()}
     if any(c["quick"] for c in cells.values()):
         lines += ["**Includes `--quick` smoke-test results (a few training steps): not a benchmark.**", ""]
@@ -276,7 +284,7 @@ def mode_table(
         "5 highest of its evenly spaced checkpoints (each metric ranks the checkpoints itself) and 'best' "
         "is the highest; avg max reward = mean over rollouts of the episode's highest reward "
         "(coverage / 0.95, clipped to 1), success = coverage > 0.95. Every checkpoint of every method "
-        "is rolled out from the same gym-pusht seeds (100000, 100001, ...). Rollout time = eval wall time / "
+        f"is rolled out from the same gym-pusht seeds: {table_seeds(cells)}. Rollout time = eval wall time / "
         "episodes (10 envs stepped together, on the machine recorded in each result file).",
     ]
     if few_checkpoints:
@@ -296,21 +304,6 @@ def mode_table(
         ]
     lines += comparison_table(cells)
     lines += settings_table(by_method, methods)
-    lines += [
-        "",
-        "Paper reference, TC-FMP paper Table I (image-based PushT; 1 seed x 10 rollouts per "
-        "checkpoint, mean of the 5 best of 10 checkpoints):",
-        "",
-        "| Method (paper) | avg return x100, mean of 5 best | best | rollout time |",
-        "|---|---|---|---|",
-    ]
-    lines += [f"| {name} | {avg} | {best} | {t} |" for name, avg, best, t in PAPER_ROWS]
-    lines += [
-        "",
-        "Only the numbers the paper states are quoted (for TC-FMP the lowest and highest prompt). "
-        "The paper's P2 and P3 rows give a mean of the 5 best above the best checkpoint, which cannot "
-        "happen for one set of checkpoints; its rollout times are quoted as printed.",
-    ]
     lines += ["", "Reproduce:", "", "```bash"]
     flags = ""  # the table's budget (where every run shares it) as runner flags
     if mode == "state":
@@ -337,6 +330,14 @@ def mode_table(
     lines.append(f"python benchmarks/report.py --results {results_arg}")
     lines += ["```", ""]
     return lines
+
+
+def table_seeds(cells: dict[str, dict]) -> str:
+    """The env seed range of a table's rollouts (from the result files' per-checkpoint seeds)."""
+    seeds = sorted({s for c in cells.values() for s in c["eval_seeds"]})
+    if not cells:
+        return "none yet (not run)"
+    return seed_range(seeds) if seeds else "not recorded in the result files"
 
 
 def _cpu(run: dict) -> str:
@@ -460,44 +461,180 @@ def plot_returns(cells: dict[str, dict[str, dict]], path: Path) -> None:
     plt.close(fig)
 
 
+# ------------------------------------------------------------------------------------------------- paper
+def _paper_order(methods: list[str], column: int) -> list[str]:
+    return sorted(methods, key=lambda m: -PAPER_TABLE_I[m][column])
+
+
+def paper_beside(mode: str, cells: dict[str, dict]) -> list[str]:
+    """Our protocol table of `mode` beside the paper's Table I: its numbers as printed, how its protocol and
+    ours differ, and the pairs of methods the two rank the other way round (ours with the difference over the
+    seeds both have and its verdict, `report_stats.verdict`)."""
+    ran = [m for m in METHOD_ORDER if m in cells]
+    if not ran:
+        return []
+    seeds = sorted({s for m in ran for s in cells[m]["seeds"]})
+    checkpoints = sorted({n for m in ran for n in cells[m]["n_checkpoints"]})
+    episodes = sorted({n for m in ran for n in cells[m]["episodes"]})
+    steps = sorted({n for m in ran for n in cells[m]["steps"]})
+    all_checkpoints = max(checkpoints) <= TOP_K
+    lines = [
+        "### Beside the paper's Table I",
+        "",
+        f"The TC-FMP paper's Table I (image-based PushT), as printed: avg / max return x 100 and rollout time; its "
+        f"protocol: {PAPER_PROTOCOL}. Ours ({mode}-based PushT, {fmt_set(steps)} steps) differs:",
+        "",
+        "- observation: "
+        + (
+            "the state (16 keypoints + agent position), not the paper's images (the image table above is not run);"
+            if mode == "state"
+            else "images, as the paper;"
+        ),
+        f"- evaluation: {len(seeds)} training seeds x {fmt_set(checkpoints)} checkpoints x {fmt_set(episodes)} "
+        "rollouts"
+        + (
+            f", so our 'mean of 5 best' is the mean of every checkpoint, the first (at {min(steps) // max(checkpoints)}"
+            " steps) included, where the paper keeps the best 5 of 10;"
+            if all_checkpoints
+            else ";"
+        ),
+        "- return's scale: ours is the avg max reward x 100 defined above (per episode the highest of gym-pusht's "
+        "reward, coverage / 0.95 clipped to 1, averaged over the rollouts); the paper's 'return' is quoted as "
+        "printed and not checked to be the same quantity, so compare rankings rather than values;",
+        "- rollout time: ours per episode on the run's CPU (2 cores), the paper's as printed (on its hardware): not "
+        "comparable;",
+        "- the paper's P2 and P3 rows print an average above their maximum, which one set of evaluations cannot "
+        "give; they are quoted as printed.",
+        "",
+        "| Method | ours: avg max reward x100, mean of 5 best | ours: best checkpoint | paper: avg return | "
+        "paper: max return | ours: rollout s / episode | paper: rollout time |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for m in METHOD_ORDER:
+        avg, best, t = PAPER_TABLE_I[m]
+        ours = (
+            f"{fmt_spread(cells[m]['reward_top5'])} | {fmt_spread(cells[m]['reward_best'])}"
+            if m in cells
+            else "not run | not run"
+        )
+        rollout = fmt_spread(cells[m]["rollout_s"], 2) if m in cells else "not run"
+        lines.append(f"| {METHOD_LABELS[m]} | {ours} | {avg:.1f} | {best:.1f} | {rollout} | {t} |")
+    for column, key, name in ((0, "reward_top5", "avg (ours: mean of 5 best)"), (1, "reward_best", "max (ours: best)")):
+        if len(ran) < 2:
+            break
+        paper = {m: PAPER_TABLE_I[m][column] for m in ran}
+        lines += ["", ranking_lines(paper, {m: cells[m][key] for m in ran}, f"Order by {name}, the methods both have")]
+    return [*lines, ""]
+
+
 # ------------------------------------------------------------------------------------------------ section
+def protocol_table(runs: list[dict], mode: str = "state") -> tuple[int, dict[str, list[dict]]] | None:
+    """(steps, method -> runs) of the protocol's runs at the largest budget that has them, or None."""
+    grouped: dict[str, list[dict]] = {}
+    for run in runs:
+        if run["mode"] == mode:
+            grouped.setdefault(run["method"], []).append(run)
+    budgets = by_budget(grouped, load_config(MODE_CONFIGS[mode]))
+    return next(((steps, methods) for (steps, other), methods in budgets.items() if not other), None)
+
+
 def comparison_sections(runs: list[dict], results_arg: str, plot: Path, out: Path) -> list[str]:
-    """Markdown lines of the PushT comparison: the tables of every mode and budget, then the plot (written
-    to `plot`, linked relative to `out`)."""
+    """Markdown lines of the PushT comparison: the tables of every mode and budget, our numbers beside the
+    paper's, then the plot (written to `plot`, linked relative to `out`). A group of runs with settings other
+    than the protocol's gets a table when it holds two methods or more; one method's is a trial, named in one
+    line."""
     grouped: dict[str, dict[str, list[dict]]] = {}
     for run in runs:
         grouped.setdefault(run["mode"], {}).setdefault(run["method"], []).append(run)
     lines = [
-        "# PushT comparison (TC-FMP paper, Table I)",
-        "",
         "Each method trains on the same data with the same steps, batch size, peak learning rate (the mode "
         "config's) and seeds, Diffusion Policy with its `observation.environment_state` min/max-normalised "
         "(`benchmarks/comparison_protocol.py`; runs with other settings are in tables of their own, titled by "
         "what differs); every checkpoint is evaluated in gym-pusht through LeRobot's eval code "
-        "(`benchmarks/pusht_comparison.py`). Prompts: "
+        "(`benchmarks/pusht_comparison.py`) on the test range of env seeds (each table names it). The protocol's "
+        "budget is the mode config's, the same for every method; the state config's recipe was chosen by main-job "
+        "trials evaluated on this same test range (docs/experiments/pusht_recipe_trials.md). Prompts: "
         + "; ".join(f'{METHOD_LABELS[m].split(", ")[1]} "{p}"' for m, p in PROMPTS.items())
         + ".",
         "",
     ]
     plotted: dict[str, dict[str, list[dict]]] = {}
+    beside: list[str] = []
+    trials: list[str] = []
     for mode in MODES:
         budgets = by_budget(grouped.get(mode, {}), load_config(MODE_CONFIGS[mode]))
         if not budgets:
             lines += mode_table(mode, {}, results_arg)
         largest = max((steps for steps, _ in budgets), default=0)
         for (steps, other), methods in budgets.items():
+            if other and len({r["method"] for rs in methods.values() for r in rs}) < 2:
+                for label, rs in methods.items():
+                    seeds = ", ".join(str(s) for s in sorted({r["seed"] for r in rs}))
+                    trials.append(f"{mode} {label} at {steps} steps ({other}; seeds {seeds})")
+                continue
             lines += mode_table(mode, methods, results_arg, budget_title(steps, other, largest), other)
         if budgets:  # the plot shows the protocol's runs at the largest budget that has them
             protocol = [methods for (_, other), methods in budgets.items() if not other]
             plotted[mode] = protocol[0] if protocol else next(iter(budgets.values()))
+            if protocol:
+                beside += paper_beside(mode, {m: aggregate(r) for m, r in protocol[0].items()})
+    if trials:
+        doc = Path(os.path.relpath(TRIALS_DOC, out.parent)).as_posix()
+        lines += [
+            "Runs of a single method with settings other than the protocol's (trials, in no table here): "
+            + "; ".join(trials)
+            + f". Those of commit d794f7a are tabulated in [{doc}]({doc}).",
+            "",
+        ]
+    lines += beside
     cells = {mode: {m: aggregate(r) for m, r in methods.items()} for mode, methods in plotted.items()}
     plot_returns(cells, plot)
     lines += [
-        "## Return by prompt",
+        "### Return by prompt",
         "",
-        f"![avg max reward by prompt]({os.path.relpath(plot, out.parent)})",
+        f"![avg max reward by prompt]({Path(os.path.relpath(plot, out.parent)).as_posix()})",
         "",
         "Bars: mean of 5 best checkpoints, mean ± std over seeds; dots: the seeds; lines: Diffusion Policy.",
         "",
     ]
     return lines
+
+
+@section(20, HEADING)
+def table_one_section(ctx: Context) -> list[str]:
+    runs = load_results(ctx.results, ctx.include_quick)
+    ctx.use(runs)
+    return comparison_sections(runs, ctx.results_arg, ctx.plot or ctx.results / "return_by_prompt.png", ctx.out)
+
+
+HEADLINE_METHODS = ("tcfmp_p1", "tcfmp_p4", "fmp", "sfp", "diffusion")
+
+
+@headline(20)
+def table_one_headline(ctx: Context) -> list[HeadlineRow]:
+    found = protocol_table(load_results(ctx.results))
+    if found is None:
+        return []
+    steps, methods = found
+    cells = {m: aggregate(r) for m, r in methods.items() if m in HEADLINE_METHODS}
+    if not cells:
+        return []
+    parts = []
+    for m in HEADLINE_METHODS:
+        if m in cells:
+            s = cells[m]["success_best"]
+            parts.append(f"{short_label(m) if m != 'diffusion' else 'Diffusion Policy'} {fmt_mean_std(s)}")
+    seeds = sorted({n for c in cells.values() for n in [c["n_runs"]]})
+    checkpoints = sorted({n for c in cells.values() for n in c["n_checkpoints"]})
+    episodes = sorted({n for c in cells.values() for n in c["episodes"]})
+    return [
+        HeadlineRow(
+            20,
+            f"Table I, state PushT, {steps} steps",
+            "best-checkpoint success %, TC-FMP " + ", ".join(parts) + f" ({fmt_set(seeds)} training seeds each)",
+            f"{fmt_set(checkpoints)} checkpoints x {fmt_set(episodes)} episodes per seed, env seeds "
+            f"{table_seeds(cells)}",
+            f"STEPS={steps} CHECKPOINTS={fmt_set(checkpoints)} EPISODES={fmt_set(episodes)} bash benchmarks/sweep.sh",
+            HEADING,
+        )
+    ]

@@ -1,11 +1,15 @@
-"""The Table II section of BENCHMARKS.md: the bimanual insertion comparison (`insertion_comparison.py`).
+"""BENCHMARKS.md's Table II section: the bimanual insertion comparison (`insertion_comparison.py`), our numbers
+beside the paper's, and the DAgger recipe's result apart from the table.
 
-Reads `<results>/insertion/<noise>/<method>/*.json` (finished runs) and `<results>/insertion/
-reference_<noise>.json` (`insertion_reference.py`). Per run and metric, over its checkpoints: "mean of 5
-best" and "best" (`report_stats.py`); across seeds mean ± std. Metrics: success %, normalised return
-(docs/bimanual_insertion.md; "not measured" until the reference file covers the evaluation seeds),
-the mean return in the env's [31] form, rollout time per episode. A cell with no finished run says
-"not run". Called by `report.py`; plots `<results>/insertion/table2.png`.
+Reads `<results>/insertion/<noise>/<method>/*.json` (finished runs), `<results>/insertion/
+reference_<noise>.json` (`insertion_reference.py`) and the DAgger recipe's final rollouts
+`<results>/insertion/failures/<DAGGER_RECIPE>_seed<S>_final.json` (experiments/insertion_dagger_recipe.py).
+Per run and metric, over its checkpoints: "mean of 5 best" and "best" (`report_stats.py`); across seeds
+mean ± std. Metrics: success %, normalised return (docs/bimanual_insertion.md; "not measured" until the
+reference file covers the evaluation seeds), the mean return in the env's [31] form, rollout time per episode.
+A cell with no finished run says "not run". Runs with settings other than Table II's are trials
+(docs/experiments/insertion_recipe_trials.md): one line counts them. Registered with `report_sections`;
+plots `<results>/insertion/table2.png`.
 """
 
 from __future__ import annotations
@@ -16,25 +20,30 @@ import statistics
 from pathlib import Path
 
 from comparison_protocol import HORIZON_KEYS, TABLE_DIFFUSION_STEPS, in_table, load_config, run_key
+from report_sections import Context, HeadlineRow, headline, section, seed_range
 from report_stats import (
     METHOD_LABELS,
     METHOD_ORDER,
     difference,
     fmt_difference,
+    fmt_mean_std,
     fmt_seeds,
     fmt_set,
     fmt_spread,
     load_finished_runs,
     newest_per_seed,
-    rerun_ranks,
+    paper_numbers,
+    ranking_lines,
+    short_label,
     spread,
     top_k_mean,
     verdict,
 )
 
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
 from lerobot_tcfmp.benchmarking.insertion import NOISES, normalised_return, reference_mean
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
 
+HEADING = "Table II: bimanual insertion comparison"
 METRICS = ("success", "normalised", "return")
 CUT_METHODS = ("tcfmp_p2", "tcfmp_p3")  # cut for CPU time (the issue: "cut P2/P3 first")
 # The sweep command that fills Table II.
@@ -45,10 +54,20 @@ SWEEP_COMMAND = (
 
 # The differences the issue asks for (first minus second).
 COMPARISONS = (("tcfmp_p4", "tcfmp_p1"), ("tcfmp_p1", "fmp"), ("tcfmp_p1", "diffusion"), ("sfp", "tcfmp_p1"))
-# TC-FMP paper, Table II (insertion, "Avg / Max return", rollout time): no copy of its numbers is kept in
-# this repository; fill in {method: (noise low avg, low max, noise high avg, high max, rollout time)} from
-# the paper to print them beside ours. Its returns are on [31]'s robot and reward scale, not ours.
-PAPER_TABLE_II: dict[str, tuple[str, str, str, str, str]] = {}
+# TC-FMP paper, Table II (insertion), as printed: noise -> method -> (avg return, max return, rollout time). Its
+# returns are on [31]'s robot and reward scale, not ours.
+PAPER = paper_numbers()
+PAPER_TABLE_II = {n: {m: tuple(v) for m, v in rows.items()} for n, rows in PAPER["table_ii"]["rows"].items()}
+PAPER_PROTOCOL = f"{PAPER['protocol']}; {PAPER['table_ii']['setting'].split('; ', 1)[1]}"
+# The insertion DAgger recipe (experiments/insertion_dagger_recipe.py with its defaults: 2 DAgger rounds on the
+# recipe `clip_h16_24_4_t0_ema999_8k_clock`): its final checkpoints' rollouts on the test seeds.
+DAGGER_RECIPE = "dagger2_clip_h16_24_4_t0_ema999_8k_clock"
+DAGGER_COMMAND = "python experiments/insertion_dagger_recipe.py --noise low --seed S"
+PRIVILEGED = (
+    "needs DAgger with the privileged scripted expert (it reads the simulator's true state) relabelling the "
+    "policy's own states"
+)
+TRIALS_DOC = REPO_ROOT / "docs" / "experiments" / "insertion_recipe_trials.md"
 
 
 def load_runs(results_dir: Path, include_quick: bool) -> dict[str, dict[str, list[dict]]]:
@@ -104,12 +123,9 @@ def horizons_label(run: dict) -> str:
 
 
 def method_label(method: str, runs: list[dict]) -> str:
-    """The method's name; "superseded rerun" when every run is an older rerun of its seed; for LeRobot's
-    diffusion also its sampler (DDPM-100 unless the run used DDIM-N) and a raw environment_state; for SFP a
-    first chunk other than the mean action."""
+    """The method's name; for LeRobot's diffusion also its sampler (DDPM-100 unless the run used DDIM-N) and a raw
+    environment_state; for SFP a first chunk other than the mean action."""
     label = METHOD_LABELS[method]
-    if runs and all(r.get("_superseded") for r in runs):
-        label += ", superseded rerun (the seed has a newer run)"
     if method == "diffusion" and runs:
         steps = {r.get("diffusion_inference_steps") for r in runs}
         samplers = sorted(f"DDIM-{n}" if n else "DDPM-100" for n in steps)
@@ -331,74 +347,97 @@ def compute_lines(table: dict[str, dict[str, list[dict]]], other: dict[str, dict
     runs, others = f"{n} run{'s' * (n != 1)}", f"{n_other} run{'s' * (n_other != 1)}"
     return [
         f"Compute: the {runs} in Table II took {train + evaluation:.1f} h of wall time ({train:.1f} h training, "
-        f"{evaluation:.1f} h evaluation); the {others} listed apart below {train_o + eval_o:.1f} h; one "
+        f"{evaluation:.1f} h evaluation); the {others} with other settings (trials, not in the table) "
+        f"{train_o + eval_o:.1f} h; one "
         f"run at a time on {', '.join(machines) or 'not recorded'} (cores x CPU model; the result files record "
         "each run's machine).",
         "",
     ]
 
 
-def other_budgets_table(other: dict[str, dict[str, list[dict]]], references: dict[str, dict | None]) -> list[str]:
-    """Runs not in Table II: settings other than its (`comparison_protocol`: earlier configs, probes, another
-    evaluation or demonstrations) and older reruns of a seed; one row per noise, method, settings and rerun
-    rank."""
-    rows = []
+def other_settings_line(other: dict[str, dict[str, list[dict]]], out: Path) -> list[str]:
+    """One line for the runs not in Table II (settings other than its, `comparison_protocol`, and older reruns of
+    a seed): how many per noise and method, and where their tables are."""
+    parts = []
     for noise in NOISES:
         for method in METHOD_ORDER:
-            same: dict[str, list[dict]] = {}
-            for run in other.get(noise, {}).get(method, []):
-                same.setdefault(json.dumps(run_key(run), sort_keys=True), []).append(run)
-            by_key: dict[tuple[str, int], list[dict]] = {}
-            for key, runs in same.items():  # a seed counts once per row: its older reruns get rows of their own
-                for run, rank in zip(runs, rerun_ranks(runs)):
-                    rank += bool(run.get("_newer_in_table"))  # the seed's newest run is in Table II
-                    run["_superseded"] = rank > 0
-                    by_key.setdefault((key, rank), []).append(run)
-            for (key, _), runs in sorted(by_key.items(), key=lambda kv: (int(kv[1][0]["steps"]), kv[0])):
-                c, lr = aggregate(runs, references.get(noise)), json.loads(key)["lr"]
-                rows.append(
-                    f"| {noise} | {method_label(method, runs)} | {runs[0]['steps']} | {horizons_label(runs[0])} | "
-                    f"{'not recorded' if lr is None else f'{lr:g}'} | "
-                    f"{len(c['seeds'])} ({', '.join(map(str, c['seeds']))}) | "
-                    f"{fmt_set(c['n_checkpoints'])} x {fmt_set(c['episodes'])} | {_fmt(c['success_top5'])} | "
-                    f"{_fmt(c['success_best'])} | {_fmt(c['normalised_top5'])} | {_fmt(c['rollout_s'], 2)} |"
-                )
-    if not rows:
+            runs = [r for r in other.get(noise, {}).get(method, []) if not r.get("quick")]
+            if runs:
+                parts.append(f"{len(runs)} {METHOD_LABELS[method]} at noise {noise}")
+    if not parts:
         return []
+    doc = _link(TRIALS_DOC, out)
     return [
-        "### Runs with other settings (not in Table II)",
-        "",
-        "Comparison runs whose settings differ from Table II's (`benchmarks/comparison_protocol.py`: steps, "
-        "horizons, learning rate, sampler, evaluation or demonstrations; earlier configs, probes, the baselines' "
-        'earlier settings) and older reruns of a seed ("superseded rerun"); same metrics, never averaged with '
-        "the table above.",
-        "",
-        "| noise | method | steps | H_o / H_p / H_a | peak lr | seeds | checkpoints x rollouts | "
-        "success %, mean of 5 best | success %, best | normalised return, mean of 5 best | rollout s / episode |",
-        "|---|---|---|---|---|---|---|---|---|---|---|",
-        *rows,
+        "Not in Table II: the runs whose settings differ from its (earlier configs, probes, the baselines' earlier "
+        "settings, `benchmarks/comparison_protocol.py`) or that are older reruns of a seed: "
+        + ", ".join(parts)
+        + f". They are trials, never averaged with the table; those of commit d794f7a are tabulated in [{doc}]({doc}).",
         "",
     ]
 
 
-def paper_table() -> list[str]:
+def _link(path: Path, out: Path) -> str:
+    return Path(os.path.relpath(path, out.parent)).as_posix()
+
+
+def demo_seeds(table: dict[str, dict[str, list[dict]]]) -> str:
+    """The env seeds the table's demonstrations were recorded on (`data.generation.seeds` of its runs)."""
+    spans = {tuple(((r.get("data") or {}).get("generation") or {}).get("seeds") or ()) for by in table.values()
+             for rs in by.values() for r in rs}  # fmt: skip
+    spans.discard(())
+    return ", ".join(f"{a}-{b}" for a, b in sorted(spans)) or "not recorded"
+
+
+def paper_beside(cells: dict[str, dict[str, dict]], config: dict, demos: str = "not recorded") -> list[str]:
+    """Our Table II beside the paper's: its numbers as printed per noise level, how the settings differ, and
+    the pairs of methods the two rank the other way round (ours: normalised return, mean of 5 best / best, with
+    the difference over the shared seeds and its verdict)."""
+    p = config["policy"]
     lines = [
-        "Paper reference, TC-FMP paper Table II (Avg / Max return on [31]'s UR5 setup; not on our "
-        "scale, so only the ranking is comparable):",
+        "### Beside the paper's Table II",
         "",
+        f"The TC-FMP paper's Table II, as printed: avg / max return and rollout time; its protocol: {PAPER_PROTOCOL}. "
+        "Ours differs, so this is not the paper's setting:",
+        "",
+        "- observation: the state only (the 36-D `agent_pos`), no images;",
+        "- data: 200 scripted demonstrations per noise level (`tcfmp-generate-insertion`: the scripted expert, "
+        f"env seeds {demos}), not human ones;",
+        f"- horizons: H_o / H_p / H_a = {p['n_obs_steps']} / {p['horizon']} / {p['n_action_steps']} at 50 Hz, "
+        "not 4 / 8 / 4;",
+        f"- budget and evaluation: {config['steps']} training steps on 2 CPU cores; 3 training seeds x 5 "
+        "checkpoints x 50 rollouts, so 'mean of 5 best' is the mean of every checkpoint; Diffusion Policy sampled "
+        f"with DDIM-{TABLE_DIFFUSION_STEPS};",
+        "- return's scale: the paper's return is on [31]'s UR5 setup and reward; ours is the env's return in its "
+        "[31] form (tracking reward summed over the episode, +100 on success: negative for most policies here) "
+        "and, for ranking, the normalised return (0 = doing nothing, 100 = the scripted expert): compare rankings, "
+        "not values;",
+        "- rollout time: the paper's as printed (its hardware); ours per episode on the CPU: not comparable.",
+        "",
+        "| Method | noise | ours: normalised return, mean of 5 best | ours: best | ours: success %, best | "
+        "paper: avg return | paper: max return | paper: rollout time |",
+        "|---|---|---|---|---|---|---|---|",
     ]
-    if not PAPER_TABLE_II:
-        return [
-            *lines,
-            "Not recorded in this repository: `PAPER_TABLE_II` in `benchmarks/report_insertion.py` "
-            "is empty until the paper's numbers are copied in.",
-            "",
-        ]
-    lines += [
-        "| Method (paper) | low avg | low max | high avg | high max | rollout time |",
-        "|---|---|---|---|---|---|",
-    ]
-    lines += [f"| {m} | " + " | ".join(v) + " |" for m, v in PAPER_TABLE_II.items()]
+    for noise in NOISES:
+        for m in METHOD_ORDER:
+            avg, best, t = PAPER_TABLE_II[noise][m]
+            c = cells.get(noise, {}).get(m)
+            ours = (
+                f"{_fmt(c['normalised_top5'])} | {_fmt(c['normalised_best'])} | {_fmt(c['success_best'])}"
+                if c
+                else "not run | not run | not run"
+            )
+            lines.append(f"| {METHOD_LABELS[m]} | {noise} | {ours} | {avg:.1f} | {best:.1f} | {t} |")
+    for noise in NOISES:
+        ran = [m for m in METHOD_ORDER if cells.get(noise, {}).get(m, {}).get("normalised_top5")]
+        if len(ran) < 2:
+            continue
+        for column, key, name in (
+            (0, "normalised_top5", "avg (ours: mean of 5 best)"),
+            (1, "normalised_best", "max (ours: best)"),
+        ):
+            paper = {m: PAPER_TABLE_II[noise][m][column] for m in ran}
+            ours = {m: cells[noise][m][key] for m in ran}
+            lines += ["", ranking_lines(paper, ours, f"Noise {noise}, order by {name}", "ours (normalised return)")]
     return [*lines, ""]
 
 
@@ -438,405 +477,65 @@ def plot_normalised(cells: dict[str, dict[str, dict]], path: Path) -> None:
     plt.close(fig)
 
 
-def data_label(run: dict) -> str:
-    """What a run trained on: the demonstrations' format (1: raw expert actions, 2: within the per-step
-    limits; `insertion_demos.DEMO_FORMAT`), their number when it is not the 200 of Table II, and `+ DAgger` when
-    it trained on a merged `--train-data` set."""
-    data = run.get("data") or {}
-    label = f"demos v{(data.get('generation') or {}).get('format', 1)}"
-    if data.get("episodes", 200) != 200:
-        label += f", {data['episodes']} episodes"
-    return label + (" + DAgger" if data.get("train_data") else "")
-
-
-def episodes_cell(run: dict) -> str:
-    """Rollouts per checkpoint, and their first seed when it is not the test seeds' (validation seeds)."""
-    start = run["eval"].get("start_seed", EVAL_START_SEED)
-    n = run["eval"]["episodes_per_checkpoint"]
-    return str(n) if start == EVAL_START_SEED else f"{n}, validation seeds {start}..."
-
-
-def recipe_table(results_dir: Path, comparison_runs: list[dict], other_runs: list[dict] = ()) -> list[str]:
-    """TC-FMP P1 recipe trials at noise low: the comparison's own runs at Table II's budget (row "config"),
-    its runs at other budgets (row "comparison, <steps> steps"), and those under
-    `<results>/recipe_insertion/<name>/` (`insertion_comparison.py --horizons ... --noise-temperature ...
-    --out <that folder>`), one row per run, success at every checkpoint."""
-    rows = [("config", r) for r in comparison_runs]
-    rows += [(f"comparison, {r['steps']} steps, H {horizons_label(r).replace(' ', '')}", r) for r in other_runs]
-    for folder in sorted((results_dir / "recipe_insertion").glob("*")):
-        rows += [(folder.name, r) for r in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json")]
-    if not rows:
-        return []
-    lines = [
-        "### Recipe trials (TC-FMP P1, noise low)",
-        "",
-        "One training run per row, each checkpoint rolled out on the same evaluation seeds; H_o / H_p / H_a at "
-        "50 Hz control, temperature = scale of the sampler's starting noise (0: every chunk from the mean), "
-        "w = guidance scale at evaluation (1: no guidance, one network pass per step), EMA = decay of the "
-        "average of the weights that every checkpoint is evaluated with (off: the raw weights), clock = the "
-        "episode clock's rate (`episode_clock_fps`: conditioned on the time since the reset; off: not); data = "
-        "demonstrations v1 (the expert's raw actions) or v2 (within the robot's per-step limits, "
-        "docs/bimanual_insertion.md).",
-        "",
-        "| recipe | data | seed | widths | batch | lr | EMA | clock | H_o / H_p / H_a | temperature | w | steps | "
-        "episodes | success % per checkpoint | best | train min | commit |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for name, r in rows:
-        h = r["horizons"]
-        temp = r.get("noise_temperature")
-        cfg = r.get("policy_config") or {}
-        temp = cfg.get("noise_temperature", 1.0) if temp is None else temp
-        widths = "/".join(str(d) for d in r.get("down_dims") or cfg.get("down_dims") or []) or "?"
-        lr, w = (("?" if v is None else f"{v:g}") for v in (cfg.get("optimizer_lr"), cfg.get("guidance_scale")))
-        ema = f"{cfg['ema_decay']:g}" if cfg.get("use_ema") else "off"
-        clock = f"{cfg['episode_clock_fps']:g} Hz" if cfg.get("episode_clock_fps") else "off"
-        curve = " / ".join(f"{c['pc_success']:.0f}" for c in r["checkpoints"])
-        steps = ", ".join(str(c["step"] // 1000) + "k" for c in r["checkpoints"])
-        commit = ((r.get("git") or {}).get("commit") or "?")[:7]
-        lines.append(
-            f"| {name} | {data_label(r)} | {r['seed']} | {widths} | {r.get('batch_size', '?')} | {lr} | {ema} | "
-            f"{clock} | "
-            f"{h['n_obs_steps']} / {h['horizon']} / {h['n_action_steps']} | {temp:g} | {w} | "
-            f"{steps} | {episodes_cell(r)} | {curve} | "
-            f"{max(c['pc_success'] for c in r['checkpoints']):.0f} | {r['train_wall_s'] / 60:.1f} | {commit} |"
-        )
-    return [*lines, "", *recipe_seed_summary(results_dir, rows)]
-
-
-def final_rollouts(results_dir: Path, name: str, run: dict) -> tuple[int, float] | None:
-    """The step and the success % of the final checkpoint of recipe `name`'s `run` in its own rollouts: the
-    recipe's `<name>_seed<S>_final` file (its checkpoint, chosen by the recipe's rule), else the last checkpoint
-    rolled out by `insertion_failures.py --name <name>_seed<S>_<step>k` (no overrides); None if neither exists."""
-    from lerobot_tcfmp.benchmarking.insertion_failures import summarize
-
-    folder = results_dir / "insertion" / "failures"
-    last = run["checkpoints"][-1]["step"]
-    for path in (
-        folder / f"{name}_seed{run['seed']}_final.json",
-        folder / f"{name}_seed{run['seed']}_{last // 1000}k.json",
-    ):
-        if not path.is_file():
+def dagger_runs(results_dir: Path) -> list[dict]:
+    """The DAgger recipe's final rollouts, one file per training seed (newest name order), each with `_path`."""
+    runs = []
+    for path in sorted((results_dir / "insertion" / "failures").glob(f"{DAGGER_RECIPE}_seed*_final.json")):
+        run = json.loads(path.read_text())
+        if run.get("policy_overrides"):
             continue
-        f = json.loads(path.read_text())
-        if f.get("policy_overrides"):
-            continue
-        ckpt = f.get("checkpoint")
-        step = next((c["step"] for c in run["checkpoints"] if ckpt is not None and c.get("path") == ckpt), last)
-        ends = summarize(f["per_episode"])
-        return step, 100.0 * ends["counts"]["success"] / ends["episodes"]
-    return None
+        run["_path"] = str(path)
+        run["_seed"] = int(path.stem.removeprefix(f"{DAGGER_RECIPE}_seed").removesuffix("_final"))
+        runs.append(run)
+    return sorted(runs, key=lambda r: r["_seed"])
 
 
-def recipe_seed_summary(results_dir: Path, rows: list[tuple[str, dict]]) -> list[str]:
-    """The recipes run on more than one training seed: per checkpoint step, the success over seeds
-    (mean ± std (min-max)); the final checkpoint's success in its own rollouts (`final_rollouts`) once every
-    seed has them."""
-    by_recipe: dict[str, dict[int, dict]] = {}
-    for name, r in rows:
-        by_recipe.setdefault(name, {})[r["seed"]] = r  # one run per seed (the newest, as load_finished_runs sorts)
-    multi = {n: runs for n, runs in by_recipe.items() if len(runs) > 1}
-    if not multi:
+def _seeds(run: dict) -> range:
+    return range(run["start_seed"], run["start_seed"] + run["episodes"])
+
+
+def dagger_lines(ctx: Context) -> list[str]:
+    """The DAgger recipe's success on the test seeds, apart from Table II (it trains on more than the
+    demonstrations)."""
+    runs = dagger_runs(ctx.results)
+    ctx.use(runs)
+    if not runs:
         return []
-    lines = [
-        "Recipes run on more than one training seed: success % per checkpoint over the seeds (mean ± std "
-        "(min-max), the episodes of the table above); 'final checkpoint, own rollouts': every seed's final "
-        "checkpoint rolled out again by `insertion_failures.py` (its rows in the table below: 100 episodes, seeds "
-        "100000..., unless that table says otherwise). The final checkpoint is the last one, or the step the "
-        "recipe's rule chose (`--rollout-step best`: the best on validation seeds, never on these); its steps "
-        "per seed are in the last column.",
+    s = spread([r["pc_success"] for r in runs])
+    per_seed = " / ".join(f"{r['pc_success']:.0f}" for r in runs)
+    seeds = ", ".join(str(r["_seed"]) for r in runs)
+    doc = ctx.link(TRIALS_DOC)
+    return [
+        "### The insertion DAgger recipe (not in Table II)",
         "",
-        "| recipe | seeds | "
-        + "success % at checkpoint k (k = 1, 2, ...) | best checkpoint | final checkpoint, own rollouts | "
-        "final steps |",
-        "|---|---|---|---|---|---|",
+        f"TC-FMP P1 at noise low with the recipe `{DAGGER_RECIPE}`: success {fmt_spread(s)} % over training "
+        f"seeds {seeds} ({per_seed} %), each seed's final checkpoint rolled out on {runs[0]['episodes']} "
+        f"episodes, env seeds {seed_range(x for r in runs for x in _seeds(r))}. It {PRIVILEGED}: two rounds of "
+        "rolling the policy out (env seeds 300000... , disjoint from the test range) and training again on the "
+        "demonstrations plus those states labelled with the expert's action; it also conditions on the episode "
+        "clock. Neither is available to Table II's methods, and the recipe was chosen by trials evaluated on this "
+        f"same test range ([{doc}]({doc})), so the number is not a held-out estimate. Command: "
+        f"`{DAGGER_COMMAND}` (S = {seeds}).",
+        "",
     ]
-    for name, runs in sorted(multi.items()):
-        seeds = sorted(runs)
-        n_ckpt = min(len(runs[s]["checkpoints"]) for s in seeds)
-        per_step = []
-        for i in range(n_ckpt):
-            step = runs[seeds[0]]["checkpoints"][i]["step"]
-            vals = [runs[s]["checkpoints"][i]["pc_success"] for s in seeds]
-            per_step.append(f"{step // 1000}k: {fmt_spread(spread(vals), 0)}")
-        best = spread([max(c["pc_success"] for c in runs[s]["checkpoints"]) for s in seeds])
-        finals = [f for f in (final_rollouts(results_dir, name, runs[s]) for s in seeds) if f is not None]
-        if len(finals) == len(seeds):
-            final_cell = fmt_spread(spread([pc for _, pc in finals]), 1)
-            steps_cell = " / ".join(f"{step // 1000}k" for step, _ in finals)
-        else:
-            final_cell, steps_cell = "not measured", ""
-        lines.append(
-            f"| {name} | {fmt_set(seeds)} | {'; '.join(per_step)} | {fmt_spread(best, 0)} | {final_cell} | "
-            f"{steps_cell} |"
-        )
-    return [*lines, ""]
-
-
-def dagger_table(results_dir: Path) -> list[str]:
-    """The DAgger rounds' data (`benchmarks/insertion_dagger.py` summaries): which policy was rolled out, how
-    it did on those rollouts, and how many expert-labelled frames joined the demonstrations."""
-    files = sorted((results_dir / "insertion" / "dagger").glob("*.json"))
-    if not files:
-        return []
-    lines = [
-        "DAgger data (`benchmarks/insertion_dagger.py`): the policy rolled out (rollouts: episodes (first seed...), "
-        "seeds disjoint from the recording and evaluation seeds), every visited "
-        "state labelled with the scripted expert's action, merged after the demonstrations; the recipe rows "
-        "named `dagger*` train on it (`insertion_comparison.py --train-data`).",
-        "",
-        "| round | policy rolled out | noise | rollouts | success % | labelled frames | merged episodes, frames |",
-        "|---|---|---|---|---|---|---|",
-    ]
-    row_of_run = {}  # training run folder -> the recipe row that evaluated its checkpoints
-    for folder in sorted((results_dir / "recipe_insertion").glob("*")):
-        for run in load_finished_runs(folder / "insertion", "low/tcfmp_p1/*.json"):
-            for c in run["checkpoints"]:
-                row_of_run[Path(c["path"]).parts[-4]] = folder.name
-    for path in files:
-        r = json.loads(path.read_text())
-        parts = Path(r["checkpoint"]).parts  # .../<method>/<run>/checkpoints/<step>/pretrained_model
-        policy = f"{'/'.join(parts[-5:-3])}, step {parts[-2]}" if len(parts) >= 5 else r["checkpoint"]
-        if len(parts) >= 5 and parts[-4] in row_of_run:
-            policy = f"recipe row {row_of_run[parts[-4]]}, step {int(parts[-2]) // 1000}k"
-        lines.append(
-            f"| {path.stem} | {policy} | {r['noise']} | {r['rollout_episodes']} ({r['rollout_start_seed']}...) | "
-            f"{r['rollout_pc_success']:.0f} | "
-            f"{r['labelled_frames']} | {r['merged_episodes']}, {r['merged_frames']} |"
-        )
-    return [*lines, ""]
-
-
-def predictability_table(results_dir: Path) -> list[str]:
-    """The diagnostic of `benchmarks/insertion_predictability.py`: held-out error of a ridge regression from the
-    last H_o observations to the expert's action, per noise level that has a result file."""
-    lines = []
-    for noise in NOISES:
-        path = results_dir / "insertion" / f"predictability_{noise}.json"
-        if not path.is_file():
-            continue
-        r = json.loads(path.read_text())
-        if not lines:
-            lines += [
-                "### How predictable the expert's action is (diagnostic)",
-                "",
-                "Ridge regression from the last H_o observations to the expert's action, fitted on expert "
-                "rollouts and scored on held-out episodes: mean |error| of the position deltas dp in mm (x / y / z), "
-                "the mean |dp| beside it. noisy = the observation the policy gets; noise-free = the same state "
-                "without observation noise; + step = also the step index (the expert follows a clock-driven "
-                "reference the observation does not contain). "
-                "Command: `python benchmarks/insertion_predictability.py --noise <level>`.",
-                "",
-            ]
-        lines += [
-            f"Noise {noise}: {r['episodes']} expert episodes ({r['frames']} frames), the last {r['test_episodes']} "
-            f"held out, commit {(r.get('git') or {}).get('commit', '?')[:7]}.",
-            "",
-            "| phase | observation | H_o | dp error x / y / z (mm) | mean abs dp (mm) | 6D error |",
-            "|---|---|---|---|---|---|",
-        ]
-        for row in sorted(r["rows"], key=lambda x: (x["phase"] != "carry", x["source"], x["n_obs_steps"])):
-            x, y, z = row["dp_abs_err_mm_xyz"]
-            lines.append(
-                f"| {row['phase']} | {row['source']} | {row['n_obs_steps']} | {x:.2f} / {y:.2f} / {z:.2f} | "
-                f"{row['dp_abs_mm']:.2f} | {row['rot6d_abs_err']:.4f} |"
-            )
-        lines.append("")
-    return lines
-
-
-def noise_split_table(results_dir: Path) -> list[str]:
-    """`benchmarks/insertion_noise_split.py`'s results: one checkpoint per row, success % (mean return) with no
-    noise, the action half, the observation half and the full level, on the same seeds."""
-    files = sorted((results_dir / "insertion" / "noise_split").glob("*.json"))
-    if not files:
-        return []
-    lines = [
-        "### Which noise costs the policy (diagnostic)",
-        "",
-        "One checkpoint per row, rolled out on the same seeds in envs that differ only in the noise: none, the "
-        "level's action noise alone, its observation noise alone (F/T included), both. Cells: success % "
-        "(mean return). Command: `python benchmarks/insertion_noise_split.py --checkpoint <dir> --name <row>`.",
-        "",
-        "| checkpoint | level | episodes | evaluation overrides | none | action only | observation only | both |",
-        "|---|---|---|---|---|---|---|---|",
-    ]
-    for path in files:
-        r = json.loads(path.read_text())
-        over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
-        cells = []
-        for condition in ("none", "action", "observation", "both"):
-            c = r["conditions"].get(condition)
-            cells.append("not run" if c is None else f"{c['pc_success']:.0f} ({c['avg_sum_reward']:.1f})")
-        lines.append(f"| {path.stem} | {r['level']} | {r['episodes']} | {over} | " + " | ".join(cells) + " |")
-    return [*lines, ""]
-
-
-def open_loop_table(results_dir: Path) -> list[str]:
-    """`benchmarks/insertion_open_loop.py`'s result: the expert's success when it re-plans only every k steps."""
-    path = results_dir / "insertion" / "open_loop.json"
-    if not path.is_file():
-        return []
-    r = json.loads(path.read_text())
-    noises = list(dict.fromkeys(row["noise"] for row in r["rows"]))
-    ks = sorted({row["k"] for row in r["rows"]})
-    cell = {(row["noise"], row["k"]): row for row in r["rows"]}
-    lines = [
-        "### How long a plan can run open-loop (diagnostic, no learned model)",
-        "",
-        "The scripted expert plans k actions from the true state on a noise-free copy of the env, then they are "
-        "executed in the noisy env without feedback (k = 1: the expert as it records the demonstrations). Cells: "
-        f"successes / episodes, seeds {r['start_seed']}..., {r['max_steps']}-step limit. Command: "
-        f"`{' '.join(r['command'])}` (commit {r['git']['commit'][:7]}).",
-        "",
-        "| noise | " + " | ".join(f"k = {k}" for k in ks) + " |",
-        "|---|" + "---|" * len(ks),
-    ]
-    for noise in noises:
-        cells = []
-        for k in ks:
-            row = cell.get((noise, k))
-            cells.append("not run" if row is None else f"{row['successes']} / {row['episodes']}")
-        lines.append(f"| {noise} | " + " | ".join(cells) + " |")
-    return [*lines, ""]
-
-
-def heldout_loss_table(results_dir: Path) -> list[str]:
-    """`benchmarks/insertion_heldout_loss.py`'s results: each checkpoint's loss on its training demonstrations
-    and on fresh ones, beside its success."""
-    files = sorted((results_dir / "insertion" / "heldout_loss").glob("*.json"))
-    if not files:
-        return []
-    lines = [
-        "### Training vs held-out loss (diagnostic)",
-        "",
-        "Each checkpoint's flow-matching loss (fixed noise and flow times, the same for both sets) on evenly "
-        "spaced windows of its training demonstrations and of fresh expert demonstrations recorded with the same "
-        "settings on other seeds. Command: `python benchmarks/insertion_heldout_loss.py --run <result file>`.",
-        "",
-        "| recipe | seed | noise | held-out episodes (seeds) | step | train loss | held-out loss | held-out / train | "
-        "success % (50 episodes) |",
-        "|---|---|---|---|---|---|---|---|---|",
-    ]
-    for path in files:
-        r = json.loads(path.read_text())
-        for p in r["points"]:
-            lines.append(
-                f"| {r['recipe']} | {r['seed']} | {r['noise']} | "
-                f"{r['heldout_episodes']} ({r['heldout_start_seed']}...) "
-                f"| {p['step'] // 1000}k | {p['train_loss']:.4f} | {p['heldout_loss']:.4f} | "
-                f"{p['heldout_loss'] / p['train_loss']:.2f} | {p['pc_success']:.0f} |"
-            )
-    return [*lines, ""]
-
-
-def _mean_cell(point: dict) -> str:
-    return f"{point['mse_predict_mean']:.4f}" if "mse_predict_mean" in point else "not measured"
-
-
-def _ratio_cell(point: dict) -> str:
-    return f"{point['mse'] / point['mse_predict_mean']:.2f}" if "mse_predict_mean" in point else "not measured"
-
-
-def chunk_error_table(results_dir: Path) -> list[str]:
-    """`benchmarks/insertion_chunk_error.py`'s results: each checkpoint's sampled chunk against the demonstrated
-    one on its own training windows, beside predicting 0."""
-    files = sorted((results_dir / "insertion" / "chunk_error").glob("*.json"))
-    if not files:
-        return []
-    lines = [
-        "### Offline chunk error on the training windows (diagnostic)",
-        "",
-        "Each checkpoint's sampled first H_a actions (its own sampler) against the demonstrated ones on evenly "
-        "spaced windows of its training demonstrations: mean squared error in normalised action units (MIN_MAX, "
-        "[-1, 1] per dimension), beside always predicting 0 (the middle of each range) or the dataset's mean "
-        "action (the best constant). At or above the latter, the policy reproduces nothing of its own "
-        "demonstrations. SFP starts each chunk on the demonstrated current action (it streams on from its "
-        "previous chunk's end) and is scored on the actions it predicts (2..H_a). Command: `python "
-        "benchmarks/insertion_chunk_error.py --run <result file>`.",
-        "",
-        "| method | noise | seed | peak lr | environment_state | sampler override | step | windows | chunk MSE | "
-        "predicting 0 | predicting the mean action | chunk MSE / mean's | success % (50 episodes) |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
-    ]
-    for path in files:
-        r = json.loads(path.read_text())
-        lr = "not recorded" if r.get("lr") is None else f"{r['lr']:g}"
-        env = r.get("environment_state") or ("raw" if r["method"] == "diffusion" else "min/max")
-        override = ", ".join(f"{k}={v}" for k, v in (r.get("policy_overrides") or {}).items()) or "none"
-        for p in r["points"]:
-            lines.append(
-                f"| {METHOD_LABELS[r['method']]} | {r['noise']} | {r['seed']} | {lr} | {env} | {override} | "
-                f"{p['step'] / 1000:g}k | "
-                f"{p['windows']} | {p['mse']:.4f} | {p['mse_predict_zero']:.4f} | {_mean_cell(p)} | "
-                f"{_ratio_cell(p)} | {p['pc_success']:.0f} |"
-            )
-    return [*lines, ""]
-
-
-def failures_table(results_dir: Path) -> list[str]:
-    """`benchmarks/insertion_failures.py`'s results: one checkpoint per row, how many episodes end in each class
-    of `lerobot_tcfmp.benchmarking.insertion_failures.CLASSES`."""
-    from lerobot_tcfmp.benchmarking.insertion_failures import CLASSES, LOST_GRASP_MM, summarize
-
-    files = sorted((results_dir / "insertion" / "failures").glob("*.json"))
-    if not files:
-        return []
-    lines = [
-        "### Where the episodes end (diagnostic)",
-        "",
-        "One checkpoint per row; every episode's last state classified from the simulator's true state "
-        "(`lerobot_tcfmp.benchmarking.insertion_failures`: away = a far peg > 1 cm off its hole in xy; above = "
-        "near in xy, the holes above the peg tips; on the pegs = below the tips, not seated); the grippers' median "
-        "slide on the adapter by the end (mm; row `expert_low`: the scripted expert's own episodes). "
-        "Cells: episodes. Command: `python benchmarks/insertion_failures.py "
-        "--checkpoint <dir> --name <row>` (rows with averaged weights: `benchmarks/checkpoint_average.py "
-        "--checkpoints <dirs of one run> --out <dir>` first).",
-        "",
-        "| checkpoint | noise | evaluation overrides | episodes | "
-        + " | ".join(CLASSES)
-        + " | failures ever within 3 mm in xy | failures never within 30 mm in xy (carry unfinished) | "
-        "failures' median end xy error (mm) | median slide (mm), successes / failures | "
-        f"failures that lost the grasp (slide > {LOST_GRASP_MM:.0f} mm; of them lost in the carry) | s / episode |",
-        "|---|---|---|---|" + "---|" * len(CLASSES) + "---|---|---|---|---|---|",
-    ]
-    for path in files:
-        r = json.loads(path.read_text())
-        s = summarize(r["per_episode"])  # the current classification, whatever the file's summary says
-        over = ", ".join(f"{k}={v}" for k, v in r["policy_overrides"].items()) or "none"
-        if r.get("averaged_from"):  # benchmarks/checkpoint_average.py: the folder's inputs, one run
-            steps = "/".join(str(int(Path(c).parent.name)) for c in r["averaged_from"])
-            over = f"weights averaged over steps {steps}" + ("" if over == "none" else f"; {over}")
-        med = "-" if s["failed_median_end_xy_mm"] is None else f"{s['failed_median_end_xy_mm']:.1f}"
-        n_failed = s["episodes"] - s["counts"]["success"]
-        slide = " / ".join("-" if v is None else f"{v:.0f}" for v in s["median_slip_mm"].values())
-        in_carry = s["lost_grasp_in_carry"]  # None: a file from before the slide trace, counted by the end slide
-        carry = " (end slide; no trace)" if in_carry is None else f" ({in_carry} in the carry)"
-        lines.append(
-            f"| {path.stem} | {r['noise']} | {over} | {s['episodes']} | "
-            + " | ".join(str(s["counts"][c]) for c in CLASSES)
-            + f" | {s['failed_ever_captured']} of {n_failed} | {s['failed_never_near']} of {n_failed} | {med} | "
-            f"{slide} | {s['failed_lost_grasp']} of {n_failed}{carry} | {r['eval_ep_s']:.2f} |"
-        )
-    return [*lines, ""]
 
 
 def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False) -> list[str]:
-    """Markdown lines of the Table II section, and the plot."""
+    """Markdown lines of the Table II section (under its `## ` heading), and the plot."""
     grouped = load_runs(results_dir, include_quick)
     references = {noise: load_reference(results_dir, noise) for noise in NOISES}
     config = load_config()
     table, other = split_by_protocol(grouped, config)
+    seeds = sorted({s for by in table.values() for rs in by.values() for r in rs for c in r["checkpoints"]
+                    for s in c.get("seeds") or []})  # fmt: skip
     lines = [
-        "# Bimanual insertion comparison (TC-FMP paper, Table II)",
-        "",
-        "State-based (the 36-D `agent_pos`), 200 expert demonstrations per noise level (no DAgger, no episode "
-        "clock: the paper's setting), every checkpoint "
-        "evaluated through LeRobot's eval code on seeds 100000, ... that the demonstrations never used "
-        f"(`benchmarks/insertion_comparison.py`). {config_summary(config)} "
-        "Normalised return = 100 x (return - do-nothing) / "
-        "(expert - do-nothing) on the same seeds (docs/bimanual_insertion.md). Cells: mean over training "
-        "seeds ± sample std (min-max).",
+        "State-based (the 36-D `agent_pos`), 200 scripted demonstrations per noise level, demonstrations only (no "
+        "DAgger, no episode clock); every checkpoint evaluated through LeRobot's eval code "
+        f"(`benchmarks/insertion_comparison.py`) on env seeds {seed_range(seeds) if seeds else 'none yet'}, which "
+        f"the demonstrations never used. {config_summary(config)} The config's recipe (horizons, EMA, temperature) "
+        "was chosen by trials evaluated on this same test range (docs/experiments/insertion_recipe_trials.md). "
+        "Normalised return = 100 x (return - do-nothing) / (expert - do-nothing) on the same seeds "
+        "(docs/bimanual_insertion.md). Cells: mean over training seeds ± sample std (min-max).",
         "",
     ]
     for noise in NOISES:
@@ -845,22 +544,11 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
     cells = {n: {m: aggregate(r, references[n]) for m, r in by.items()} for n, by in table.items()}
     lines += prompt_claim(cells)
     lines += compute_lines(table, other)
-    lines += other_budgets_table(other, references)
-    lines += recipe_table(
-        results_dir, table.get("low", {}).get("tcfmp_p1", []), other.get("low", {}).get("tcfmp_p1", [])
-    )
-    lines += dagger_table(results_dir)
-    lines += noise_split_table(results_dir)
-    lines += failures_table(results_dir)
-    lines += heldout_loss_table(results_dir)
-    lines += chunk_error_table(results_dir)
-    lines += open_loop_table(results_dir)
-    lines += predictability_table(results_dir)
-    lines += paper_table()
+    lines += other_settings_line(other, out)
     plot = results_dir / "insertion" / "table2.png"
     plot_normalised(cells, plot)
     lines += [
-        f"![normalised return by method]({os.path.relpath(plot, out.parent)})",
+        f"![normalised return by method]({_link(plot, out)})",
         "",
         "Reproduce:",
         "",
@@ -871,4 +559,65 @@ def insertion_sections(results_dir: Path, out: Path, include_quick: bool = False
         "```",
         "",
     ]
+    lines += paper_beside(cells, config, demo_seeds(table))
     return lines
+
+
+@section(30, HEADING)
+def table_two_section(ctx: Context) -> list[str]:
+    grouped = load_runs(ctx.results, ctx.include_quick)
+    ctx.use(r for by in grouped.values() for rs in by.values() for r in rs)
+    ctx.use(p for p in (ctx.results / "insertion" / f"reference_{n}.json" for n in NOISES) if p.is_file())
+    return insertion_sections(ctx.results, ctx.out, ctx.include_quick) + dagger_lines(ctx)
+
+
+@headline(30)
+def table_two_headline(ctx: Context) -> list[HeadlineRow]:
+    grouped = load_runs(ctx.results, False)
+    table, _ = split_by_protocol(grouped, load_config())
+    rows = []
+    for i, noise in enumerate(NOISES):
+        reference = load_reference(ctx.results, noise)
+        cells = {m: aggregate(r, reference) for m, r in table.get(noise, {}).items()}
+        ours = [m for m in ("tcfmp_p1", "tcfmp_p4") if cells.get(m, {}).get("normalised_top5")]
+        baselines = [m for m in ("diffusion", "fmp", "sfp") if cells.get(m, {}).get("normalised_top5")]
+        if not ours or not baselines:
+            continue
+        best = max(baselines, key=lambda m: cells[m]["normalised_top5"]["mean"])
+
+        def cell(m: str, cells: dict = cells) -> str:
+            c = cells[m]
+            return f"{short_label(m)} {fmt_mean_std(c['normalised_top5'])} ({fmt_mean_std(c['success_best'])} %)"
+
+        seeds = sorted(
+            {s for m in (*ours, best) for r in table[noise][m] for c in r["checkpoints"] for s in c["seeds"]}
+        )
+        n_seeds = sorted({len(cells[m]["seeds"]) for m in (*ours, best)})
+        rows.append(
+            HeadlineRow(
+                30 + i / 10,
+                f"Table II, bimanual insertion, noise {noise} (state, demonstrations only)",
+                "normalised return, mean of 5 best (best-checkpoint success): TC-FMP "
+                + ", ".join(cell(m) for m in ours)
+                + f"; best baseline {cell(best)} ({fmt_set(n_seeds)} training seeds each)",
+                f"5 checkpoints x 50 episodes per seed, env seeds {seed_range(seeds)}",
+                SWEEP_COMMAND,
+                HEADING,
+            )
+        )
+    runs = dagger_runs(ctx.results)
+    if runs:
+        s = spread([r["pc_success"] for r in runs])
+        rows.append(
+            HeadlineRow(
+                31,
+                "Insertion DAgger recipe, noise low (TC-FMP P1)",
+                f"{fmt_mean_std(s)} % success ({len(runs)} training seeds); it {PRIVILEGED}, and its recipe was "
+                "chosen on the test seeds",
+                f"final checkpoint x {runs[0]['episodes']} episodes per seed, env seeds "
+                f"{seed_range(x for r in runs for x in _seeds(r))}",
+                DAGGER_COMMAND,
+                HEADING,
+            )
+        )
+    return rows

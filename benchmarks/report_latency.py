@@ -1,10 +1,16 @@
-"""The inference latency section of BENCHMARKS.md, from `<results>/latency.json` (`benchmarks/latency.py`).
-Called by `report.py`."""
+"""BENCHMARKS.md's inference latency section, from `<results>/latency.json` (`python benchmarks/latency.py`) and
+`<results>/latency_default.json` (`--default-only`: TC-FMP at its shipped defaults). Timing only: random
+observations, no env, so no evaluation seeds. Registered with `report_sections`."""
 
 from __future__ import annotations
 
 import json
 from pathlib import Path
+
+from report_sections import Context, HeadlineRow, headline, section
+
+HEADING = "Inference latency"
+DEFAULT_COMMAND = "python benchmarks/latency.py --default-only"
 
 LATENCY_COLUMNS = (
     "name",
@@ -20,13 +26,14 @@ LATENCY_COLUMNS = (
 
 
 def latency_table(path: Path) -> list[str]:
+    """The rows of `latency.json`, the TC-FMP ratios and the training throughput (under the section's heading)."""
     try:
         data = json.loads(path.read_text())
     except (OSError, json.JSONDecodeError) as err:
-        return ["## Inference latency", "", f"`{path.name}` could not be read: {err}", ""]
+        return [f"`{path.name}` could not be read: {err}", ""]
     rows = data.get("rows", []) if isinstance(data, dict) else data
     rows = [r for r in rows if isinstance(r, dict)]
-    lines = ["## Inference latency", ""]
+    lines = []
     if isinstance(data, dict):
         for key in ("command", "machine", "description"):
             if key in data:
@@ -99,4 +106,73 @@ def latency_ratios(rows: list[dict]) -> list[str]:
         "|---|---|---|---|---|---|",
         *out,
         "",
+    ]
+
+
+def load_default(results_dir: Path) -> dict | None:
+    path = results_dir / "latency_default.json"
+    try:
+        return json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+
+
+def default_lines(data: dict) -> list[str]:
+    """`latency_default.json`: TC-FMP's per-chunk time at its shipped defaults, and its training step."""
+    r, m, t = data["row"], data.get("machine") or {}, data.get("training") or {}
+    lines = [
+        "### TC-FMP at its defaults",
+        "",
+        f"`{data.get('command', DEFAULT_COMMAND)}` (batch 1, PushT image config, widths {r.get('down_dims')}, "
+        f"{r.get('params_M')} M parameters; {m.get('cpu', '?')}, {m.get('cores', '?')} cores, torch "
+        f"{m.get('torch', '?')}, commit {str(m.get('git_commit', '?'))[:10]}):",
+        "",
+        "| sampler | network passes per chunk | batch per pass | median ms per chunk | p90 ms | chunks | "
+        "training s / step (batch) |",
+        "|---|---|---|---|---|---|---|",
+        f"| {r['name']} | {r.get('passes_per_chunk', 0):g} | {r.get('batch_per_pass', '?')} | "
+        f"{r['median_ms']:.1f} | {r.get('p90_ms', float('nan')):.1f} | {r.get('chunks', '?')} | "
+        f"{t.get('step_s', float('nan')):.2f} ({t.get('batch_size', '?')}) |",
+        "",
+    ]
+    return lines
+
+
+@section(50, HEADING)
+def latency_section(ctx: Context) -> list[str]:
+    lines = [
+        "Timing only: random observations (torch seed 0) fed to `predict_action_chunk`, no env and so no "
+        "evaluation seeds; one machine per file, numbers comparable within a file only.",
+        "",
+    ]
+    found = False
+    default = load_default(ctx.results)
+    if default is not None:
+        ctx.use([ctx.results / "latency_default.json"])
+        lines += default_lines(default)
+        found = True
+    path = ctx.results / "latency.json"
+    if path.is_file():
+        ctx.use([path])
+        lines += ["### Every sampler, one run", "", *latency_table(path)]
+        found = True
+    return lines if found else []
+
+
+@headline(50)
+def latency_headline(ctx: Context) -> list[HeadlineRow]:
+    data = load_default(ctx.results)
+    if data is None:
+        return []
+    r, m = data["row"], data.get("machine") or {}
+    return [
+        HeadlineRow(
+            50,
+            "Inference latency, TC-FMP's default sampler",
+            f"{r['median_ms']:.1f} ms median per action chunk (p90 {r.get('p90_ms', float('nan')):.1f} ms), "
+            f"{r['name'].removeprefix('TC-FMP defaults ').strip('()')}, batch 1",
+            f"timing only, no env seeds; {m.get('cores', '?')}-core {m.get('cpu', 'CPU')}, image config",
+            data.get("command", DEFAULT_COMMAND),
+            HEADING,
+        )
     ]

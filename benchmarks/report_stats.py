@@ -35,22 +35,40 @@ def load_finished_runs(folder: Path, pattern: str, include_quick: bool = False) 
     """Finished result files `folder/<pattern>` (not *.partial.json, not unreadable, with checkpoints,
     `complete` unless absent, and no `--quick` run unless `include_quick`), each with its `_path`."""
     runs = []
+    for run in read_json_files(folder, pattern):
+        if not run.get("checkpoints") or not run.get("complete", True):
+            logger.warning("Skipping incomplete result %s", run["_path"])
+            continue
+        if run.get("quick") and not include_quick:
+            continue
+        runs.append(run)
+    return runs
+
+
+def read_json_files(folder: Path, pattern: str = "*.json") -> list[dict]:
+    """The readable JSON files `folder/<pattern>` (not *.partial.json, not hidden), sorted by path, each with its
+    `_path`."""
+    out = []
     for path in sorted(folder.glob(pattern)):
         if path.name.endswith(".partial.json") or path.name.startswith("."):
             continue
         try:
-            run = json.loads(path.read_text())
+            data = json.loads(path.read_text())
         except (OSError, json.JSONDecodeError) as err:
             logger.warning("Skipping unreadable result %s: %s", path, err)
             continue
-        if not run.get("checkpoints") or not run.get("complete", True):
-            logger.warning("Skipping incomplete result %s", path)
-            continue
-        if run.get("quick") and not include_quick:
-            continue
-        run["_path"] = str(path)
-        runs.append(run)
-    return runs
+        data["_path"] = str(path)
+        out.append(data)
+    return out
+
+
+PAPER_FILE = Path(__file__).resolve().parent / "paper_tcfmp.json"
+
+
+def paper_numbers() -> dict:
+    """The TC-FMP paper's Table I and II numbers as printed (`paper_tcfmp.json`: rows method -> [avg, max,
+    rollout time]; Table II's per noise level) and its protocol."""
+    return json.loads(PAPER_FILE.read_text())
 
 
 def top_k_mean(values: list[float], k: int = TOP_K) -> float:
@@ -163,3 +181,46 @@ def fmt_spread(s: dict, digits: int = 1) -> str:
 
 def fmt_set(values: list) -> str:
     return "/".join(str(v) for v in values)
+
+
+def fmt_mean_std(s: dict, digits: int = 1) -> str:
+    """ "mean ± std" of a `spread` (the mean alone for one seed)."""
+    return f"{s['mean']:.{digits}f}" if s["std"] is None else f"{s['mean']:.{digits}f} ± {s['std']:.{digits}f}"
+
+
+def short_label(method: str) -> str:
+    """DP, FMP, SFP, P1 ... P4."""
+    return {"diffusion": "DP", "fmp": "FMP", "sfp": "SFP"}.get(method) or METHOD_LABELS[method].split(", ")[1]
+
+
+def flipped_pairs(paper: dict[str, float], ours: dict[str, dict]) -> list[str]:
+    """The pairs of methods (both in `paper` and `ours`) that the paper's numbers rank one way and our cells'
+    means (`spread`s over training seeds) the other: "B - A <our difference ± SE> (<verdict>; paper <B - A>)",
+    with A the one the paper ranks higher."""
+    methods = sorted((m for m in paper if m in ours), key=lambda m: -paper[m])
+    out = []
+    for i, a in enumerate(methods):
+        for b in methods[i + 1 :]:
+            if paper[a] > paper[b] and ours[a]["mean"] < ours[b]["mean"]:
+                d = difference(ours[b], ours[a])
+                out.append(
+                    f"{short_label(b)} - {short_label(a)} {fmt_difference(d)} ({verdict(d)}; paper "
+                    f"{paper[b] - paper[a]:+.1f})"
+                )
+    return out
+
+
+def ranking_lines(paper: dict[str, float], ours: dict[str, dict], what: str, ours_name: str = "ours") -> str:
+    """One paragraph: both orders of the methods both have, and the pairs ranked the other way round."""
+    methods = [m for m in paper if m in ours]
+    flipped = flipped_pairs(paper, ours)
+    n_pairs = len(methods) * (len(methods) - 1) // 2
+    return (
+        f"{what}: paper "
+        + " > ".join(f"{short_label(m)} {paper[m]:.1f}" for m in sorted(methods, key=lambda m: -paper[m]))
+        + f"; {ours_name} "
+        + " > ".join(f"{short_label(m)} {ours[m]['mean']:.1f}" for m in sorted(methods, key=lambda m: -ours[m]["mean"]))
+        + f". Ranked the other way round: {len(flipped)} of {n_pairs} pairs"
+        + (": " + "; ".join(flipped) if flipped else "")
+        + " (ours: first minus second over the seeds both have ± SE, with its verdict)."
+    )

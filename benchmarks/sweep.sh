@@ -37,8 +37,8 @@ case "$TASK" in
   insertion) RUNNER=benchmarks/insertion_comparison.py; CHECKPOINTS=${CHECKPOINTS:-5}; VARIANTS=${NOISES:-"low high"}
              MODE_CONFIG=configs/insertion_state_cpu.json
              # Table II's Diffusion Policy sampler unless set (comparison_protocol.TABLE_DIFFUSION_STEPS DDIM steps)
-             DIFFUSION_INFERENCE_STEPS=${DIFFUSION_INFERENCE_STEPS:-$("$CHECK_PYTHON" -c \
-               'import sys; sys.path.insert(0, "benchmarks"); import comparison_protocol as t; print(t.TABLE_DIFFUSION_STEPS)')} ;;
+             DIFFUSION_INFERENCE_STEPS=${DIFFUSION_INFERENCE_STEPS:-$(PYTHONPATH=benchmarks "$CHECK_PYTHON" -c \
+               'import comparison_protocol as t; print(t.TABLE_DIFFUSION_STEPS)')} ;;
   *) echo "TASK must be pusht or insertion, got $TASK" >&2; exit 2 ;;
 esac
 

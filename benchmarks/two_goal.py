@@ -28,10 +28,11 @@ One call = one (method, training seed) run, state mode:
 
 from __future__ import annotations
 
+import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
+
 import argparse
 import json
 import logging
-import os
 import shutil
 import subprocess
 import sys
@@ -40,36 +41,36 @@ from collections.abc import Callable
 from datetime import UTC, datetime
 from pathlib import Path
 
-os.environ.setdefault("HF_HUB_OFFLINE", "1")
-os.environ.setdefault("HF_DATASETS_OFFLINE", "1")
-os.environ.setdefault("WANDB_MODE", "disabled")
-os.environ.setdefault("TQDM_DISABLE", "1")
-
-import numpy as np  # noqa: E402
-from report_stats import spread  # noqa: E402  (benchmarks/, the script's own folder)
-
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED  # noqa: E402
-from lerobot_tcfmp.benchmarking.episode_recorder import (  # noqa: E402
-    SeededEpisodeRecorder,
-    make_recording_vector_env,
+import numpy as np
+from report_two_goal import (  # benchmarks/, the script's own folder: the result conventions and the report
+    STEPS_PER_CONFIG_STEP,
+    default_steps,
+    recipe_tag,
+    report_markdown,
 )
-from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info  # noqa: E402
-from lerobot_tcfmp.benchmarking.pusht import (  # noqa: E402
+
+from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
+from lerobot_tcfmp.benchmarking.pusht import (
     MODE_CONFIGS,
     PUSHT_EPISODE_LENGTH,
     evaluate_checkpoint,
     method_flags,
     mode_defaults,
 )
-from lerobot_tcfmp.benchmarking.runs import dims_flag, list_checkpoints, tcfmp_train_command  # noqa: E402
-from lerobot_tcfmp.compat import disable_tracking_flag  # noqa: E402
-from lerobot_tcfmp.data.atomic import write_json_atomic  # noqa: E402
-from lerobot_tcfmp.envs.pusht_goal.goals import (  # noqa: E402
+from lerobot_tcfmp.benchmarking.runs import dims_flag, list_checkpoints, tcfmp_train_command
+from lerobot_tcfmp.compat import disable_tracking_flag
+from lerobot_tcfmp.envs.pusht_goal.goals import (
     GOAL_NAMES,
     GOAL_POSES,
     INSTRUCTIONS,
     PARAPHRASES,
     other_goal,
+)
+from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED
+from lerobot_tcfmp.rollout.recorder import (
+    SeededEpisodeRecorder,
+    make_recording_vector_env,
 )
 
 logger = logging.getLogger("two_goal")
@@ -80,11 +81,6 @@ GUIDANCE = (1.0, 2.0, 3.0, 5.0)
 # 0-2 % success for them, and 24 of its 42 cells were controls (41 min of evaluation in all).
 CONTROL_GUIDANCE = (1.0,)
 DEFAULT_EPISODES = 100  # per goal, per instruction, per checkpoint
-# Training steps = this x the state config's: the two-goal set has 50,294 frames, 1.96 x the standard set's 25,650,
-# so twice the steps give each goal the epochs the PushT recipe (issue 13) was tuned for. Measured (TC-FMP, w = 1,
-# 100 episodes per goal, 3 seeds, BENCHMARKS.md "Two-goal PushT"): centre / lower right 58.3 / 63.0 % at 1x against
-# 70.3 / 81.0 % at 2x.
-STEPS_PER_CONFIG_STEP = 2
 SUCCESS_COVERAGE = 0.95  # gym-pusht's success rule, applied to each goal
 RESULT_SCHEMA_VERSION = 1
 DATASET_REPO_ID = "local/pusht_two_goal"
@@ -155,18 +151,6 @@ def eval_cells(
             cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in ws]
         cells.append({"goal": goal, "kind": "empty", "instruction": "", "named_goal": None, "w": None})
     return cells
-
-
-def default_steps() -> int:
-    """The benchmark's default training steps: `STEPS_PER_CONFIG_STEP` x the state config's."""
-    return STEPS_PER_CONFIG_STEP * mode_defaults("state")["steps"]
-
-
-def recipe_tag(down_dims: list[int], batch_size: int, steps: int) -> str:
-    """The training budget's name in result paths and the report, e.g. `w64_b128_10k`: runs of different
-    recipes are never averaged together."""
-    step_tag = f"{steps // 1000}k" if steps % 1000 == 0 else str(steps)
-    return f"w{down_dims[0]}_b{batch_size}_{step_tag}"
 
 
 def cell_key(cell: dict) -> str:
@@ -264,7 +248,7 @@ def ensure_two_goal_dataset(data_root: Path, episodes_per_goal: int | None) -> P
     cmd = [
         sys.executable,
         "-m",
-        "lerobot_tcfmp.data.pusht_converter",
+        "lerobot_tcfmp.scripts.convert_pusht",
         "--two-goal",
         "--root",
         str(root),
@@ -445,152 +429,6 @@ def run(args: argparse.Namespace) -> Path:
     partial_path.unlink(missing_ok=True)
     logger.info("Wrote %s", result_path)
     return result_path
-
-
-def summary_rows(results: list[dict]) -> list[dict]:
-    """One row per (method, env goal, kind, w) of the LAST checkpoint, mean and sample std over training seeds."""
-    groups: dict[tuple, list[dict]] = {}
-    for r in results:
-        for cell in r["checkpoints"][-1]["cells"].values():
-            groups.setdefault((r["method"], cell["goal"], cell["kind"], cell["w"]), []).append(cell)
-    rows = []
-
-    def stat(values):
-        # report_stats.spread: mean and sample std (ddof = 1, as every other table); std None for one seed
-        values = [v for v in values if v is not None]
-        if not values:
-            return (None, None)
-        s = spread(values)
-        return (s["mean"], s["std"])
-
-    for (method, goal, kind, w), cells in sorted(groups.items(), key=lambda kv: str(kv[0])):
-        rows.append(
-            {
-                "method": method,
-                "goal": goal,
-                "kind": kind,
-                "w": w,
-                "seeds": len(cells),
-                "pc_success": stat([c["pc_success"] for c in cells]),
-                "avg_max_reward": stat([c["avg_max_reward"] for c in cells]),
-                "pc_reached_other_goal": stat([c["pc_reached_other_goal"] for c in cells]),
-                "share_at_named_goal": stat([c.get("share_of_successes_at_named_goal") for c in cells]),
-            }
-        )
-    return rows
-
-
-def result_recipe(r: dict) -> str:
-    """A result file's recipe tag (files written before tags existed carry none: computed from its budget)."""
-    return r.get("recipe") or recipe_tag(r["down_dims"], r["batch_size"], r["steps"])
-
-
-def load_results(out: Path) -> dict[str, list[dict]]:
-    """Complete, non-quick result files under `<out>/two_goal/state/<recipe>/<method>/`, by recipe tag."""
-    by_recipe: dict[str, list[dict]] = {}
-    for f in sorted((out / "two_goal" / "state").glob("*/*/seed*.json")):
-        if ".partial" in f.name:
-            continue
-        r = json.loads(f.read_text())
-        if r.get("complete") and not r.get("quick"):
-            by_recipe.setdefault(result_recipe(r), []).append(r)
-    return by_recipe
-
-
-def report_markdown(out: Path) -> str:
-    """Markdown: one table per recipe (the benchmark's default one first) of every complete result file
-    under `<out>/two_goal/state/`; "" when there is none."""
-
-    def fmt(mean_std, scale=1.0):
-        mean, std = mean_std
-        if mean is None:
-            return "-"
-        return f"{mean * scale:.1f}" if std is None else f"{mean * scale:.1f} ± {std * scale:.1f}"
-
-    defaults = mode_defaults("state")
-    current = recipe_tag(defaults["down_dims"], defaults["batch_size"], default_steps())
-    by_recipe = load_results(out)
-    lines: list[str] = []
-    for tag in sorted(by_recipe, key=lambda t: (t != current, t)):
-        results = by_recipe[tag]
-        r0 = results[0]
-        mark = ""
-        if tag == current:
-            mark = f" (the benchmark's default: `configs/pusht_state_cpu.json`, its steps x {STEPS_PER_CONFIG_STEP})"
-        lines += [
-            f"### Recipe `{tag}`{mark}",
-            "",
-            f"U-Net widths {tuple(r0['down_dims'])}, batch {r0['batch_size']}, {r0['steps']} steps, lr "
-            f"{r0['policy_config'].get('optimizer_lr')}; swapped and paraphrased instructions at w = "
-            f"{', '.join(str(w) for w in r0['eval'].get('control_guidance', r0['eval']['guidance']))}.",
-            "",
-            "| method | env goal | instruction | w | seeds | success % | avg max reward x 100 | "
-            "reached other goal % | successes at named goal % |",
-            "|---|---|---|---|---|---|---|---|---|",
-        ]
-        for row in summary_rows(results):
-            lines.append(
-                f"| {row['method']} | {row['goal']} | {row['kind']} | {row['w'] if row['w'] is not None else '-'} "
-                f"| {row['seeds']} | {fmt(row['pc_success'])} | {fmt(row['avg_max_reward'], 100)} "
-                f"| {fmt(row['pc_reached_other_goal'])} | {fmt(row['share_at_named_goal'])} |"
-            )
-        lines.append("")
-    return "\n".join(lines)
-
-
-def plot_guidance(out: Path, path: Path) -> Path | None:
-    """One panel per env goal: TC-FMP's success with the matching instruction against w (mean ± std over
-    training seeds, one line per recipe), the empty instruction and FMP as horizontal lines. None without data."""
-    by_recipe = load_results(out)
-    if not by_recipe:
-        return None
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, len(GOAL_NAMES), figsize=(5 * len(GOAL_NAMES), 4), sharey=True)
-    for color, (tag, results) in zip(plt.rcParams["axes.prop_cycle"].by_key()["color"], sorted(by_recipe.items())):
-        rows = summary_rows(results)
-        for ax, goal in zip(axes, GOAL_NAMES, strict=True):
-            pts = sorted(
-                (r["w"], *r["pc_success"], r["seeds"])
-                for r in rows
-                if r["method"] == "tcfmp" and r["goal"] == goal and r["kind"] == "matching" and r["w"] is not None
-            )
-            if pts:
-                ax.errorbar(
-                    [p[0] for p in pts],
-                    [p[1] for p in pts],
-                    yerr=[p[2] or 0.0 for p in pts],
-                    marker="o",
-                    capsize=3,
-                    color=color,
-                    label=f"TC-FMP, matching ({tag}, {max(p[3] for p in pts)} seeds)",
-                )
-            for r in rows:
-                if r["goal"] != goal or r["pc_success"][0] is None:
-                    continue
-                if r["method"] == "fmp":
-                    ax.axhline(r["pc_success"][0], color=color, linestyle="--", label=f"FMP ({tag})")
-                elif r["method"] == "tcfmp" and r["kind"] == "empty":
-                    ax.axhline(r["pc_success"][0], color=color, linestyle=":", label=f"TC-FMP, empty text ({tag})")
-    for ax, goal in zip(axes, GOAL_NAMES, strict=True):
-        ax.set_title(f"env goal: {goal}")
-        ax.set_xlabel("guidance scale w")
-        ax.grid(alpha=0.3)
-    axes[0].set_ylabel("success % (100 episodes per seed)")
-    legend = {}
-    for ax in axes:
-        for handle, label in zip(*ax.get_legend_handles_labels(), strict=True):
-            legend.setdefault(label, handle)
-    if legend:
-        axes[-1].legend(list(legend.values()), list(legend), fontsize=7, loc="best")
-    fig.tight_layout()
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-    return path
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -19,8 +19,6 @@ cd "$(dirname "$0")/.."
 # Use the README's virtual environment when it is not active.
 if [ -z "${VIRTUAL_ENV:-}" ] && [ -f .venv/bin/activate ]; then . .venv/bin/activate; fi
 export HF_HUB_OFFLINE=1 HF_DATASETS_OFFLINE=1 WANDB_MODE=disabled
-# LeRobot 0.7 records state-only evaluations as datasets (lerobot_tcfmp/compat.py): one progress bar per episode otherwise.
-export HF_DATASETS_DISABLE_PROGRESS_BARS=1
 
 START_S=$(date +%s)
 MODE=${MODE:-state}
@@ -78,6 +76,11 @@ print(" ".join(f"--policy.{k}={p[k]}" for k in keys if k in p))' "$CONFIG")
 # (`python -c`, not `-m`: the package imports compat first, and runpy would warn about it.)
 EVAL_FLAGS=$(python -c 'import sys; from lerobot_tcfmp.compat import main; main(sys.argv[1:])' \
   --eval-flags "$OBS_TYPE" "$EPISODES" 10)
+# LeRobot 0.7 records state-only evaluations as datasets (lerobot_tcfmp/compat.py), one `datasets` "Map" bar per
+# episode: HF_DATASETS_DISABLE_PROGRESS_BARS=1 hides them, for lerobot-eval only. Not exported for the whole job:
+# loading a dataset (tcfmp-train) runs LeRobot's SuppressProgressBars, whose exit re-enables the bars, and with the
+# variable set `datasets` answers that with a "Cannot enable progress bars" UserWarning (two per tcfmp-train).
+HF_DATASETS_DISABLE_PROGRESS_BARS=1 \
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht $EVAL_FLAGS \
   --eval.n_episodes="$EPISODES" --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
 

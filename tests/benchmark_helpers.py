@@ -28,3 +28,9 @@ def run_sweep(**env: str) -> subprocess.CompletedProcess:
     proc = run_script(["bash", BENCH / "sweep.sh"], timeout=60, env=bench_env(**env))
     assert proc.returncode == 0, proc.stderr
     return proc
+
+
+def run_checked(cmd: list, timeout: int = 600) -> None:
+    """`run_script(cmd)`, which must exit 0 (the assertion shows the end of its output)."""
+    proc = run_script(cmd, timeout=timeout)
+    assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"

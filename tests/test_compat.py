@@ -2,6 +2,8 @@
 builds is what that LeRobot's own code accepts (the suite runs under 0.7 and, for the CLI tests, 0.6.1)."""
 
 import dataclasses
+import logging
+from pathlib import Path
 
 import pytest
 
@@ -11,6 +13,8 @@ from lerobot.envs import close_envs, make_env
 from lerobot_tcfmp import compat
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P2
 from lerobot_tcfmp.envs.configs import BimanualInsertionEnvConfig, PushTGoalEnvConfig
+
+REPO = Path(__file__).resolve().parents[1]
 
 
 def test_tracking_flag_names_a_field_of_the_train_config():
@@ -101,3 +105,39 @@ def test_cli_prints_the_flags(capsys):
     assert capsys.readouterr().out.strip() == compat.disable_tracking_flag()
     compat.main(["--version"])
     assert capsys.readouterr().out.strip() == str(compat.LEROBOT_VERSION)
+
+
+def test_train_config_renames_trackio_for_lerobot_061_only():
+    config = {"seed": 1, "trackio": {"enable": False, "disable_artifact": False, "project": "p", "space_id": "u/s"}}
+    converted = compat.train_config_for_installed_lerobot(config, section="wandb")
+    assert converted == {"seed": 1, "wandb": {"enable": False, "disable_artifact": False, "project": "p"}}
+    assert "trackio" in config  # the caller's dict is left as it was
+    assert compat.train_config_for_installed_lerobot(config, section="trackio") is None  # 0.7 reads it as it is
+    assert compat.train_config_for_installed_lerobot({"wandb": {"enable": False}}, section="wandb") is None
+
+
+def test_config_path_args_hand_lerobot_061_a_converted_copy(tmp_path, monkeypatch):
+    import json
+
+    path = tmp_path / "cfg.json"
+    path.write_text(json.dumps({"seed": 1, "trackio": {"enable": False}}))
+    argv = ["tcfmp-train", f"--config_path={path}", "--steps=5"]
+    monkeypatch.setattr(compat, "tracker", lambda: "trackio")
+    assert compat.config_path_args(argv) == argv
+    monkeypatch.setattr(compat, "tracker", lambda: "wandb")
+    out = compat.config_path_args(argv)
+    assert out[0] == argv[0] and out[2:] == argv[2:] and out[1] != argv[1]
+    converted = Path(out[1].removeprefix("--config_path="))
+    assert json.loads(converted.read_text()) == {"seed": 1, "wandb": {"enable": False}}
+    directory = ["tcfmp-train", f"--config_path={tmp_path}"]  # a checkpoint folder or hub id: LeRobot's business
+    assert compat.config_path_args(directory) == directory
+
+
+@pytest.mark.parametrize("name", ["pusht_state_cpu", "pusht_image", "insertion_state_cpu"])
+def test_project_configs_load_on_the_installed_lerobot_without_warnings_tracking_off(name, caplog):
+    """0.7 reads configs/*.json without its "legacy `wandb` section" warning; 0.6.1 through tcfmp-train's copy."""
+    argv = compat.config_path_args([f"--config_path={REPO / 'configs' / f'{name}.json'}"])
+    with caplog.at_level(logging.WARNING):
+        cfg = TrainPipelineConfig.from_pretrained(argv[0].removeprefix("--config_path="), cli_args=[])
+    assert not [r for r in caplog.records if "legacy" in r.getMessage()], caplog.text
+    assert getattr(cfg, compat.tracker()).enable is False

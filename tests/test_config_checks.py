@@ -8,6 +8,7 @@ import subprocess
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from lerobot_tcfmp.config_checks import check_number, check_positive_ints, report_config_errors
@@ -24,6 +25,9 @@ REPO = Path(__file__).resolve().parents[1]
         (0.0, {"low": 0.0, "low_open": True}, r"in \(0.0, inf\), got 0.0"),
         (1.0, {"high": 1.0, "high_open": True}, r"in \(-inf, 1.0\), got 1.0"),
         (2.5, {"low": 1, "integer": True}, r"must be an integer in \[1, inf\)"),
+        (4.0, {"low": 1, "integer": True}, r"must be an integer in \[1, inf\), got 4.0"),  # as draccus: no float
+        (True, {"integer": True}, r"must be an integer in \(-inf, inf\), got True"),
+        (1e9, {"low": 0, "high": 100.0}, r"must be a finite number in \[0, 100.0\], got 1000000000.0"),
         (True, {}, r"got True"),
         ("3", {}, r"got '3'"),
     ],
@@ -33,10 +37,12 @@ def test_check_number_refuses_with_the_flag_and_the_range(value, kwargs, message
         check_number("lr", value, **kwargs)
 
 
-def test_check_number_accepts_inclusive_bounds_and_integral_floats():
+def test_check_number_accepts_inclusive_bounds_and_numpy_numbers():
     check_number("lr", 0.0, low=0.0)
     check_number("lr", 1.0, high=1.0)
-    check_number("steps", 4.0, low=1, integer=True)
+    check_number("steps", 4, low=1, integer=True)
+    check_number("steps", np.int64(4), low=1, integer=True)
+    check_number("lr", np.float32(0.5), low=0.0)
     with pytest.raises(ValueError, match=r"`down_dims\[1\]` .*--policy.down_dims="):  # the flag without the index
         check_number("down_dims[1]", 0, low=1, integer=True)
 
@@ -97,5 +103,5 @@ def test_lerobot_eval_override_guidance_nan_is_refused(tmp_path):
     )
     assert proc.returncode != 0
     output = proc.stdout + proc.stderr
-    assert "`guidance_scale` must be a finite number in [0, inf), got nan" in output, output[-3000:]
+    assert "`guidance_scale` must be a finite number in [0, 100.0], got nan" in output, output[-3000:]
     assert not (tmp_path / "eval").exists()

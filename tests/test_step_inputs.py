@@ -77,3 +77,26 @@ def test_unconvertible_dtypes_name_key_dtype_and_expected():
     with pytest.raises(ValueError, match=r"`observation.state` has dtype torch.bool"):
         policy.select_action({**obs, "observation.state": torch.zeros(1, 2, dtype=torch.bool)})
     assert queue_lengths(policy) == {k: 0 for k in policy._queues}
+
+
+@pytest.mark.parametrize(("visual", "scale"), [("MEAN_STD", 255.0), ("IDENTITY", 255.0), ("IDENTITY", 2.0)])
+def test_float_images_in_0_255_are_refused_and_nothing_is_queued(visual, scale):
+    policy = tiny_policy(image=True, env_state=False, normalization_mapping={"VISUAL": visual})
+    policy.eval()
+    obs = step_observation(policy.config)
+    with pytest.raises(ValueError, match=r"`observation.image` reaches .*looks like a 0\.\.255 image.*divide by 255"):
+        policy.select_action({**obs, "observation.image": obs["observation.image"] * scale})
+    assert queue_lengths(policy) == {k: 0 for k in policy._queues}
+    policy.select_action(obs)  # a [0, 1] image after the refusal: the episode starts normally
+
+
+@pytest.mark.parametrize("visual", ["MEAN_STD", "MIN_MAX"])
+def test_normalised_float_images_pass(visual):
+    """What the pre-processor hands `select_action`: [0, 1] images normalised, e.g. with ImageNet's mean/std
+    (about -2.1 to 2.6), or a channel of small training std (10x wider)."""
+    policy = tiny_policy(image=True, env_state=False, normalization_mapping={"VISUAL": visual})
+    policy.eval()
+    obs = step_observation(policy.config)
+    image = (obs["observation.image"] - 0.45) / 0.225
+    assert image.max() > 1.5
+    policy.select_action({**obs, "observation.image": image * 10})

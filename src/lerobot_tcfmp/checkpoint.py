@@ -125,9 +125,7 @@ def read_policy_config(pretrained_name_or_path, hub_kwargs: dict):
 
 class CheckedLoadingMixin:
     """`from_pretrained` and `_load_as_safetensor` with the checks of this module; mix in before
-    `PreTrainedPolicy`. Needs `config_class`, `name` and `checkpoint_label` (for messages)."""
-
-    checkpoint_label = "policy"
+    `PreTrainedPolicy`. Needs `config_class` (its `policy_label` names the policy in messages) and `name`."""
 
     @classmethod
     def from_pretrained(cls, pretrained_name_or_path, *, config=None, **kwargs):
@@ -160,5 +158,5 @@ class CheckedLoadingMixin:
     def _load_as_safetensor(cls, model, model_file: str, map_location: str, strict: bool):
         """LeRobot's loader, with a corrupt file and missing/unexpected/reshaped weights turned into clear errors."""
         return load_safetensors_strict(
-            super()._load_as_safetensor, model, model_file, map_location, cls.checkpoint_label
+            super()._load_as_safetensor, model, model_file, map_location, cls.config_class.policy_label
         )

@@ -4,7 +4,9 @@ Everything else in the package is written once, against the API both releases sh
 detected from the installed LeRobot (a field, a parameter, an attribute), not from its version number, so
 a patch release on either line needs no edit here. The differences (docs/lerobot_0.7.1_api_diff.md):
 
-- Training tracker: 0.6.1's `--wandb.*` became `--trackio.*` in 0.7 (`disable_tracking_flag`).
+- Training tracker: 0.6.1's `--wandb.*` became `--trackio.*` in 0.7 (`disable_tracking_flag`). The configs in
+  configs/ hold 0.7's `trackio` section; tcfmp-train renames it to `wandb` for 0.6.1 (`config_path_args`), so
+  on 0.6.1 pass them to tcfmp-train, not lerobot-train.
 - `lerobot.common.train_utils.save_checkpoint` lost `num_processes` and `batch_size` in 0.7
   (`save_checkpoint` passes what the installed one takes).
 - Envs: 0.6.1 builds gym vector envs with `EnvConfig.create_envs`; 0.7 builds a `lerobot.sim.LocalVectorEnv`
@@ -25,10 +27,16 @@ gym-pusht (shell scripts use it); `--train-flags` the lerobot-train ones; `--ver
 from __future__ import annotations
 
 import argparse
+import atexit
 import dataclasses
 import functools
 import inspect
+import json
+import logging
+import os
+import tempfile
 from importlib.metadata import version
+from pathlib import Path
 
 from packaging.version import Version
 
@@ -57,6 +65,51 @@ def tracker() -> str:
 def disable_tracking_flag() -> str:
     """The lerobot-train / tcfmp-train flag that turns the tracker off."""
     return f"--{tracker()}.enable=false"
+
+
+# The fields 0.6.1's `WandBConfig` and 0.7's `TrackioConfig` share, the only ones the project's configs set.
+SHARED_TRACKER_FIELDS = ("enable", "disable_artifact", "project")
+
+
+def train_config_for_installed_lerobot(config: dict, section: str | None = None) -> dict | None:
+    """A `--config_path` JSON (parsed) with 0.7's `trackio` section renamed to 0.6.1's `wandb` when the
+    installed LeRobot's tracker section is `section` (default: `tracker()`) = "wandb"; None when nothing
+    needs to change.
+
+    The configs in configs/ hold `trackio` with the fields both trackers share: 0.7 reads them as they
+    are (an old `wandb` section would be migrated with a "legacy `wandb` section" warning), while 0.6.1's
+    draccus refuses the unknown field, so tcfmp-train hands 0.6.1 the shared fields as `wandb` (fields
+    0.6.1 does not have are dropped with a warning, as 0.7 does the other way).
+    """
+    if (section or tracker()) != "wandb" or "trackio" not in config or "wandb" in config:
+        return None
+    converted = dict(config)
+    trackio = converted.pop("trackio") or {}
+    dropped = sorted(set(trackio) - set(SHARED_TRACKER_FIELDS))
+    if dropped:
+        logging.warning("LeRobot %s has no trackio: dropped `trackio` fields %s.", LEROBOT_VERSION, dropped)
+    converted["wandb"] = {k: trackio[k] for k in SHARED_TRACKER_FIELDS if k in trackio}
+    return converted
+
+
+def config_path_args(argv: list[str]) -> list[str]:
+    """`argv` (a lerobot-train command line) with `--config_path=<file>.json` replaced by a converted copy
+    (`train_config_for_installed_lerobot`; a temporary file removed at exit) when the installed LeRobot
+    needs one; otherwise `argv` unchanged."""
+    prefix = "--config_path="
+    for i, arg in enumerate(argv):
+        path = Path(arg[len(prefix) :]) if arg.startswith(prefix) else None
+        if path is None or path.suffix != ".json" or not path.is_file():
+            continue
+        converted = train_config_for_installed_lerobot(json.loads(path.read_text()))
+        if converted is None:
+            return argv
+        fd, name = tempfile.mkstemp(prefix=f"{path.stem}_", suffix=".json")
+        with os.fdopen(fd, "w") as f:
+            json.dump(converted, f, indent=2)
+        atexit.register(os.remove, name)
+        return [*argv[:i], prefix + name, *argv[i + 1 :]]
+    return argv
 
 
 @functools.cache

@@ -8,6 +8,7 @@ TCFMPConfig using the given arguments", and LeRobot's parser then prints only th
 
 import logging
 import math
+import numbers
 from collections.abc import Callable, Sequence
 
 logger = logging.getLogger("lerobot_tcfmp.config")
@@ -32,15 +33,17 @@ def check_number(
     high_open: bool = False,
     integer: bool = False,
 ) -> None:
-    """Raise a ValueError naming `--policy.<name>` unless `value` is a finite number in the range.
+    """Raise a ValueError naming `--policy.<name>`, the value and the range unless `value` is a finite number
+    in the range.
 
-    `low`/`high` are inclusive unless `low_open`/`high_open`; `integer` also requires an int.
+    `low`/`high` are inclusive unless `low_open`/`high_open`; `integer` also requires an int (a Python or
+    numpy integer: not a float, even 4.0, and not a bool), as draccus does for an `int` field on the CLI.
     """
     low_b, high_b = ("(" if low_open or low is None else "["), (")" if high_open or high is None else "]")
     allowed = f"{low_b}{'-inf' if low is None else low}, {'inf' if high is None else high}{high_b}"
     kind = "an integer" if integer else "a finite number"
-    is_number = isinstance(value, int | float) and not isinstance(value, bool)
-    ok = is_number and (not integer or isinstance(value, int) or float(value).is_integer())
+    is_number = isinstance(value, numbers.Real) and not isinstance(value, bool)
+    ok = is_number and (not integer or isinstance(value, numbers.Integral))
     ok = ok and math.isfinite(value)
     if ok and low is not None:
         ok = value > low if low_open else value >= low

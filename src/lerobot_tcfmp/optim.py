@@ -4,7 +4,7 @@ Same algorithm and hyper-parameters as `lerobot.optim.AdamWConfig`; only the imp
 On the CPU, torch's default AdamW runs a Python loop over the parameter tensors; the fused kernel
 (`torch.optim.AdamW(fused=True)`, CPU and CUDA) does one pass. Measured on the project's 2-core CPU,
 state-based PushT U-Net (2.07 M parameters, batch 64, gradient clipping with `foreach`): 72.8 -> 66.0 ms
-per training step (`python benchmarks/train_step_speed.py`, results/train_step_speed.json). Where the
+per training step (`python experiments/train_step_speed.py`, benchmarks/results/train_step_speed.json). Where the
 parameters' device has no fused kernel the default implementation is used.
 """
 

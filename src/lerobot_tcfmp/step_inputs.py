@@ -6,12 +6,21 @@ next valid call works. Conversions are the ones LeRobot's env pipeline applies
 channel-last) -> float32 in [0, 1]. Anything else (bool, complex, non-uint8 integer images) is
 rejected with the key, the dtype got and the dtypes accepted. A robot must never be sent a NaN, so
 non-finite observations are rejected too.
+
+A float image in 0..255 (not scaled to [0, 1]) is rejected: LeRobot's images are float in [0, 1] before the
+pre-processor, which normalises them (`normalization_mapping["VISUAL"]`, MEAN_STD by default) before they reach
+`select_action`. With IDENTITY a valid image stays at most 1 (`RAW_IMAGE_LIMIT` = 1.5 leaves room for a
+resampling overshoot); with MEAN_STD, MIN_MAX or quantiles a [0, 1] image exceeds `NORMALISED_IMAGE_LIMIT` = 100
+only where the training images' channel std (or range) is below about 0.01 (2.5 grey levels), while a 0..255 image
+exceeds it wherever a pixel is above about 51: the std of values in [0, 1] is at most 0.5, their range at most 1.
+uint8 images are converted as above and never hit the check.
 """
 
 import numpy as np
 import torch
 from torch import Tensor
 
+from lerobot.configs import NormalizationMode
 from lerobot.utils.constants import OBS_ENV_STATE, OBS_STATE
 
 from lerobot_tcfmp.queues import check_batch_size
@@ -20,6 +29,10 @@ _HINTS = {
     OBS_STATE: "Check the env's features_map and the policy's input_features.",
     OBS_ENV_STATE: "For gym-pusht use `--env.obs_type=environment_state_agent_pos`.",
 }
+# Largest value a float image may hold at `select_action`: raw [0, 1] (VISUAL: IDENTITY) or normalised (any other
+# mode); see the module docstring.
+RAW_IMAGE_LIMIT = 1.5
+NORMALISED_IMAGE_LIMIT = 100.0
 
 
 def _image_hint(shape: tuple[int, ...]) -> str:
@@ -57,6 +70,8 @@ def prepare_step_inputs(batch: dict, config, queues: dict, dtype: torch.dtype = 
             )
         batch_size = x.shape[0]
         _check_finite(key, x)
+        if key in images and not _is_uint8(batch[key]):
+            _check_image_scale(key, x, config.normalization_mapping.get("VISUAL", NormalizationMode.IDENTITY))
         out[key] = x
     check_batch_size(queues, batch_size)
     return out
@@ -97,6 +112,28 @@ def _check_finite(key: str, x: Tensor) -> None:
             f"`{key}` has NaN or inf values (batch rows {rows[:8]}{' ...' if len(rows) > 8 else ''}); "
             "a policy must never turn them into robot commands, so nothing was queued. Check the sensor "
             "or the env, then call select_action again (the policy state is unchanged)."
+        )
+
+
+def _is_uint8(x) -> bool:
+    return x.dtype == (torch.uint8 if isinstance(x, Tensor) else np.uint8)
+
+
+def _check_image_scale(key: str, x: Tensor, mode) -> None:
+    """Raise a ValueError if a float image (B, C, H, W) looks like 0..255 instead of [0, 1] (module docstring)."""
+    mode = NormalizationMode(mode)
+    limit = RAW_IMAGE_LIMIT if mode is NormalizationMode.IDENTITY else NORMALISED_IMAGE_LIMIT
+    peak = float(x.max())
+    if peak > limit:
+        where = (
+            "the policy reads images unnormalised (VISUAL: IDENTITY), so they must be in [0, 1]"
+            if mode is NormalizationMode.IDENTITY
+            else f"a [0, 1] image normalised with {mode.value} stays far below {limit:g}"
+        )
+        raise ValueError(
+            f"`{key}` reaches {peak:.4g}, but {where}: it looks like a 0..255 image. Scale float images to "
+            "[0, 1] (divide by 255) before the pre-processor, or pass the env's uint8 frames through LeRobot's "
+            "image processing (`lerobot.envs.utils.preprocess_observation`); nothing was queued."
         )
 
 

@@ -11,17 +11,15 @@ import sys
 from pathlib import Path
 
 import pytest
+import report_comparison
+import report_latency
+import report_stats
 from benchmark_helpers import BENCH, bench_env, run_script, run_sweep
 
 RUNNER = BENCH / "pusht_comparison.py"
 REPORT = BENCH / "report.py"
 QUICK_METHODS = ("tcfmp_p1", "fmp", "sfp", "diffusion")
 P1 = "Push the block to goal zone."
-
-sys.path.insert(0, str(BENCH))  # the report's sections, beside report.py
-import report_comparison  # noqa: E402
-import report_latency  # noqa: E402
-import report_stats  # noqa: E402
 
 
 @pytest.fixture(scope="module")
@@ -208,19 +206,17 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     assert "1 per streamed action" in rows["Streaming Flow Policy"]
     assert "DDIM-2" in rows["Diffusion Policy (LeRobot `diffusion`)"]
     assert "fewer than 5 checkpoints" in state
-    settings = state.split("Training settings")[1].split("Paper reference")[0]
+    settings = state.split("Training settings")[1].split("Reproduce:")[0]
     diffusion_row = r"\| Diffusion Policy \(LeRobot `diffusion`\) \| \[16, 32\] \| [0-9.]+ M \| 8 \| adam \|"
     assert re.search(diffusion_row, settings)
     assert re.search(r"\| TC-FMP, P1 \| \[16, 32\] \| [0-9.]+ M \| 8 \| tcfmp_adamw \|", settings)  # fused AdamW
-    # Paper reference rows, with the caveats.
-    assert "| Diffusion Policy | 91.8 | 96.0 | 7 s |" in text
-    assert "| Flow Matching Policy | 84.5 | 86.6 | 4 s |" in text
-    assert "| Streaming Flow Policy | 89.5 | 91.9 | 1 s |" in text
-    assert "89.2 to 95.9" in text and "91.3 to 100.0" in text and "1 seed x 10 rollouts" in text
-    assert "P2 and P3" in text
+    # The paper's Table I beside ours (its numbers as printed), with the caveats.
+    beside = text.split("### Beside the paper's Table I")[1].split("### Return by prompt")[0]
+    assert "| 91.8 | 96.0 |" in beside and "| 84.5 | 86.6 |" in beside and "| 89.5 | 91.9 |" in beside
+    assert "| 97.2 | 89.2 |" in beside and "10 evaluations x 10 rollouts" in beside and "P2 and P3" in beside
     assert "bash benchmarks/sweep.sh" in state and "--method tcfmp_p1 --mode state --seed S --quick" in state
     # Image mode: nothing ran.
-    image_table = image.split("Paper reference")[0]
+    image_table = image.split("Reproduce:")[0]
     assert image_table.count("| not run |") == 7  # SFP included: implemented, not run
     # Latency table and plot.
     assert "## Inference latency" in text and "tcfmp-heun3" in text and "ratio_to_ddpm100" in text
@@ -236,7 +232,7 @@ def test_report_on_quick_results(bench_dir, quick_results, tmp_path):
     out2 = tmp_path / "B2.md"
     proc = run_script([sys.executable, REPORT, "--results", results, "--out", out2], timeout=120)
     assert proc.returncode == 0, proc.stderr[-4000:]
-    assert "from 0 result files" in out2.read_text() and "(1 seed)" not in out2.read_text()
+    assert "from 1 result file " in out2.read_text() and "(1 seed)" not in out2.read_text()  # latency.json
 
 
 def test_report_statistics():
@@ -325,20 +321,6 @@ def test_report_latency_ratios():
     lines = report_latency.latency_ratios(rows)
     assert "| ours | TC-FMP Heun-2 | 50.0 | 0.100 | 20.0 | 2.50 |" in lines
     assert "| ours | TC-FMP Heun-3 | 70.0 | 0.140 | not measured | not measured |" in lines
-
-
-def test_train_step_speed_quick(tmp_path):
-    """The training-step benchmark times every optimiser variant on the main job's network."""
-    out = tmp_path / "speed.json"
-    proc = run_script([sys.executable, BENCH / "train_step_speed.py", "--quick", "--out", out], timeout=300)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    result = json.loads(out.read_text())
-    assert set(result["variants"]) == {
-        "adamw_default+clip_default",
-        "adamw_default+clip_foreach",
-        "adamw_fused+clip_foreach",
-    }
-    assert all(v["ms_per_step_median"] > 0 and len(v["ms_per_step_blocks"]) == 1 for v in result["variants"].values())
 
 
 def test_sweep_refuses_flags_the_protocol_fixes():

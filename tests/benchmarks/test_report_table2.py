@@ -1,15 +1,13 @@
 """Table II's protocol (`benchmarks/comparison_protocol.py`) and report (`benchmarks/report_insertion.py`): only runs
-with the protocol's settings enter the table; other runs are listed apart, never averaged with it; Diffusion
-Policy's row names its sampler."""
+with the protocol's settings enter the table; other runs are counted apart, never averaged with it; Diffusion
+Policy's row names its sampler; the paper's numbers sit beside ours; the DAgger recipe is reported apart, with its
+privileged expert named."""
 
 import json
-import sys
 
-from benchmark_helpers import BENCH
-
-sys.path.insert(0, str(BENCH))
-import comparison_protocol  # noqa: E402
-import report_insertion  # noqa: E402
+import comparison_protocol
+import report_insertion
+from report_sections import Context
 
 CONFIG = comparison_protocol.load_config()
 POLICY = CONFIG["policy"]
@@ -88,12 +86,8 @@ def test_runs_with_other_settings_stay_out_of_table_two(tmp_path):
     sfp_row = next(line for line in main.splitlines() if line.startswith("| Streaming Flow Policy |"))
     assert f"| 1 (0) | {STEPS} |" in sfp_row and "| 30.0 (1 seed) |" in sfp_row and "90.0" not in sfp_row
     assert "| Diffusion Policy (LeRobot `diffusion`), DDIM-10 | 1 (0) |" in main
-    other_part = text.split("### Runs with other settings (not in Table II)")[1]
-    assert (
-        f"| low | Streaming Flow Policy | 20000 | 4 / 16 / 8 | {LR:g} | 1 (0) | 2 x 2 | 90.0 (1 seed) |" in other_part
-    )
-    assert f"| low | Streaming Flow Policy | {STEPS} | {' / '.join(map(str, H))} | {LR / 10:g} | 1 (1) |" in other_part
-    assert "| low | Diffusion Policy (LeRobot `diffusion`), DDIM-10, environment_state raw |" in other_part
+    line = next(line for line in text.splitlines() if line.startswith("Not in Table II"))
+    assert "1 Diffusion Policy (LeRobot `diffusion`) at noise low, 3 Streaming Flow Policy at noise low." in line
 
 
 def _flow(seed: int, temperature: float, ema: float | None) -> dict:
@@ -113,7 +107,7 @@ def test_a_flow_run_enters_table_two_only_with_the_configs_sampler(tmp_path):
 
 
 def test_the_papers_setting_only(tmp_path):
-    from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_START_SEED
+    from lerobot_tcfmp.rollout.evaluate import EVAL_START_SEED
 
     assert comparison_protocol.EVAL_START_SEED == EVAL_START_SEED
     _write(tmp_path, _flow(0, POLICY["noise_temperature"], POLICY["ema_decay"]), "seed0")
@@ -160,11 +154,10 @@ def test_a_rerun_of_a_seed_counts_once(tmp_path):
     assert [r["checkpoints"][0]["pc_success"] for r in other["low"]["fmp"]] == [10.0]
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
     assert "| Flow Matching Policy (FMP) | 2 (0, 1) |" in text and "| 40.0 ± 14.1 (30.0-50.0) |" in text
-    other_part = text.split("### Runs with other settings (not in Table II)")[1]
-    assert "| low | Flow Matching Policy (FMP), superseded rerun (the seed has a newer run) |" in other_part
+    assert "older reruns of a seed: 1 Flow Matching Policy (FMP) at noise low." in text
     assert (
         "Compute: the 2 runs in Table II took 2.0 h of wall time (1.0 h training, 1.0 h evaluation)" in text
-        and "the 1 run listed apart" in text
+        and "the 1 run with other settings (trials, not in the table) 1.0 h" in text
     )
 
 
@@ -236,3 +229,46 @@ def test_the_prompt_sentence_follows_the_differences(tmp_path):
     _write(tmp_path, _protocol_flow("tcfmp_p1", 2, [11.0]), "seed2")
     text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
     assert "seeds 0, 1, 2: success" in next(line for line in text.splitlines() if line.startswith("**The prompts**"))
+
+
+def test_the_paper_sits_beside_table_two_and_the_setting_is_not_called_the_papers(tmp_path):
+    reference = {
+        "noise": "low", "episode_length": EVALUATION["max_episode_steps"], "seeds": SEEDS,
+        "do_nothing": {"returns": [-100.0, -100.0], "successes": [0, 0]},
+        "expert": {"returns": [100.0, 100.0], "successes": [1, 1]},
+    }  # fmt: skip
+    (tmp_path / "insertion").mkdir(parents=True)
+    (tmp_path / "insertion" / "reference_low.json").write_text(json.dumps(reference))
+    for seed, (p1, fmp) in enumerate(((10.0, 30.0), (12.0, 32.0))):  # return = success - 50
+        _write(tmp_path, _protocol_flow("tcfmp_p1", seed, [p1]), f"seed{seed}")
+        _write(tmp_path, _protocol_flow("fmp", seed, [fmp]), f"seed{seed}")
+    text = "\n".join(report_insertion.insertion_sections(tmp_path, tmp_path / "BENCHMARKS.md"))
+    assert "the paper's setting" not in text.replace("not the paper's setting", "")
+    beside = text.split("### Beside the paper's Table II")[1]
+    assert "200 human demonstrations with images, H_o / H_p / H_a = 4 / 8 / 4" in beside
+    assert "| TC-FMP, P4 | high | not run | not run | not run | 78.0 | 81.3 | 129 s |" in beside
+    assert "| Flow Matching Policy (FMP) | low | 40.5 ± 0.7 (40.0-41.0) |" in beside  # (return + 100) / 2
+    # The paper ranks P1 (80.6) above FMP (72.1); ours the other way round, by 10 points of normalised return.
+    assert "paper P1 80.6 > FMP 72.1; ours (normalised return) FMP 40.5 > P1 30.5." in beside
+    assert "Ranked the other way round: 1 of 1 pairs: FMP - P1 +10.0 ± 0.7" in beside
+
+
+def _final(root, seed: int, success: float) -> None:
+    path = root / "insertion" / "failures" / f"{report_insertion.DAGGER_RECIPE}_seed{seed}_final.json"
+    path.parent.mkdir(parents=True, exist_ok=True)
+    run = {"pc_success": success, "episodes": 100, "start_seed": 100000, "policy_overrides": {}}
+    path.write_text(json.dumps(run))
+
+
+def test_the_dagger_recipe_is_reported_apart_with_its_privileged_expert(tmp_path):
+    ctx = Context(tmp_path, tmp_path / "BENCHMARKS.md")
+    assert report_insertion.dagger_lines(ctx) == [] and report_insertion.table_two_headline(ctx) == []
+    for seed, success in enumerate((94.0, 92.0, 89.0)):
+        _final(tmp_path, seed, success)
+    text = "\n".join(report_insertion.dagger_lines(ctx))
+    assert "success 91.7 ± 2.5 (89.0-94.0) % over training seeds 0, 1, 2 (94 / 92 / 89 %)" in text
+    assert "env seeds 100000-100099 (test range)" in text and report_insertion.PRIVILEGED in text
+    assert "not a held-out estimate" in text and len(ctx.used) == 3
+    (row,) = report_insertion.table_two_headline(ctx)
+    assert row.result.startswith("91.7 ± 2.5 % success (3 training seeds); it needs DAgger with the privileged")
+    assert row.command == report_insertion.DAGGER_COMMAND

@@ -7,14 +7,13 @@ import sys
 import gymnasium as gym
 import numpy as np
 import pytest
+import report_two_goal
+import two_goal
 from benchmark_helpers import BENCH, run_script
 from gymnasium.vector import AutoresetMode
 
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
 from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS, PARAPHRASES
-
-sys.path.insert(0, str(BENCH))
-import two_goal  # noqa: E402
 
 
 def test_cells_cover_every_instruction_kind_and_guidance():
@@ -73,7 +72,7 @@ def test_report_never_averages_runs_of_different_recipes(tmp_path):
         path = tmp_path / "two_goal/state" / rel
         path.parent.mkdir(parents=True, exist_ok=True)
         path.write_text(json.dumps(r))
-    assert set(two_goal.load_results(tmp_path)) == {"w32_b64_20k", "w64_b64_10k"}
+    assert set(report_two_goal.load_results(tmp_path)) == {"w32_b64_20k", "w64_b64_10k"}
     text = two_goal.report_markdown(tmp_path)
     assert "### Recipe `w32_b64_20k`" in text and "### Recipe `w64_b64_10k`" in text
     rows = [line for line in text.splitlines() if line.startswith("| tcfmp")]
@@ -82,9 +81,9 @@ def test_report_never_averages_runs_of_different_recipes(tmp_path):
         "| tcfmp | centre | matching | 1.0 | 2 | 50.0 ± 14.1 | 90.0 ± 0.0 | 0.0 ± 0.0 | 100.0 ± 0.0 |",
         "| tcfmp | centre | matching | 1.0 | 1 | 90.0 | 90.0 | 0.0 | 100.0 |",
     ]
-    plot = two_goal.plot_guidance(tmp_path, tmp_path / "guidance.png")
+    plot = report_two_goal.plot_guidance(tmp_path, tmp_path / "guidance.png")
     assert plot is not None and plot.stat().st_size > 0
-    assert two_goal.plot_guidance(tmp_path / "none", tmp_path / "none.png") is None
+    assert report_two_goal.plot_guidance(tmp_path / "none", tmp_path / "none.png") is None
 
 
 def test_default_steps_match_the_epochs_per_goal_and_its_recipe_leads_the_report(tmp_path):

@@ -184,6 +184,10 @@ def test_main_job_tiny_budget(tmp_path):
     # No alarming traceback that is not an error (torchcodec's load failure without FFmpeg's libraries:
     # .ci/apt-packages.txt installs them).
     assert "Traceback" not in proc.stdout + proc.stderr, (proc.stdout + proc.stderr)[:4000]
+    # Nor the noise a new user saw: LeRobot 0.7's warning about the config's tracker section, and `datasets`'
+    # "Cannot enable progress bars" (HF_DATASETS_DISABLE_PROGRESS_BARS against LeRobot's SuppressProgressBars).
+    for noise in ("legacy `wandb` section", "Cannot enable progress bars"):
+        assert noise not in proc.stdout + proc.stderr, (proc.stdout + proc.stderr)[:4000]
     cfg = json.loads((tmp_path / "main/train/checkpoints/last/pretrained_model/config.json").read_text())
     default = json.loads((repo / "configs/pusht_state_cpu.json").read_text())["policy"]
     assert (cfg["solver"], cfg["num_inference_steps"], cfg["optimizer_lr"]) == (

@@ -7,14 +7,15 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 
 from lerobot_tcfmp.data import insertion_demos
-from lerobot_tcfmp.data.atomic import partial_root
+from lerobot_tcfmp.scripts import generate_insertion
+from lerobot_tcfmp.files import partial_root
 from lerobot_tcfmp.envs.bimanual_insertion.prompts import P3
 from lerobot_tcfmp.envs.bimanual_insertion.rotations import matrix_to_axis_angle, sixd_to_matrix
 
 
 def test_generated_dataset_loads(tmp_path):
     root = tmp_path / "demos"
-    insertion_demos.main(
+    generate_insertion.main(
         [
             "--root",
             str(root),

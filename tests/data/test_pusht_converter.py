@@ -16,13 +16,11 @@ from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
 from lerobot_tcfmp.data import pusht_converter
-from lerobot_tcfmp.data.atomic import partial_root
 from lerobot_tcfmp.data.pusht_converter import (
     DEFAULT_INSTRUCTION,
     DEFAULT_REPO_ID,
     check_converted,
     convert_pusht,
-    main,
 )
 from lerobot_tcfmp.data.pusht_keypoints import keypoints_from_state
 from lerobot_tcfmp.data.pusht_source import (
@@ -32,6 +30,8 @@ from lerobot_tcfmp.data.pusht_source import (
     PushTZarr,
     pusht_data_dir,
 )
+from lerobot_tcfmp.files import partial_root
+from lerobot_tcfmp.scripts.convert_pusht import main
 
 NUM_EPISODES = 3
 
@@ -196,7 +196,7 @@ def _start_conversion(root: Path, log: Path) -> subprocess.Popen:
     cmd = [
         sys.executable,
         "-m",
-        "lerobot_tcfmp.data.pusht_converter",
+        "lerobot_tcfmp.scripts.convert_pusht",
         "--root",
         str(root),
         "--episodes",

@@ -8,12 +8,12 @@ import pytest
 from lerobot.datasets.lerobot_dataset import LeRobotDataset
 from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_IMAGE, OBS_STATE
 
-from lerobot_tcfmp.data.pusht_converter import main
 from lerobot_tcfmp.data.pusht_keypoints import set_env_to_state
 from lerobot_tcfmp.data.pusht_source import MOVED_GOAL_ZARR_NAME, PushTZarr
 from lerobot_tcfmp.data.pusht_two_goal import TWO_GOAL_REPO_ID, check_two_goal, convert_two_goal_pusht
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
 from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS
+from lerobot_tcfmp.scripts.convert_pusht import main
 
 N = 2  # episodes per goal
 

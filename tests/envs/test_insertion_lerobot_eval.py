@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 
 from lerobot_tcfmp import compat
-from lerobot_tcfmp.data.insertion_demos import main as generate_main
+from lerobot_tcfmp.scripts.generate_insertion import main as generate_main
 
 pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
 

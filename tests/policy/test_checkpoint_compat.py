@@ -1,7 +1,7 @@
 """Checkpoints written by an earlier version of the code load and act the same.
 
 tests/fixtures/checkpoints/ holds a tiny TC-FMP and a tiny SFP checkpoint (weights, config.json and
-processors) with the outputs they gave when `tests/fixtures/make_tiny_checkpoints.py` wrote them.
+processors) with the outputs they gave when `tests/make_tiny_checkpoints.py` wrote them.
 Everything here goes through LeRobot's registry, as `--policy.path=...` does: the policy class by
 `config.json`'s `type`, the processors from the checkpoint's files. Outputs must match to
 1e-5 of their largest magnitude (normalised units or raw actions in pixels): a different thread count
@@ -24,7 +24,7 @@ from lerobot.policies.factory import get_policy_class, make_pre_post_processors
 pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
 
 FIXTURES = Path(__file__).resolve().parents[1] / "fixtures"
-_spec = importlib.util.spec_from_file_location("make_tiny_checkpoints", FIXTURES / "make_tiny_checkpoints.py")
+_spec = importlib.util.spec_from_file_location("make_tiny_checkpoints", FIXTURES.parent / "make_tiny_checkpoints.py")
 fixture = importlib.util.module_from_spec(_spec)
 _spec.loader.exec_module(fixture)
 

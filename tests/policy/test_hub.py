@@ -29,9 +29,7 @@ from safetensors.torch import load_file
 
 from lerobot_tcfmp import compat
 
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/ for fake_hub
-
-from fake_hub import FakeHub  # noqa: E402
+from fake_hub import FakeHub
 
 pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
 

@@ -17,6 +17,12 @@ NAN, INF = float("nan"), float("inf")
         ("spatial_softmax_num_keypoints", 0),
         ("drop_n_last_frames", -1),
         ("scheduler_warmup_steps", -1),
+        ("integration_steps_per_action", 1.5),
+        ("integration_steps_per_action", 0),
+        ("time_embed_dim", 64.0),
+        ("hidden_dims", (32.0, 32)),
+        ("n_action_steps", 2.5),
+        ("n_obs_steps", True),
     ],
 )
 def test_sfp_config_ranges_name_the_field(field, value):

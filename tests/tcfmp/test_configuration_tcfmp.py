@@ -93,6 +93,18 @@ NAN, INF = float("nan"), float("inf")
         ("optimizer_grad_clip_norm", INF),
         ("horizon", 0),
         ("text_embed_dim", 0),
+        ("guidance_scale", 1e9),
+        ("guidance_scale", 100.5),
+        # integer fields take ints only: not floats (even integral ones, as draccus on the CLI), not bools
+        ("num_inference_steps", 2.5),
+        ("num_inference_steps", 10.0),
+        ("num_inference_steps", True),
+        ("n_obs_steps", 2.0),
+        ("n_action_steps", 2.5),
+        ("horizon", 16.0),
+        ("time_embed_dim", 16.0),
+        ("episode_clock_embed_dim", 32.0),
+        ("crop_shape", (True, 84)),
     ],
 )
 def test_tcfmp_config_ranges_name_the_field(field, value):
@@ -100,6 +112,19 @@ def test_tcfmp_config_ranges_name_the_field(field, value):
         TCFMPConfig(**{field: value})
 
 
+@pytest.mark.parametrize(
+    "field,value,message",
+    [
+        ("num_inference_steps", 2.5, r"`num_inference_steps` must be an integer in \[1, inf\), got 2.5"),
+        ("guidance_scale", 1e9, r"`guidance_scale` must be a finite number in \[0, 100.0\], got 1000000000.0"),
+    ],
+)
+def test_the_message_names_the_field_the_value_and_the_range(field, value, message):
+    with pytest.raises(ValueError, match=message + f": pass `--policy.{field}=<value>`"):
+        TCFMPConfig(**{field: value})
+
+
 def test_valid_edge_values_are_accepted():
     TCFMPConfig(guidance_scale=0.0)  # w = 0: unconditional sampling
+    TCFMPConfig(guidance_scale=100.0)  # the documented upper bound (GUIDANCE_SCALE_MAX)
     TCFMPConfig(drop_n_last_frames=0, scheduler_warmup_steps=0, optimizer_weight_decay=0.0)

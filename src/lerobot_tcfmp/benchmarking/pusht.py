@@ -12,10 +12,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from lerobot_tcfmp.benchmarking.checkpoint_eval import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT
 from lerobot_tcfmp.benchmarking.runs import policy_flags
 from lerobot_tcfmp.compat import pusht_env_config
+from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 
 # The TC-FMP paper's PushT prompts P1..P4, most abstract first (method -> instruction).
 PROMPTS = {

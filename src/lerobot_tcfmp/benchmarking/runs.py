@@ -24,7 +24,7 @@ from pathlib import Path
 
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.compat import disable_tracking_flag
-from lerobot_tcfmp.data.atomic import write_json_atomic
+from lerobot_tcfmp.files import write_json_atomic
 
 logger = logging.getLogger("bench")
 

@@ -8,7 +8,7 @@ rewriting metadata (never by re-recording):
   (values, per-episode and global statistics copied), for policies that refuse a state-only input
   (LeRobot's diffusion policy needs a camera or an environment state).
 
-The variant is written into `<dst>.partial` and renamed to `<dst>` when complete (`data/atomic.py`).
+The variant is written into `<dst>.partial` and renamed to `<dst>` when complete (`files.py`).
 
     derive_dataset(Path("data/insertion_low"), Path("data/insertion_low_p3"), task=P3)
 """
@@ -19,7 +19,7 @@ import json
 import shutil
 from pathlib import Path
 
-from lerobot_tcfmp.data.atomic import atomic_dataset_root
+from lerobot_tcfmp.files import atomic_dataset_root
 
 STATE = "observation.state"
 ENV_STATE = "observation.environment_state"

@@ -14,7 +14,7 @@ state (not the policy's). Every episode is kept, successful or not (the failures
 The frames are written with the demonstrations' features (`insertion_demos.dataset_features`) and merged
 after them with LeRobot's `merge_datasets`.
 
-    python benchmarks/insertion_dagger.py --checkpoint outputs/.../pretrained_model --noise low --episodes 100
+    python experiments/insertion_dagger.py --checkpoint outputs/.../pretrained_model --noise low --episodes 100
 """
 
 from __future__ import annotations
@@ -24,9 +24,9 @@ from pathlib import Path
 
 import numpy as np
 
-from lerobot_tcfmp.benchmarking.episode_recorder import SeededEpisodeRecorder, record_rollouts
-from lerobot_tcfmp.data.atomic import atomic_dataset_root
 from lerobot_tcfmp.data.merge import merge_new_episodes, single_task
+from lerobot_tcfmp.files import atomic_dataset_root
+from lerobot_tcfmp.rollout.recorder import SeededEpisodeRecorder, record_rollouts
 
 logger = logging.getLogger(__name__)
 

@@ -8,7 +8,7 @@ import tempfile
 from collections.abc import Callable
 from pathlib import Path
 
-from lerobot_tcfmp.data.atomic import atomic_dataset_root
+from lerobot_tcfmp.files import atomic_dataset_root
 
 
 def merge_two_datasets(first_root: str | Path, second_root: str | Path, root: str | Path, *, repo_id: str,

@@ -10,7 +10,7 @@ Each set is converted by `convert_pusht` (same features; `observation.environmen
 gym-pusht keypoints, which do not depend on the goal) into a scratch folder, and the two are merged
 with LeRobot's own `lerobot.datasets.dataset_tools.merge_datasets` (episodes re-indexed, tasks unified,
 statistics aggregated over both). The merged dataset is written into `<root>.partial` and renamed when
-complete, as every conversion here (`data/atomic.py`).
+complete, as every conversion here (`files.py`).
 
     tcfmp-convert-pusht --two-goal --root data/pusht_two_goal --no-images --environment-state
 """
@@ -22,7 +22,6 @@ import shutil
 import tempfile
 from pathlib import Path
 
-from lerobot_tcfmp.data.atomic import atomic_dataset_root
 from lerobot_tcfmp.data.pusht_converter import (
     ConversionArgumentError,
     check_dataset_root,
@@ -31,6 +30,7 @@ from lerobot_tcfmp.data.pusht_converter import (
 )
 from lerobot_tcfmp.data.pusht_source import GOAL_ZARR_NAMES, PushTZarr
 from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_NAMES, INSTRUCTIONS
+from lerobot_tcfmp.files import atomic_dataset_root
 
 logger = logging.getLogger(__name__)
 

@@ -7,8 +7,9 @@ lines each, and a library call would add per-step overhead and a dependency for 
 - "heun": the TC-FMP paper's solver (explicit trapezoidal rule), second order, two evaluations per
   step. Its corrector on the last step evaluates the learned velocity at t = 1, where flow matching
   determines it worst (x_t is the data itself there; the regression target `x_1 - x_0` asks the
-  network to recover the noise from the data). Measured on PushT: Heun-3 4 % success against
-  Euler-5 60 % on the same checkpoint (BENCHMARKS.md, "Sampler").
+  network to recover the noise from the data). Measured on PushT (recipe `w32_20k`, the last
+  checkpoints of 3 training seeds, w = 5): Heun-3 3 ± 1 % success against 65 ± 6 % for Euler-5 and
+  Euler-10 (docs/recipe.md, "Euler, not the paper's Heun"; benchmarks/results/recipe/sampler/w32_20k/).
 - "heun_final_euler": Heun on every step but the last, which is an Euler step (as EDM's Heun sampler,
   Karras et al. 2022, skips the correction on the step that reaches the data). Still second order
   globally (the one Euler step adds a local error O(h^2)); 2 n - 1 evaluations for n steps, none at

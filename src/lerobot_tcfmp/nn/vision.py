@@ -4,7 +4,19 @@ import torch
 import torchvision
 from torch import Tensor, nn
 
-from lerobot.policies.diffusion.modeling_diffusion import SpatialSoftmax, _replace_submodules
+from lerobot.policies.diffusion.modeling_diffusion import SpatialSoftmax
+
+
+def batchnorm_to_groupnorm(module: nn.Module, channels_per_group: int = 16) -> nn.Module:
+    """Replace every `BatchNorm2d` below `module` in place by a `GroupNorm` of `channels_per_group` channels per
+    group (Diffusion Policy's from-scratch trunk); the module names, hence the state-dict keys, stay the same."""
+    for name, child in module.named_children():
+        if isinstance(child, nn.BatchNorm2d):
+            groups = child.num_features // channels_per_group
+            setattr(module, name, nn.GroupNorm(num_groups=groups, num_channels=child.num_features))
+        else:
+            batchnorm_to_groupnorm(child, channels_per_group)
+    return module
 
 
 class ResNetKeypointEncoder(nn.Module):
@@ -37,11 +49,7 @@ class ResNetKeypointEncoder(nn.Module):
         trunk = getattr(torchvision.models, backbone)(weights=pretrained_weights)
         self.backbone = nn.Sequential(*list(trunk.children())[:-2])  # drop avgpool and fc
         if use_group_norm:
-            self.backbone = _replace_submodules(
-                root_module=self.backbone,
-                predicate=lambda m: isinstance(m, nn.BatchNorm2d),
-                func=lambda m: nn.GroupNorm(num_groups=m.num_features // 16, num_channels=m.num_features),
-            )
+            batchnorm_to_groupnorm(self.backbone)
         self.freeze_backbone = freeze_backbone
         if freeze_backbone:
             self.backbone.requires_grad_(False)

@@ -94,6 +94,8 @@ class RecedingHorizonConfig(PreTrainedConfig):
     def _validate(self) -> None:
         """Every shared field's range and the image-encoder combinations that cannot work (ValueError
         naming the field). A policy's config extends it with its own fields."""
+        check_number("n_obs_steps", self.n_obs_steps, low=1, integer=True)
+        check_number("n_action_steps", self.n_action_steps, low=1, integer=True)  # its upper bound: per policy
         check_number("horizon", self.horizon, low=1, integer=True)
         check_number("drop_n_last_frames", self.drop_n_last_frames, low=0, integer=True)
         check_number("spatial_softmax_num_keypoints", self.spatial_softmax_num_keypoints, low=1, integer=True)
@@ -105,7 +107,8 @@ class RecedingHorizonConfig(PreTrainedConfig):
         check_number("optimizer_grad_clip_norm", self.optimizer_grad_clip_norm, low=0)
         check_number("scheduler_warmup_steps", self.scheduler_warmup_steps, low=0, integer=True)
         if self.crop_shape is not None and (
-            len(self.crop_shape) != 2 or not all(isinstance(v, int) and v > 0 for v in self.crop_shape)
+            len(self.crop_shape) != 2
+            or not all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in self.crop_shape)
         ):
             raise ValueError(f"`crop_shape` must be two positive integers or null, got {self.crop_shape}.")
         if not self.vision_backbone.startswith("resnet"):
@@ -121,8 +124,6 @@ class RecedingHorizonConfig(PreTrainedConfig):
                 "`--policy.pretrained_backbone_weights=<torchvision weights>` or "
                 "`--policy.freeze_backbone=false`."
             )
-        if self.n_obs_steps < 1:
-            raise ValueError(f"`n_obs_steps` must be >= 1, got {self.n_obs_steps}.")
 
     def get_optimizer_preset(self) -> FusedAdamWConfig:
         return FusedAdamWConfig(

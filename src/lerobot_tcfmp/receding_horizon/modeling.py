@@ -39,7 +39,7 @@ def check_action_chunk(actions: Tensor, horizon: int) -> None:
 
 class RecedingHorizonPolicy(CheckedLoadingMixin, PreTrainedPolicy):
     """Queues, control steps, training loss and checkpoint loading of a policy that plans H_a actions
-    from H_o observations; subclass it with `config_class`, `name`, `checkpoint_label`, `loss_name`,
+    from H_o observations; subclass it with `config_class`, `name`, `loss_name`,
     a `model` and the abstract methods."""
 
     # `PreTrainedPolicy.__init_subclass__` requires both on every subclass; this base is never registered.
@@ -103,7 +103,7 @@ class RecedingHorizonPolicy(CheckedLoadingMixin, PreTrainedPolicy):
             self._queues = populate_queues(self._queues, step_batch, exclude_keys=[ACTION])
             if len(self._queues[ACTION]) == 0:
                 actions = self.plan_chunk(batch, queued_observations(self._queues), **kwargs)  # (B, H_a, A)
-                check_actions_finite(actions, self.checkpoint_label)
+                check_actions_finite(actions, self.config.policy_label)
                 self._queues[ACTION].extend(actions.transpose(0, 1))  # H_a tensors of (B, A)
         except BaseException:
             self._queues = saved_queues

@@ -18,6 +18,7 @@ written after it. With `--policy.path` (fine-tuning) the checkpoint's processor 
 """
 
 import logging
+import sys
 import time
 from pathlib import Path
 
@@ -36,9 +37,9 @@ from lerobot.policies import make_policy, make_pre_post_processors
 from lerobot.utils.random_utils import set_seed
 from lerobot.utils.utils import init_logging
 
-from lerobot_tcfmp.compat import save_checkpoint
-from lerobot_tcfmp.data.atomic import write_json_atomic
+from lerobot_tcfmp.compat import config_path_args, save_checkpoint
 from lerobot_tcfmp.data.in_memory_windows import InMemoryWindows
+from lerobot_tcfmp.files import write_json_atomic
 from lerobot_tcfmp.processor_safety import check_processor_files
 
 
@@ -212,6 +213,7 @@ def main():
     from lerobot.utils.import_utils import register_third_party_plugins
 
     register_third_party_plugins()  # as lerobot-train: other installed policy/env plugins become usable
+    sys.argv = config_path_args(sys.argv)  # configs/ use 0.7's `trackio` section: renamed for 0.6.1
     _main()
 
 

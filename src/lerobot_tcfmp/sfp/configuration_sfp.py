@@ -10,7 +10,7 @@ from dataclasses import dataclass
 
 from lerobot.configs import PreTrainedConfig
 
-from lerobot_tcfmp.config_checks import check_number
+from lerobot_tcfmp.config_checks import check_number, check_positive_ints
 from lerobot_tcfmp.receding_horizon.configuration import RecedingHorizonConfig
 
 
@@ -57,17 +57,16 @@ class SFPConfig(RecedingHorizonConfig):
         super()._validate()
         check_number("sigma0", self.sigma0, low=0)
         check_number("stabilization_gain", self.stabilization_gain, low=0)
+        check_number("time_embed_dim", self.time_embed_dim, low=4, integer=True)
+        check_number("integration_steps_per_action", self.integration_steps_per_action, low=1, integer=True)
+        check_positive_ints("hidden_dims", self.hidden_dims)
         if self.n_action_steps < 1 or self.n_obs_steps + self.n_action_steps > self.horizon:
             raise ValueError(
                 f"SFP needs n_action_steps + 1 actions from the current step: `n_action_steps` must be in "
                 f"[1, horizon - n_obs_steps] = [1, {self.horizon - self.n_obs_steps}], got {self.n_action_steps}."
             )
-        if not self.hidden_dims or min(self.hidden_dims) < 1:
-            raise ValueError(f"`hidden_dims` needs at least one positive width, got {self.hidden_dims}.")
         if self.time_embed_dim % 2 != 0 or self.time_embed_dim < 4:
             raise ValueError(f"`time_embed_dim` must be even and >= 4, got {self.time_embed_dim}.")
-        if self.integration_steps_per_action < 1:
-            raise ValueError(f"`integration_steps_per_action` must be >= 1, got {self.integration_steps_per_action}.")
 
     def validate_features(self) -> None:
         super().validate_features()

@@ -32,7 +32,6 @@ class SFPPolicy(RecedingHorizonPolicy):
 
     config_class = SFPConfig
     name = "sfp"
-    checkpoint_label = "SFP"
     loss_name = "sfp_loss"
     # Where the last chunk's flow ended (B, A), the next chunk's start; None: start from the state.
     episode_attributes = ("_carry",)

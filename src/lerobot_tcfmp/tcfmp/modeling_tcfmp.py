@@ -41,7 +41,6 @@ class TCFMPPolicy(RecedingHorizonPolicy):
 
     config_class = TCFMPConfig
     name = "tcfmp"
-    checkpoint_label = "TC-FMP"
     loss_name = "fm_loss"
 
     def __init__(self, config: TCFMPConfig, **kwargs):

@@ -100,6 +100,8 @@ def test_clip_action_keeps_what_the_robot_executes():
     np.testing.assert_allclose(a, b, atol=1e-5)
     with pytest.raises(ValueError, match="shape"):
         env.clip_action(np.zeros(17))
+    with pytest.raises(ValueError, match="complex128"):  # before the float32 copy would drop the imaginary part
+        env.clip_action(IDENTITY + 1j)
 
 
 def test_split_noise_separates_the_action_and_the_observation_halves():
@@ -129,6 +131,11 @@ def test_split_noise_separates_the_action_and_the_observation_halves():
         (np.r_[np.nan, np.zeros(17)], "non-finite"),
         (np.r_[np.zeros(10), np.inf, np.zeros(7)], "non-finite"),
         (["a"] * 18, "numeric"),
+        (np.zeros(18, dtype=complex), r"numeric and real .*got dtype complex128 \(numpy would drop the imaginary"),
+        (np.r_[1.0, np.zeros(17)] + 1e-3j, "complex128"),
+        (np.zeros(18, dtype=bool), "got dtype bool"),
+        (["1.0"] * 18, "numeric and real"),  # numpy would parse the strings
+        (np.array([0.0] * 17 + [None]), "got dtype object"),
     ],
 )
 def test_malformed_action_raises_and_leaves_state(state_env, action, match):

@@ -289,7 +289,7 @@ class BimanualInsertionEnv(gym.Env):
         Raises:
             ValueError: for a malformed action (as `step`).
         """
-        out = np.array(action, dtype=np.float32)
+        out = self._checked_action(action).astype(np.float32)
         for k, (d_rot, dp) in enumerate(self._decode_action(out)):
             d_rot, dp, (pos_limited, rot_limited) = self._limit(d_rot, dp)
             base = k * ACTION_DIM_PER_ARM
@@ -299,16 +299,30 @@ class BimanualInsertionEnv(gym.Env):
                 out[base : base + 6] = matrix_to_sixd(d_rot)
         return out
 
-    def _decode_action(self, action) -> list[tuple[np.ndarray, np.ndarray]]:
+    def _checked_action(self, action) -> np.ndarray:
+        """`action` as float64, or a ValueError: real numbers (a float or integer dtype; not complex, whose
+        imaginary part numpy would drop with only a warning, nor bool, strings or objects) of the action
+        space's shape, all finite."""
         try:
-            act = np.asarray(action, dtype=np.float64)
-        except (TypeError, ValueError) as e:
+            raw = np.asarray(action)
+        except (TypeError, ValueError) as e:  # e.g. ragged nested lists
             raise ValueError(f"action must be numeric with shape {self.action_space.shape}: {e}") from e
+        if raw.dtype.kind not in "iuf":
+            why = " (numpy would drop the imaginary part with only a warning)" if raw.dtype.kind == "c" else ""
+            raise ValueError(
+                f"action must be numeric and real (a float or integer dtype) with shape {self.action_space.shape}, "
+                f"got dtype {raw.dtype}{why}: pass the policy's float action (LeRobot's postprocessor gives float32)."
+            )
+        act = raw.astype(np.float64)
         if act.shape != self.action_space.shape:
             raise ValueError(f"action must have shape {self.action_space.shape}, got {act.shape}")
         if not np.all(np.isfinite(act)):
             bad = np.flatnonzero(~np.isfinite(act)).tolist()
             raise ValueError(f"action has non-finite values (NaN or inf) at indices {bad}")
+        return act
+
+    def _decode_action(self, action) -> list[tuple[np.ndarray, np.ndarray]]:
+        act = self._checked_action(action)
         out = []
         for k in range(len(self.arms)):
             a = act[k * ACTION_DIM_PER_ARM : (k + 1) * ACTION_DIM_PER_ARM]
