@@ -107,6 +107,8 @@ def compute_outputs(policy, preprocessor, postprocessor, inputs: dict[str, torch
     policy.reset()
     kwargs = {"noise": inputs["noise"]} if policy.name == "tcfmp" else {}
     chunk = policy.predict_action_chunk(offline, **kwargs)
+    if policy.name == "tcfmp":  # the H_a actions select_action executes: the fixtures' chunk
+        chunk = chunk[:, : policy.config.n_action_steps]
     torch.manual_seed(0)
     with torch.no_grad():
         loss, _ = policy.forward(train, reduction="none")

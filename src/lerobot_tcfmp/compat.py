@@ -30,6 +30,7 @@ import argparse
 import atexit
 import dataclasses
 import functools
+import importlib.util
 import inspect
 import json
 import logging
@@ -120,6 +121,26 @@ def hub_model_commit_messages() -> frozenset[str]:
     if hasattr(train_utils, "publish_trained_model"):
         return frozenset({"Upload policy", "Upload model card and train config"})
     return frozenset({"Upload policy weights, train config and readme"})
+
+
+# LeRobot 0.7's asynchronous inference (`lerobot-rollout --inference.type=rtc|remote`, `lerobot-policy-server`):
+# a policy declares how it serves chunks with `chunk_inference_spec()`; 0.6.1 has none of it.
+CHUNK_INFERENCE = importlib.util.find_spec("lerobot.policies.chunk") is not None
+
+
+def chunk_policy_spec(prediction_steps: int, execution_steps: int, rtc: bool):
+    """LeRobot's `ChunkPolicySpec` for a policy serving whole chunks from the current observation, with
+    guided RTC if `rtc`; a RuntimeError naming the fix on a LeRobot without asynchronous inference."""
+    if not CHUNK_INFERENCE:
+        raise RuntimeError(
+            f"Asynchronous chunk inference (lerobot-rollout --inference.type=rtc|remote, lerobot-policy-server) "
+            f"needs LeRobot >= 0.7 (installed {LEROBOT_VERSION}): pip install 'lerobot>=0.7.1', or use "
+            "synchronous inference (lerobot-eval, or lerobot-rollout's default --inference.type=sync on 0.7)."
+        )
+    from lerobot.policies.chunk import ChunkPolicySpec, ExecutionMode
+
+    modes = (ExecutionMode.CHUNK, ExecutionMode.RTC_GUIDED) if rtc else (ExecutionMode.CHUNK,)
+    return ChunkPolicySpec(prediction_steps=prediction_steps, execution_steps=execution_steps, modes=modes)
 
 
 def save_checkpoint(*, cfg, **kwargs) -> None:

@@ -97,7 +97,9 @@ def test_state_only_select_action_shapes_and_replanning(method):
     chunk = policy.predict_action_chunk(
         {"observation.state": torch.rand(2, HORIZONS["n_obs_steps"], STATE_DIM), "task": [TASK] * 2}
     )
-    assert chunk.shape == (2, HORIZONS["n_action_steps"], ACTION_DIM)
+    # TC-FMP's chunk: every action from the current step on (H_p - H_o + 1); SFP's: the H_a it streams.
+    span = HORIZONS["horizon"] - HORIZONS["n_obs_steps"] + 1 if method != "sfp" else HORIZONS["n_action_steps"]
+    assert chunk.shape == (2, span, ACTION_DIM)
 
 
 @pytest.mark.parametrize("method", METHODS)

@@ -78,9 +78,9 @@ def test_a_rollout_plans_each_chunk_at_the_counted_step_time():
     for k in range(1, 3):  # from step H_a on, every queued observation is `obs`, as in `stacked`
         step = k * n_a
         offline = policy.predict_action_chunk({**stacked, "timestamp": torch.full((2,), step / FPS)})
-        assert torch.allclose(online[:, step : step + n_a], offline, atol=1e-6)
+        assert torch.allclose(online[:, step : step + n_a], offline[:, :n_a], atol=1e-6)
     at_zero = policy.predict_action_chunk({**stacked, "timestamp": torch.zeros(2)})
-    assert not torch.allclose(online[:, 2 * n_a : 3 * n_a], at_zero, atol=1e-4)  # the clock moves the plan
+    assert not torch.allclose(online[:, 2 * n_a : 3 * n_a], at_zero[:, :n_a], atol=1e-4)  # the clock moves the plan
     policy.reset()
     assert policy._episode_step == 0
 

@@ -69,6 +69,7 @@ def evaluate_in_env(
     device: str = "cpu",
     policy_overrides: dict | None = None,
     make_envs=None,
+    prepare_policy=None,
 ) -> dict:
     """Roll out the policy saved in `pretrained_dir` for `n_episodes` episodes of the LeRobot env
     `env_cfg` (an `EnvConfig` with one task), seeded `start_seed, start_seed + 1, ...`; `make_envs(env_cfg,
@@ -79,7 +80,8 @@ def evaluate_in_env(
     (wall time of `eval_policy_all`), `eval_ep_s` (eval_s / episodes) and `load_s` (env + policy
     construction, not counted in eval_s). `policy_overrides` replaces saved config fields for this
     evaluation only (e.g. `{"solver": "euler", "num_inference_steps": 5}`), as `--policy.<field>=`
-    does for lerobot-eval.
+    does for lerobot-eval. `prepare_policy(policy)`, if given, is called on the loaded policy before the
+    rollouts (e.g. to replace how it executes its chunks); the policy must stay a `PreTrainedPolicy`.
     """
     import torch
 
@@ -109,6 +111,8 @@ def evaluate_in_env(
     try:
         policy = make_policy(cfg=policy_cfg, env_cfg=env_cfg, rename_map={})
         policy.eval()
+        if prepare_policy is not None:
+            prepare_policy(policy)
         preprocessor, postprocessor = make_pre_post_processors(
             policy_cfg=policy_cfg,
             pretrained_path=policy_cfg.pretrained_path,

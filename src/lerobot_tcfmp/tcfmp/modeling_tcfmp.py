@@ -5,7 +5,9 @@ Flow time runs from t = 0 (Gaussian noise) to t = 1 (the demonstrated action chu
 t ~ U[0, 1], regress v(x_t, t, c) on z - eps, with the text replaced by a learned null embedding
 with probability `cfg_drop_prob`. Inference (Algorithm 2): encode the H_o observations and the
 instruction once per chunk, integrate the guided velocity from noise with Heun or Euler, execute
-H_a of the H_p actions, re-plan.
+H_a of the H_p actions, re-plan. With Real-Time Chunking (`predict_action_chunk(..., inference_delay=d,
+prev_chunk_left_over=Y)`, `lerobot_tcfmp.flow.inpainting`) the new chunk is also steered to agree with the
+previous chunk's actions that run while it is computed.
 
 Shape letters: B batch, S = H_o observation steps, N cameras, T = H_p chunk length, A action dim.
 """
@@ -17,9 +19,10 @@ import torch.nn.functional as F  # noqa: N812
 from torch import Tensor, nn
 from torch.optim.swa_utils import AveragedModel, get_ema_multi_avg_fn
 
-from lerobot.utils.constants import ACTION, OBS_STATE
+from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
-from lerobot_tcfmp.flow import guidance, paths, solvers
+from lerobot_tcfmp import compat
+from lerobot_tcfmp.flow import guidance, inpainting, paths, solvers
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
@@ -33,6 +36,9 @@ TASK = "task"
 EPISODE_TIME = "timestamp"
 # The clock's sinusoid runs at up to 10 rad per second of episode time (periods from 0.6 s up).
 CLOCK_SCALE = 10.0
+# RTC settings when the caller sets none (`config.rtc_config`, LeRobot 0.7's `--inference.rtc.*`): LeRobot's
+# `RTCConfig` defaults.
+RTC_DEFAULTS = {"prefix_attention_schedule": "LINEAR", "max_guidance_weight": 10.0}
 
 
 class TCFMPPolicy(RecedingHorizonPolicy):
@@ -86,13 +92,42 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         return self.model.compute_loss(batch, text_emb, has_text)
 
     @torch.no_grad()
-    def predict_action_chunk(self, batch: dict, noise: Tensor | None = None, **kwargs) -> Tensor:
-        """(B, H_a, A) actions from the H_o queued observations (online) or from the batch (offline,
-        observations (B, S, ...)). With the episode clock on, the time is batch["timestamp"] (B,) seconds;
-        online without it, that of the newest queued observation (`select_action` steps since the reset)."""
+    def predict_action_chunk(
+        self,
+        batch: dict,
+        noise: Tensor | None = None,
+        *,
+        inference_delay: int | None = None,
+        prev_chunk_left_over: Tensor | None = None,
+        execution_horizon: int | None = None,
+        **kwargs,
+    ) -> Tensor:
+        """The whole executable chunk, (B, H_p - H_o + 1, A) in the policy's (normalised) action space: from
+        the current step on, of which `select_action` executes the first H_a. Observations: the H_o queued
+        ones (online) or the batch's (offline, (B, S, ...); (B, ...) when H_o = 1, as LeRobot 0.7's chunk
+        inference sends them). With the episode clock on, the time is batch["timestamp"] (B,) seconds; online
+        without it, that of the newest queued observation (`select_action` steps since the reset).
+
+        Real-Time Chunking (guided, `lerobot_tcfmp.flow.inpainting`): `prev_chunk_left_over` (L, A) or
+        (B, L, A), the previous chunk's actions not yet executed when this one was requested (normalised, as
+        this method returned them), aligned with this chunk's first action; `inference_delay` d, how many of
+        them run before this chunk arrives (matched fully); `execution_horizon`, how far the blend reaches
+        (default `config.rtc_config.execution_horizon` if set, else L). Settings `prefix_attention_schedule`
+        and `max_guidance_weight` come from `config.rtc_config` (LeRobot's `RTCConfig`) when set. Without a
+        leftover the sampler is exactly the one `select_action` uses."""
         fps = self.config.episode_clock_fps
         online = any(len(self._queues[k]) > 0 for k in self._queues if k != ACTION)
-        obs = queued_observations(self._queues) if online else self._stack_images(batch, add_time_dim=True)
+        if online:
+            obs = queued_observations(self._queues)
+        else:
+            if batch[OBS_STATE].ndim == 2:  # one step, (B, Ds): LeRobot 0.7's chunk inference sends these
+                if self.config.n_obs_steps != 1:
+                    raise ValueError(
+                        f"A batch of one observation step (`{OBS_STATE}` {tuple(batch[OBS_STATE].shape)}) plans only "
+                        f"with n_obs_steps=1; this policy needs {self.config.n_obs_steps} steps, (B, S, ...)."
+                    )
+                batch = {**batch, **{k: batch[k].unsqueeze(1) for k in (OBS_STATE, OBS_ENV_STATE) if k in batch}}
+            obs = self._stack_images(batch, add_time_dim=True)
         episode_time = None
         if fps is not None:
             if EPISODE_TIME in batch:
@@ -105,7 +140,74 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                     f"only with its time since the episode's reset: add batch['{EPISODE_TIME}'] (B,) in seconds, "
                     "or call select_action step by step after reset(), which counts the steps."
                 )
-        return self.plan_chunk(batch, obs, noise, episode_time=episode_time)
+        inpaint = self.rtc_inpainting(prev_chunk_left_over, inference_delay, execution_horizon, obs[OBS_STATE])
+        return self._sample(batch, obs, noise, episode_time=episode_time, inpaint=inpaint)
+
+    def supports_rtc(self) -> bool:
+        """Guided Real-Time Chunking: `predict_action_chunk` takes `inference_delay` and `prev_chunk_left_over`."""
+        return True
+
+    @property
+    def executable_steps(self) -> int:
+        """H_p - H_o + 1: the actions of a chunk from the current step on (the first H_o - 1 are in the past)."""
+        return self.config.horizon - self.config.n_obs_steps + 1
+
+    def chunk_inference_spec(self):
+        """How LeRobot 0.7's asynchronous inference (`lerobot-rollout --inference.type=rtc|remote`,
+        `lerobot-policy-server`) serves TC-FMP: whole chunks of `executable_steps` actions from the current
+        observation, H_a of them played per chunk, guided RTC. Refused, with the fix, where the policy needs
+        more than the current observation: that inference gives a policy nothing else."""
+        cfg = self.config
+        if cfg.n_obs_steps != 1:
+            raise ValueError(
+                f"TC-FMP with n_obs_steps={cfg.n_obs_steps} plans from its last {cfg.n_obs_steps} observations, but "
+                "LeRobot's asynchronous inference gives a policy the current observation only. Run it with "
+                "--inference.type=sync (select_action keeps the history), or train with --policy.n_obs_steps=1."
+            )
+        if cfg.episode_clock_fps is not None:
+            raise ValueError(
+                f"TC-FMP with episode_clock_fps={cfg.episode_clock_fps} conditions on the time since the episode's "
+                "reset, which LeRobot's asynchronous inference does not send. Run it with --inference.type=sync."
+            )
+        return compat.chunk_policy_spec(self.executable_steps, cfg.n_action_steps, rtc=True)
+
+    def rtc_inpainting(
+        self,
+        prev_chunk_left_over: Tensor | None,
+        inference_delay: int | None,
+        execution_horizon: int | None,
+        state: Tensor,
+    ) -> tuple[Tensor, Tensor, float] | None:
+        """RTC's (target (B, T, A), weights (T,), max guidance weight) for `TCFMPModel.sample_chunk`, the
+        leftover placed at the chunk's current step (index H_o - 1); None without a leftover."""
+        if prev_chunk_left_over is None:
+            if inference_delay:
+                raise ValueError(
+                    f"inference_delay={inference_delay} needs prev_chunk_left_over, the previous chunk's actions "
+                    "that run meanwhile; without a previous chunk pass neither."
+                )
+            return None
+        settings = getattr(self.config, "rtc_config", None)
+        schedule = getattr(settings, "prefix_attention_schedule", RTC_DEFAULTS["prefix_attention_schedule"])
+        beta = float(getattr(settings, "max_guidance_weight", RTC_DEFAULTS["max_guidance_weight"]))
+        batch_size, action_dim = state.shape[0], self.config.action_feature.shape[0]
+        left = prev_chunk_left_over.to(state)
+        left = left.unsqueeze(0) if left.ndim == 2 else left
+        if left.ndim != 3 or left.shape[0] not in (1, batch_size) or left.shape[2] != action_dim:
+            raise ValueError(
+                f"prev_chunk_left_over must be (L, A={action_dim}) or (B={batch_size}, L, A), got "
+                f"{tuple(prev_chunk_left_over.shape)}."
+            )
+        span, offset = self.executable_steps, self.config.n_obs_steps - 1
+        length = min(left.shape[1], span)
+        horizon = execution_horizon or getattr(settings, "execution_horizon", None) or length
+        delay = int(inference_delay or 0)
+        target = state.new_zeros(batch_size, self.config.horizon, action_dim)
+        target[:, offset : offset + length] = left[:, :length]
+        weights = state.new_zeros(self.config.horizon)
+        schedule = getattr(schedule, "value", schedule)  # LeRobot's RTCAttentionSchedule, or its name
+        weights[offset:] = inpainting.prefix_weights(delay, min(horizon, length), span, schedule)
+        return target, weights, beta
 
     def plan_chunk(
         self,
@@ -116,9 +218,21 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         **kwargs,
     ) -> Tensor:
         """The next H_a actions (B, H_a, A) from observations (B, S, ...) and the instruction of `batch`
-        (`batch["task"]`, list of B strings, optional), the only place it is read: once per chunk in
-        `select_action` (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here. With the episode
-        clock on, `episode_time` (B,) seconds since the reset; None: the steps counted since `reset()`."""
+        (`batch["task"]`, list of B strings, optional): once per chunk in `select_action`
+        (`RecedingHorizonPolicy`), whose `noise=` (B, T, A) arrives here. With the episode clock on,
+        `episode_time` (B,) seconds since the reset; None: the steps counted since `reset()`."""
+        return self._sample(batch, obs, noise, episode_time=episode_time)[:, : self.config.n_action_steps]
+
+    def _sample(
+        self,
+        batch: dict,
+        obs: dict[str, Tensor],
+        noise: Tensor | None = None,
+        episode_time: Tensor | None = None,
+        inpaint: tuple[Tensor, Tensor, float] | None = None,
+    ) -> Tensor:
+        """The executable chunk (B, H_p - H_o + 1, A) (`plan_chunk`'s arguments; `inpaint` from
+        `rtc_inpainting`); the one place the instruction (`batch["task"]`) is read."""
         fps = self.config.episode_clock_fps
         if fps is not None:  # encode_observations converts and checks it
             if episode_time is None:
@@ -135,7 +249,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                     '`--policy.instruction="..."` to condition on text.'
                 )
                 self._warned_no_text = True
-        return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text)
+        return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text, inpaint=inpaint)
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _encode_text(self, texts: list[str] | None, device: torch.device) -> tuple[Tensor | None, Tensor | None]:
@@ -263,18 +377,28 @@ class TCFMPModel(nn.Module):
         )
 
     def sample_chunk(
-        self, obs_cond: Tensor, text_emb: Tensor | None, noise: Tensor | None = None, has_text: Tensor | None = None
+        self,
+        obs_cond: Tensor,
+        text_emb: Tensor | None,
+        noise: Tensor | None = None,
+        has_text: Tensor | None = None,
+        inpaint: tuple[Tensor, Tensor, float] | None = None,
     ) -> Tensor:
         """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1); drawn here, the noise is scaled by
-        `noise_temperature`, an explicit `noise` is used as given."""
+        `noise_temperature`, an explicit `noise` is used as given. `inpaint` = (target (B, T, A), weights (T,),
+        max guidance weight): RTC's guidance towards the previous chunk (`flow.inpainting`), applied to the
+        CFG-combined velocity."""
         batch_size = obs_cond.shape[0]
         shape = (batch_size, self.config.horizon, self.config.action_feature.shape[0])
         if noise is None:
             noise = torch.randn(shape, device=obs_cond.device, dtype=obs_cond.dtype) * self.config.noise_temperature
         elif tuple(noise.shape) != shape:
             raise ValueError(f"`noise` must have shape {shape}, got {tuple(noise.shape)}.")
+        velocity = self.velocity_fn(obs_cond, text_emb, has_text)
+        if inpaint is not None:
+            velocity = inpainting.inpainting_velocity(velocity, *inpaint)
         return solvers.integrate(
-            self.velocity_fn(obs_cond, text_emb, has_text),
+            velocity,
             noise,
             num_steps=self.config.num_inference_steps,
             method=self.config.solver,
@@ -286,8 +410,8 @@ class TCFMPModel(nn.Module):
         text_emb: Tensor | None,
         noise: Tensor | None = None,
         has_text: Tensor | None = None,
+        inpaint: tuple[Tensor, Tensor, float] | None = None,
     ) -> Tensor:
-        """Observations (B, S, ...) -> the H_a actions to execute, (B, H_a, A)."""
-        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise, has_text)
-        start = self.config.n_obs_steps - 1  # the chunk starts at the oldest observation
-        return chunk[:, start : start + self.config.n_action_steps]
+        """Observations (B, S, ...) -> the chunk's actions from the current step on, (B, H_p - H_o + 1, A)."""
+        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise, has_text, inpaint)
+        return chunk[:, self.config.n_obs_steps - 1 :]  # the chunk starts at the oldest observation
