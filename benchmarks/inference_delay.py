@@ -20,7 +20,8 @@ lerobot-eval's. Also timed: one chunk at batch 1 with and without RTC's guidance
     python benchmarks/inference_delay.py --checkpoint outputs/.../pretrained_model --name state_seed0
     python benchmarks/inference_delay.py --checkpoint ... --name quick --delays 0 2 --episodes 2 --episode-length 20
 
-Writes `<out>/inference_delay/<name>.json` (atomically after every cell; a rerun skips the finished cells).
+Writes `<out>/inference_delay/<name>.json` when every cell is done; `<name>.partial.json` holds the finished cells
+meanwhile (written atomically after each), and a rerun skips them.
 """
 
 from __future__ import annotations
@@ -176,7 +177,9 @@ def main(argv: list[str] | None = None) -> int:
     if policy_cfg.get("type") != "tcfmp":
         raise SystemExit(f"{args.checkpoint} is a `{policy_cfg.get('type')}` checkpoint; this benchmark runs TC-FMP")
     path = args.out / "inference_delay" / f"{args.name}.json"
-    result = json.loads(path.read_text()) if path.is_file() else None
+    partial = path.with_name(f"{args.name}.partial.json")
+    found = partial if partial.is_file() else path
+    result = json.loads(found.read_text()) if found.is_file() else None
     budget = {"episodes": args.episodes, "start_seed": args.start_seed, "episode_length": args.episode_length}
     if result is None or result.get("budget") != budget or result.get("checkpoint") != str(args.checkpoint):
         result = {
@@ -211,15 +214,16 @@ def main(argv: list[str] | None = None) -> int:
         cell.update({k: numbers[k] for k in ("successes", "max_rewards", "seeds")})
         result["cells"].append(cell)
         result.update(machine=machine_info("cpu"), git=git_info())
-        write_json_atomic(path, result)
+        write_json_atomic(partial, result)
         logger.info(
             "d = %d, %s: %.1f %% success, avg max reward %.3f", delay, mode, cell["pc_success"], cell["avg_max_reward"]
         )
     if args.latency_chunks > 0 and "latency" not in result:
         result["latency"] = chunk_latency(args.checkpoint, args.latency_chunks)
         result.update(machine=machine_info("cpu"), git=git_info())
-        write_json_atomic(path, result)
         logger.info("chunk latency: %s", result["latency"])
+    write_json_atomic(path, result)
+    partial.unlink(missing_ok=True)
     logger.info("-> %s", path)
     return 0
 

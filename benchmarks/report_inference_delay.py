@@ -1,0 +1,107 @@
+"""BENCHMARKS.md's inference-delay section: `<results>/inference_delay/*.json` (`benchmarks/inference_delay.py`),
+success per (delay, execution mode) over training seeds, RTC and naive switching each against d = 0 (the
+report's Welch test), and the per-chunk cost of RTC's guidance. Registered with `report_sections`."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from report_sections import Context, section, seed_range
+from report_stats import difference, fmt_difference, fmt_mean_std, read_json_files, spread, verdict
+
+HEADING = "Acting while thinking: inference delay and RTC"
+MODE_LABELS = {"sync": "synchronous (the env waits)", "naive": "naive switching", "rtc": "RTC"}
+
+
+def _cells(runs: list[dict]) -> dict[tuple[int, str], dict]:
+    """(delay, mode) -> {"success": spread, "reward": spread, "seeds": env seeds} over the runs (one per seed)."""
+    by_cell: dict[tuple[int, str], dict] = {}
+    for run in runs:
+        for c in run["cells"]:
+            cell = by_cell.setdefault((c["delay"], c["mode"]), {"success": [], "reward": [], "runs": [], "seeds": []})
+            cell["success"].append(c["pc_success"])
+            cell["reward"].append(100 * c["avg_max_reward"])
+            cell["runs"].append(run["_name"])  # one run per training seed: the cells pair on it
+            cell["seeds"] += c["seeds"]
+    return {
+        k: {
+            "success": spread(v["success"], v["runs"]),
+            "reward": spread(v["reward"], v["runs"]),
+            "seeds": v["seeds"],
+            "runs": v["runs"],
+        }
+        for k, v in sorted(by_cell.items())
+    }
+
+
+@section(55, HEADING)
+def inference_delay_section(ctx: Context) -> list[str]:
+    folder = ctx.results / "inference_delay"
+    runs = [r for r in read_json_files(folder) if r.get("benchmark") == "inference_delay" and r.get("cells")]
+    runs = [r for r in runs if ctx.include_quick or r["budget"]["episodes"] >= 50]
+    if not runs:
+        return []
+    for r in runs:
+        r["_name"] = Path(r["_path"]).stem
+    ctx.use(runs)
+    cells = _cells(runs)
+    base = cells.get((0, "sync"))
+    lines = [
+        "The env advances d control steps while each chunk is computed (simulated exactly, not by wall clock): the "
+        "robot keeps running the previous chunk's next d actions, then switches to the new chunk at its index d. "
+        "`naive` switches without care for the seam; `RTC` samples the new chunk with Real-Time Chunking's "
+        "inpainting guidance towards the previous chunk's leftover (the d actions that run meanwhile weighted "
+        "fully, then LeRobot's LINEAR ramp over the leftover; maximum guidance weight 10: LeRobot's `RTCConfig` "
+        "defaults, not tuned). d = 0 is the synchronous receding horizon, the upper bound. State PushT, the main "
+        "job's config (H_o / H_p / H_a = 2 / 16 / 8, Euler-10, w = 5), its last checkpoint per training seed; "
+        "cells: mean ± std over training seeds, through LeRobot's eval loop.",
+        "",
+        f"Runs: {', '.join('`' + r['_name'] + '`' for r in runs)}; {runs[0]['budget']['episodes']} episodes per "
+        f"cell and run, env seeds {seed_range(base['seeds'] if base else [])}.",
+        "",
+        "| d | execution | success % | avg max reward x 100 | success - d = 0 (Welch, 95 %) | training seeds |",
+        "|---|---|---|---|---|---|",
+    ]
+    for (delay, mode), cell in cells.items():
+        versus = ""
+        if base is not None and (delay, mode) != (0, "sync"):
+            d = difference(cell["success"], base["success"])
+            versus = f"{fmt_difference(d)} ({verdict(d)})"
+        lines.append(
+            f"| {delay} | {MODE_LABELS[mode]} | {fmt_mean_std(cell['success'])} | {fmt_mean_std(cell['reward'])} | "
+            f"{versus} | {len(cell['runs'])} |"
+        )
+    lines.append("")
+    rtc_vs_naive = []
+    for (delay, mode), cell in cells.items():
+        naive = cells.get((delay, "naive"))
+        if mode == "rtc" and naive is not None:
+            d = difference(cell["success"], naive["success"])
+            rtc_vs_naive.append(f"d = {delay}: {fmt_difference(d)} ({verdict(d)})")
+    if rtc_vs_naive:
+        lines += ["RTC - naive switching, success points: " + "; ".join(rtc_vs_naive) + ".", ""]
+    latencies = [
+        (r["_name"], r["latency"], r.get("machine", {}).get("cpu_model", "not recorded"))
+        for r in runs
+        if r.get("latency")
+    ]
+    if latencies:
+        lines += [
+            "Per-chunk cost of RTC's guidance (batch 1, the checkpoint's sampler, median of "
+            f"{latencies[0][1]['chunks']} chunks each, interleaved; one run's machine each):",
+            "",
+            "| run | plain chunk (ms) | with RTC (ms) | extra | CPU |",
+            "|---|---|---|---|---|",
+            *(
+                f"| `{name}` | {lat['plain_ms_median']:.1f} | {lat['rtc_ms_median']:.1f} | "
+                f"{lat['rtc_extra_pct']:+.1f} % | {cpu} |"
+                for name, lat, cpu in latencies
+            ),
+            "",
+        ]
+    lines += [
+        "Command: `python benchmarks/inference_delay.py --checkpoint <run>/checkpoints/last/pretrained_model "
+        "--name state_seed<S>` (the checkpoint: `tcfmp-train --config_path=configs/pusht_state_cpu.json --seed=S`).",
+        "",
+    ]
+    return lines
