@@ -169,7 +169,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    # force: importing LeRobot has already configured the root logger (at WARNING).
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     args = build_parser().parse_args(argv)
     if not (args.checkpoint / "config.json").is_file():
         raise SystemExit(f"{args.checkpoint} holds no config.json: pass a checkpoint's pretrained_model folder")

@@ -1,0 +1,120 @@
+"""LeRobot 0.7's `lerobot-rollout` drives TC-FMP on its sim robot (`--robot.type=sim --robot.env.type=pusht`),
+synchronously and with Real-Time Chunking, the instruction coming from `--task`; the checkpoints are tiny,
+untrained image policies (what is tested is the deployment path, not the policy's skill).
+
+The sim robot names PushT's camera `observation.images.image`; a policy trained on the converted PushT data
+(`observation.image`, as lerobot-eval's PushT env names it) needs `--rename_map`, which the README shows."""
+
+import json
+import os
+import subprocess
+from pathlib import Path
+
+import pytest
+import torch
+
+from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.factory import make_pre_post_processors
+
+from lerobot_tcfmp import compat
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
+
+pytestmark = pytest.mark.skipif(not compat.CHUNK_INFERENCE, reason="lerobot-rollout is LeRobot 0.7's")
+
+TASK = "Push the T-shaped block onto the T-shaped target."
+RENAME = '--rename_map={"observation.images.image": "observation.image"}'
+REPO_ROOT = Path(__file__).resolve().parents[2]
+
+
+def tiny_image_checkpoint(folder: Path, n_obs_steps: int) -> Path:
+    """An untrained TC-FMP for PushT's sim robot (agent position + 96 x 96 camera), with its processors."""
+    cfg = TCFMPConfig(
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+            "observation.image": PolicyFeature(FeatureType.VISUAL, (3, 96, 96)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        n_obs_steps=n_obs_steps,
+        down_dims=(16, 32),
+        n_groups=4,
+        time_embed_dim=16,
+        num_inference_steps=2,
+        device="cpu",
+        push_to_hub=False,
+    )
+    torch.manual_seed(0)
+    policy = TCFMPPolicy(cfg)
+    stats = {  # PushT's 512 x 512 workspace for the agent and the action; images about mid-grey
+        "observation.state": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
+        "action": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
+        "observation.image": {"mean": torch.full((3, 1, 1), 0.5), "std": torch.full((3, 1, 1), 0.25)},
+    }
+    preprocessor, postprocessor = make_pre_post_processors(cfg, dataset_stats=stats)
+    for part in (policy, preprocessor, postprocessor):
+        part.save_pretrained(folder)
+    return folder
+
+
+@pytest.fixture(scope="module")
+def checkpoints(tmp_path_factory) -> dict[int, Path]:
+    root = tmp_path_factory.mktemp("rollout_ckpt")
+    return {s: tiny_image_checkpoint(root / f"h_o{s}", s) for s in (1, 2)}
+
+
+def rollout(checkpoint: Path, *flags: str, duration: int = 4) -> subprocess.CompletedProcess:
+    cmd = [
+        "lerobot-rollout",
+        "--strategy.type=base",
+        "--robot.type=sim",
+        "--robot.env.type=pusht",
+        "--fps=10",
+        f"--policy.path={checkpoint}",
+        "--device=cpu",
+        f"--duration={duration}",
+        "--return_to_initial_position=false",
+        "--play_sounds=false",
+        *flags,
+    ]
+    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", MUJOCO_GL="egl")
+    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
+    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+
+
+NO_TEXT = "TC-FMP got no instruction"
+
+
+def test_sync_rollout_on_the_sim_robot_with_the_instruction_from_task(checkpoints):
+    proc = rollout(checkpoints[1], RENAME, f"--task={TASK}")
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
+    assert "Rollout finished" in log and NO_TEXT not in log  # the text reached the policy
+    assert json.loads((checkpoints[1] / "config.json").read_text())["instruction"] is None
+    # Without --task the policy samples with the null text and says so.
+    untold = rollout(checkpoints[1], RENAME, duration=2)
+    assert untold.returncode == 0 and NO_TEXT in untold.stdout + untold.stderr
+
+
+def test_rtc_rollout_on_the_sim_robot(checkpoints):
+    proc = rollout(
+        checkpoints[1],
+        RENAME,
+        f"--task={TASK}",
+        "--inference.type=rtc",
+        "--inference.rtc.execution_horizon=8",
+        "--inference.queue_threshold=8",
+    )
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
+    assert "RTC inference thread" in log and "Rollout finished" in log and NO_TEXT not in log
+
+
+def test_rtc_refuses_observation_history_with_the_fix(checkpoints):
+    proc = rollout(checkpoints[2], RENAME, f"--task={TASK}", "--inference.type=rtc", duration=2)
+    assert proc.returncode != 0
+    assert "n_obs_steps=2" in proc.stderr and "--inference.type=sync" in proc.stderr, proc.stderr[-3000:]
+
+
+def test_a_camera_the_policy_names_otherwise_needs_the_rename_map(checkpoints):
+    proc = rollout(checkpoints[1], f"--task={TASK}", duration=2)
+    assert proc.returncode != 0 and "--rename_map" in proc.stdout + proc.stderr, proc.stderr[-3000:]
