@@ -10,7 +10,8 @@ later; meanwhile the robot runs the previous chunk's next d actions. Execution m
 - `rtc`: the same switch, the new chunk sampled with Real-Time Chunking's inpainting guidance
   (`lerobot_tcfmp.flow.inpainting`): the previous chunk's leftover is its prefix, the d actions that run
   meanwhile weighted fully, the rest of the leftover (execution horizon) with LeRobot's LINEAR ramp, maximum
-  guidance weight 10 (LeRobot's `RTCConfig` defaults, not tuned here).
+  guidance weight 10 (LeRobot's `RTCConfig` defaults; `--rtc-schedule`, `--rtc-max-guidance-weight` change them,
+  to be chosen on the validation seeds, `--start-seed 200000`).
 
 Every episode's first chunk is planned with the robot at rest (synchronous). d <= H_p - H_o + 1 - H_a (7 for the
 main job's 16 / 2 / 8). The rollouts go through LeRobot's own eval code (`lerobot_tcfmp.rollout.evaluate`), the
@@ -44,6 +45,7 @@ import torch
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PUSHT_EPISODE_LENGTH, make_pusht_env_config
 from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.flow.inpainting import SCHEDULES
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 
 logger = logging.getLogger("inference_delay")
@@ -61,7 +63,7 @@ class DelayedChunks:
     the normalised action (B, A), as the policy's own does.
     """
 
-    def __init__(self, policy, delay: int, mode: str):
+    def __init__(self, policy, delay: int, mode: str, rtc: dict | None = None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         cfg = policy.config
@@ -75,6 +77,8 @@ class DelayedChunks:
                 f"delay {delay} must be in [0, {spare}]: the previous chunk has H_p - H_o + 1 - H_a = {spare} actions "
                 "left to run while the next one is computed"
             )
+        if rtc is not None:  # the RTC settings the policy reads, as LeRobot's rollout sets its RTCConfig
+            policy.config.rtc_config = types.SimpleNamespace(**rtc)
         self._policy_reset = policy.reset
         self.reset()
 
@@ -164,6 +168,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together")
     p.add_argument("--episode-length", type=int, default=PUSHT_EPISODE_LENGTH)
     p.add_argument("--latency-chunks", type=int, default=50, help="chunks timed at batch 1 (0: skip)")
+    p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, help="execution modes to run")
+    p.add_argument("--rtc-schedule", default="LINEAR", choices=SCHEDULES, help="RTC's prefix weights")
+    p.add_argument("--rtc-max-guidance-weight", type=float, default=10.0, help="RTC's cap of the guidance weight")
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     return p
 
@@ -182,7 +189,9 @@ def main(argv: list[str] | None = None) -> int:
     found = partial if partial.is_file() else path
     result = json.loads(found.read_text()) if found.is_file() else None
     budget = {"episodes": args.episodes, "start_seed": args.start_seed, "episode_length": args.episode_length}
-    if result is None or result.get("budget") != budget or result.get("checkpoint") != str(args.checkpoint):
+    rtc = {"prefix_attention_schedule": args.rtc_schedule, "max_guidance_weight": args.rtc_max_guidance_weight}
+    settings = (budget, str(args.checkpoint), {**rtc, "execution_horizon": "leftover"})
+    if result is None or (result.get("budget"), result.get("checkpoint"), result.get("rtc")) != settings:
         result = {
             "benchmark": "inference_delay",
             "command": ["python", "benchmarks/inference_delay.py", *(argv if argv is not None else sys.argv[1:])],
@@ -200,6 +209,8 @@ def main(argv: list[str] | None = None) -> int:
     done = {(c["delay"], c["mode"]) for c in result["cells"]}
     env_cfg = make_pusht_env_config("state", args.episode_length)
     for delay, mode in cells(args.delays):
+        if mode not in args.modes:
+            continue
         if (delay, mode) in done:
             logger.info("d = %d, %s: done, skipped", delay, mode)
             continue
@@ -209,7 +220,7 @@ def main(argv: list[str] | None = None) -> int:
             n_episodes=args.episodes,
             batch_size=args.batch_size,
             start_seed=args.start_seed,
-            prepare_policy=lambda policy, d=delay, m=mode: DelayedChunks(policy, d, m).attach(),
+            prepare_policy=lambda policy, d=delay, m=mode: DelayedChunks(policy, d, m, rtc).attach(),
         )
         cell = {"delay": delay, "mode": mode, **{k: numbers[k] for k in ("pc_success", "avg_max_reward", "eval_ep_s")}}
         cell.update({k: numbers[k] for k in ("successes", "max_rewards", "seeds")})
