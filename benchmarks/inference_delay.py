@@ -198,11 +198,7 @@ def main(argv: list[str] | None = None) -> int:
             "checkpoint": str(args.checkpoint),
             "budget": budget,
             "policy_config": policy_cfg,
-            "rtc": {
-                "prefix_attention_schedule": "LINEAR",
-                "max_guidance_weight": 10.0,
-                "execution_horizon": "leftover",
-            },
+            "rtc": {**rtc, "execution_horizon": "leftover"},
             "cells": [],
             "created_utc": datetime.now(UTC).isoformat(timespec="seconds"),
         }

@@ -34,6 +34,39 @@ def _cells(runs: list[dict]) -> dict[tuple[int, str], dict]:
     }
 
 
+def validation_lines(ctx: Context, folder: Path) -> list[str]:
+    """RTC's settings tried on the validation range (`<folder>/*.json`, `--start-seed 200000`): one row per cell."""
+    runs = [r for r in read_json_files(folder) if r.get("benchmark") == "inference_delay"]
+    if not runs:
+        return []
+    ctx.use(runs)
+    rows, seeds = [], []
+    for r in runs:
+        for c in r["cells"]:
+            rtc = r["rtc"]
+            setting = (
+                "none"
+                if c["mode"] != "rtc"
+                else f"{rtc['prefix_attention_schedule']}, max guidance weight {rtc['max_guidance_weight']:g}"
+            )
+            rows.append(
+                f"| {c['delay']} | {MODE_LABELS[c['mode']]} | {setting} | {c['pc_success']:.1f} | "
+                f"{100 * c['avg_max_reward']:.1f} | `{Path(r['_path']).name}` |"
+            )
+            seeds += c["seeds"]
+    return [
+        f"RTC's settings tried on the validation range (one checkpoint, `{runs[0]['checkpoint'].split('/')[-4]}`, "
+        f"{runs[0]['budget']['episodes']} episodes per cell, env seeds {seed_range(seeds)}; `--start-seed 200000 "
+        "--rtc-schedule S --rtc-max-guidance-weight B`). The table above uses LeRobot's defaults, which were not "
+        "chosen on these seeds:",
+        "",
+        "| d | execution | RTC setting | success % | avg max reward x 100 | file |",
+        "|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+
+
 @section(55, HEADING)
 def inference_delay_section(ctx: Context) -> list[str]:
     folder = ctx.results / "inference_delay"
@@ -99,6 +132,7 @@ def inference_delay_section(ctx: Context) -> list[str]:
             ),
             "",
         ]
+    lines += validation_lines(ctx, folder / "validation")
     lines += [
         "Command: `python benchmarks/inference_delay.py --checkpoint <run>/checkpoints/last/pretrained_model "
         "--name state_seed<S>` (the checkpoint: `tcfmp-train --config_path=configs/pusht_state_cpu.json --seed=S`).",

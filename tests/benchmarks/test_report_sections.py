@@ -15,6 +15,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "Table II: bimanual insertion comparison",
         "Two-goal PushT",
         "Inference latency",
+        "Acting while thinking: inference delay and RTC",
         "Bimanual insertion: scripted expert",
         "Experiments",
     ]
@@ -25,6 +26,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "table-ii-bimanual-insertion-comparison",
         "two-goal-pusht",
         "inference-latency",
+        "acting-while-thinking-inference-delay-and-rtc",
         "bimanual-insertion-scripted-expert",
         "experiments",
     ]
@@ -65,5 +67,5 @@ def test_the_committed_report_has_each_heading_once_and_every_table_names_its_se
     sections = text.split("\n## ")[1:]
     for part in sections[:4]:  # the evaluated benchmarks: main job, Table I, Table II, two-goal
         assert "(test range)" in part, part.splitlines()[0]
-    assert "no evaluation seeds" in sections[4] and "seeds 0-99" in sections[5]
+    assert "no evaluation seeds" in sections[4] and "(test range)" in sections[5] and "seeds 0-99" in sections[6]
     assert "the paper's setting" not in text.replace("not the paper's setting", "")

@@ -1,0 +1,43 @@
+"""BENCHMARKS.md's inference-delay section (`benchmarks/report_inference_delay.py`) from result files."""
+
+import json
+
+import report_inference_delay
+from report_sections import Context
+
+SEEDS = list(range(100000, 100100))
+
+
+def _run(folder, name: str, success: dict, episodes: int = 100) -> None:
+    cells = [
+        {"delay": d, "mode": m, "pc_success": s, "avg_max_reward": s / 100, "eval_ep_s": 0.4, "seeds": SEEDS}
+        for (d, m), s in success.items()
+    ]
+    result = {
+        "benchmark": "inference_delay",
+        "budget": {"episodes": episodes, "start_seed": 100000, "episode_length": 300},
+        "policy_config": {},
+        "cells": cells,
+        "latency": {"chunks": 50, "plain_ms_median": 50.0, "rtc_ms_median": 51.0, "rtc_extra_pct": 2.0},
+        "machine": {"cpu_model": "Some CPU"},
+    }
+    (folder / f"{name}.json").write_text(json.dumps(result))
+
+
+def test_cells_over_training_seeds_against_d0_and_naive(tmp_path):
+    folder = tmp_path / "inference_delay"
+    folder.mkdir()
+    _run(folder, "state_seed0", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): 50.0})
+    _run(folder, "state_seed1", {(0, "sync"): 72.0, (2, "naive"): 64.0, (2, "rtc"): 48.0})
+    _run(folder, "quick", {(0, "sync"): 0.0}, episodes=2)  # a smoke run: not counted
+    ctx = Context(tmp_path, tmp_path / "BENCHMARKS.md")
+    lines = report_inference_delay.inference_delay_section(ctx)
+    rows = [line for line in lines if line.startswith(("| 0 |", "| 2 |"))]
+    assert rows[0] == "| 0 | synchronous (the env waits) | 71.0 ± 1.4 | 71.0 ± 1.4 |  | 2 |"
+    assert rows[1].startswith("| 2 | naive switching | 62.0 ± 2.8 | 62.0 ± 2.8 | -9.0 ± 2.2 (")
+    assert rows[2].startswith("| 2 | RTC | 49.0 ± 1.4 |") and len(rows) == 3
+    assert any(line.startswith("RTC - naive switching, success points: d = 2: -13.0 ±") for line in lines)
+    assert any("100000-100099 (test range)" in line for line in lines)
+    assert "| `state_seed0` | 50.0 | 51.0 | +2.0 % | Some CPU |" in lines
+    assert len(ctx.used) == 2
+    assert report_inference_delay.inference_delay_section(Context(tmp_path / "none", tmp_path / "B.md")) == []
