@@ -1,10 +1,13 @@
 """Tiny TC-FMP and SFP configs, policies and batches for fast CPU tests (shared by tests/tcfmp, tests/sfp,
 tests/receding_horizon, tests/policy and the top-level module tests)."""
 
+from pathlib import Path
+
 import numpy as np
 import torch
 
 from lerobot.configs.types import FeatureType, PolicyFeature
+from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_tcfmp.nn.text import CachedTextEncoder
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
@@ -126,3 +129,32 @@ TINY_POLICIES = {"tcfmp": lambda: tiny_policy(), "sfp": tiny_sfp}
 
 def queue_lengths(policy) -> dict[str, int]:
     return {k: len(q) for k, q in policy._queues.items()}
+
+
+def tiny_image_checkpoint(folder: Path, n_obs_steps: int) -> Path:
+    """An untrained TC-FMP for PushT's sim robot (agent position + 96 x 96 camera), with its processors."""
+    cfg = TCFMPConfig(
+        input_features={
+            "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
+            "observation.image": PolicyFeature(FeatureType.VISUAL, (3, 96, 96)),
+        },
+        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
+        n_obs_steps=n_obs_steps,
+        down_dims=(16, 32),
+        n_groups=4,
+        time_embed_dim=16,
+        num_inference_steps=2,
+        device="cpu",
+        push_to_hub=False,
+    )
+    torch.manual_seed(0)
+    policy = TCFMPPolicy(cfg)
+    stats = {  # PushT's 512 x 512 workspace for the agent and the action; images about mid-grey
+        "observation.state": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
+        "action": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
+        "observation.image": {"mean": torch.full((3, 1, 1), 0.5), "std": torch.full((3, 1, 1), 0.25)},
+    }
+    preprocessor, postprocessor = make_pre_post_processors(cfg, dataset_stats=stats)
+    for part in (policy, preprocessor, postprocessor):
+        part.save_pretrained(folder)
+    return folder

@@ -11,49 +11,16 @@ import subprocess
 from pathlib import Path
 
 import pytest
-import torch
-
-from lerobot.configs.types import FeatureType, PolicyFeature
-from lerobot.policies.factory import make_pre_post_processors
 
 from lerobot_tcfmp import compat
-from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
-from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
+
+from policy_helpers import tiny_image_checkpoint
 
 pytestmark = pytest.mark.skipif(not compat.CHUNK_INFERENCE, reason="lerobot-rollout is LeRobot 0.7's")
 
 TASK = "Push the T-shaped block onto the T-shaped target."
 RENAME = '--rename_map={"observation.images.image": "observation.image"}'
 REPO_ROOT = Path(__file__).resolve().parents[2]
-
-
-def tiny_image_checkpoint(folder: Path, n_obs_steps: int) -> Path:
-    """An untrained TC-FMP for PushT's sim robot (agent position + 96 x 96 camera), with its processors."""
-    cfg = TCFMPConfig(
-        input_features={
-            "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
-            "observation.image": PolicyFeature(FeatureType.VISUAL, (3, 96, 96)),
-        },
-        output_features={"action": PolicyFeature(FeatureType.ACTION, (2,))},
-        n_obs_steps=n_obs_steps,
-        down_dims=(16, 32),
-        n_groups=4,
-        time_embed_dim=16,
-        num_inference_steps=2,
-        device="cpu",
-        push_to_hub=False,
-    )
-    torch.manual_seed(0)
-    policy = TCFMPPolicy(cfg)
-    stats = {  # PushT's 512 x 512 workspace for the agent and the action; images about mid-grey
-        "observation.state": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
-        "action": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
-        "observation.image": {"mean": torch.full((3, 1, 1), 0.5), "std": torch.full((3, 1, 1), 0.25)},
-    }
-    preprocessor, postprocessor = make_pre_post_processors(cfg, dataset_stats=stats)
-    for part in (policy, preprocessor, postprocessor):
-        part.save_pretrained(folder)
-    return folder
 
 
 @pytest.fixture(scope="module")
