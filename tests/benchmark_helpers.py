@@ -34,3 +34,15 @@ def run_checked(cmd: list, timeout: int = 600) -> None:
     """`run_script(cmd)`, which must exit 0 (the assertion shows the end of its output)."""
     proc = run_script(cmd, timeout=timeout)
     assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+
+
+# `lerobot-rollout` (LeRobot 0.7) driving PushT's sim robot at its control rate, bounded runs, no return move.
+SIM_PUSHT_ROLLOUT = (
+    "lerobot-rollout",
+    "--strategy.type=base",
+    "--robot.type=sim",
+    "--robot.env.type=pusht",
+    "--fps=10",
+    "--return_to_initial_position=false",
+    "--play_sounds=false",
+)

@@ -3,13 +3,13 @@
 from `--task`; a client with no server fails within its handshake timeout, naming the fix."""
 
 import json
-import os
 import socket
 import subprocess
 import time
 from pathlib import Path
 
 import pytest
+from benchmark_helpers import SIM_PUSHT_ROLLOUT, bench_env
 
 from lerobot_tcfmp import compat
 
@@ -17,16 +17,9 @@ from policy_helpers import tiny_image_checkpoint
 
 pytestmark = pytest.mark.skipif(not compat.CHUNK_INFERENCE, reason="lerobot-policy-server is LeRobot 0.7's")
 
-REPO_ROOT = Path(__file__).resolve().parents[2]
 SEMANTICS = "pusht-position-v1"  # LeRobot's PushT descriptor (agent.x, agent.y)
 DEPLOYMENT = "tcfmp_pusht"
 TASK = "Push the T-shaped block onto the T-shaped target."
-
-
-def _env() -> dict:
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", MUJOCO_GL="egl")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
-    return env
 
 
 def _free_port() -> int:
@@ -59,22 +52,16 @@ def server_config(checkpoint: Path, endpoint: str) -> dict:
 
 def remote_rollout(endpoint: str, *flags: str, timeout: int = 120) -> subprocess.CompletedProcess:
     cmd = [
-        "lerobot-rollout",
-        "--strategy.type=base",
-        "--robot.type=sim",
-        "--robot.env.type=pusht",
-        "--fps=10",
+        *SIM_PUSHT_ROLLOUT,
         "--inference.type=remote",
         f"--inference.endpoint={endpoint}",
         f"--inference.deployment={DEPLOYMENT}",
         f"--inference.semantics={SEMANTICS}",
         '--rename_map={"observation.images.image": "observation.image"}',
         "--duration=3",
-        "--return_to_initial_position=false",
-        "--play_sounds=false",
         *flags,
     ]
-    return subprocess.run(cmd, env=_env(), capture_output=True, text=True, timeout=timeout)
+    return subprocess.run(cmd, env=bench_env(), capture_output=True, text=True, timeout=timeout)
 
 
 @pytest.fixture(scope="module")
@@ -87,7 +74,7 @@ def server(tmp_path_factory):
     log = root / "server.log"
     with log.open("w") as out:
         proc = subprocess.Popen(
-            ["lerobot-policy-server", f"--config_path={config}"], env=_env(), stdout=out, stderr=subprocess.STDOUT
+            ["lerobot-policy-server", f"--config_path={config}"], env=bench_env(), stdout=out, stderr=subprocess.STDOUT
         )
     deadline = time.monotonic() + 240
     while "Policy server ready" not in log.read_text():

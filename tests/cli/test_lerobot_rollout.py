@@ -6,11 +6,11 @@ The sim robot names PushT's camera `observation.images.image`; a policy trained 
 (`observation.image`, as lerobot-eval's PushT env names it) needs `--rename_map`, which the README shows."""
 
 import json
-import os
 import subprocess
 from pathlib import Path
 
 import pytest
+from benchmark_helpers import SIM_PUSHT_ROLLOUT, bench_env
 
 from lerobot_tcfmp import compat
 
@@ -20,7 +20,6 @@ pytestmark = pytest.mark.skipif(not compat.CHUNK_INFERENCE, reason="lerobot-roll
 
 TASK = "Push the T-shaped block onto the T-shaped target."
 RENAME = '--rename_map={"observation.images.image": "observation.image"}'
-REPO_ROOT = Path(__file__).resolve().parents[2]
 
 
 @pytest.fixture(scope="module")
@@ -30,22 +29,8 @@ def checkpoints(tmp_path_factory) -> dict[int, Path]:
 
 
 def rollout(checkpoint: Path, *flags: str, duration: int = 4) -> subprocess.CompletedProcess:
-    cmd = [
-        "lerobot-rollout",
-        "--strategy.type=base",
-        "--robot.type=sim",
-        "--robot.env.type=pusht",
-        "--fps=10",
-        f"--policy.path={checkpoint}",
-        "--device=cpu",
-        f"--duration={duration}",
-        "--return_to_initial_position=false",
-        "--play_sounds=false",
-        *flags,
-    ]
-    env = dict(os.environ, HF_HUB_OFFLINE="1", HF_DATASETS_OFFLINE="1", MUJOCO_GL="egl")
-    env["PYTHONPATH"] = os.pathsep.join(p for p in (str(REPO_ROOT / "src"), os.environ.get("PYTHONPATH")) if p)
-    return subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    cmd = [*SIM_PUSHT_ROLLOUT, f"--policy.path={checkpoint}", "--device=cpu", f"--duration={duration}", *flags]
+    return subprocess.run(cmd, env=bench_env(), capture_output=True, text=True, timeout=300)
 
 
 NO_TEXT = "TC-FMP got no instruction"

@@ -88,11 +88,12 @@ def inpainting_velocity(
     if max_guidance_weight <= 0:
         raise ValueError(f"max_guidance_weight must be > 0, got {max_guidance_weight}.")
 
+    w = weights.to(target).reshape(1, -1, 1)  # (1, T, 1), once per chunk, not per solver step
+
     def rtc(x: Tensor, t: Tensor) -> Tensor:
         v = velocity(x, t)
-        w = weights.to(x).reshape(1, -1, 1)  # (1, T, 1)
         x_hat = x + (1 - t) * v  # where the straight path from x lands at t = 1
         g = guidance_weight(t, max_guidance_weight).to(x)
-        return v + g * w * (target.to(x) - x_hat)
+        return v + g * w * (target - x_hat)
 
     return rtc

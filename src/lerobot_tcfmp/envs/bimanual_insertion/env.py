@@ -289,8 +289,9 @@ class BimanualInsertionEnv(gym.Env):
         Raises:
             ValueError: for a malformed action (as `step`).
         """
-        out = self._checked_action(action).astype(np.float32)
-        for k, (d_rot, dp) in enumerate(self._decode_action(out)):
+        act = self._checked_action(action)
+        out = act.astype(np.float32)
+        for k, (d_rot, dp) in enumerate(self._decode_action(act)):
             d_rot, dp, (pos_limited, rot_limited) = self._limit(d_rot, dp)
             base = k * ACTION_DIM_PER_ARM
             if pos_limited:
@@ -321,8 +322,8 @@ class BimanualInsertionEnv(gym.Env):
             raise ValueError(f"action has non-finite values (NaN or inf) at indices {bad}")
         return act
 
-    def _decode_action(self, action) -> list[tuple[np.ndarray, np.ndarray]]:
-        act = self._checked_action(action)
+    def _decode_action(self, act: np.ndarray) -> list[tuple[np.ndarray, np.ndarray]]:
+        """Per arm (rotation delta, position delta) of an action checked by `_checked_action`."""
         out = []
         for k in range(len(self.arms)):
             a = act[k * ACTION_DIM_PER_ARM : (k + 1) * ACTION_DIM_PER_ARM]
@@ -341,7 +342,7 @@ class BimanualInsertionEnv(gym.Env):
                 f"The episode terminated at step {self.step_index} ({self._ended}); call reset() before "
                 "step(). Stepping on would pay the success bonus again or run on a failed simulation."
             )
-        deltas = self._decode_action(action)  # raises before the simulation is touched
+        deltas = self._decode_action(self._checked_action(action))  # raises before the simulation is touched
         m, d = self.model, self.data
         rng, ns = self.np_random, self._noise
         for arm, (d_rot, dp) in zip(self.arms, deltas, strict=True):
