@@ -26,6 +26,7 @@ LAYERS = {
     "receding_horizon": 2,
     "nn": 3,
     "flow": 3,
+    "instructions": 3,
 }
 BOTTOM = 3  # top-level modules
 

@@ -2,6 +2,7 @@
 and its faults: interrupted writes (SIGINT, SIGTERM, errors), stale partial roots, NaN source frames, and
 `--verify`, the completeness check the main job runs on an existing dataset."""
 
+import json
 import os
 import signal
 import subprocess
@@ -315,3 +316,23 @@ def test_main_job_rebuilds_an_incomplete_dataset(repo_root):
     check = script.index('tcfmp-convert-pusht --verify --root "$DATA"')
     assert check < script.index('rm -rf "$DATA"') < script.index('tcfmp-convert-pusht --root "$DATA"')
     assert "meta/info.json" not in script  # the old, insufficient completeness test
+
+
+def test_cli_ships_a_paraphrase_table_with_the_dataset(tmp_path, source):
+    table = tmp_path / "table.json"
+    table.write_text(json.dumps({"paraphrases": {"go": ["go now", "move"], "other task": ["x"]}}))
+    root = tmp_path / "ds"
+    assert main(["--root", str(root), "--episodes", "1", "--no-images", "--instruction", "go",
+                 "--paraphrases", str(table), "--no-progress"]) == 0  # fmt: skip
+    shipped = json.loads((root / "meta" / "instruction_paraphrases.json").read_text())
+    assert shipped["paraphrases"] == {"go": ["go now", "move"], "other task": ["x"]}
+
+
+def test_cli_refuses_a_table_for_other_tasks_before_converting(tmp_path, capsys, source):
+    table = tmp_path / "table.json"
+    table.write_text(json.dumps({"paraphrases": {"open the door": ["open it"]}}))
+    with pytest.raises(SystemExit) as exit_info:
+        main(["--root", str(tmp_path / "ds"), "--episodes", "1", "--no-images", "--paraphrases", str(table)])
+    assert exit_info.value.code == 2
+    assert "none of the training instructions" in capsys.readouterr().err
+    assert not (tmp_path / "ds").exists()

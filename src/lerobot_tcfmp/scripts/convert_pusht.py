@@ -3,7 +3,8 @@ or both goals' sets merged (`--two-goal`, `data/pusht_two_goal.py`); `--verify` 
 
     tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state
     tcfmp-convert-pusht --root /tmp/pusht_lerobot --environment-state --verify
-    tcfmp-convert-pusht --root /tmp/pusht_two_goal --two-goal --no-images --environment-state
+    tcfmp-convert-pusht --root /tmp/pusht_two_goal --two-goal --no-images --environment-state \
+        --paraphrases configs/instructions/two_goal.json    # ships the table: --policy.instruction_paraphrases=dataset
 """
 
 from __future__ import annotations
@@ -22,7 +23,8 @@ from lerobot_tcfmp.data.pusht_converter import (
 )
 from lerobot_tcfmp.data.pusht_source import GOAL_ZARR_NAMES, PUSHT_DIR_ENV_VAR, STANDARD_ZARR_NAME, pusht_data_dir
 from lerobot_tcfmp.envs.pusht_goal.goals import GOAL_NAMES, INSTRUCTIONS
-from lerobot_tcfmp.files import sigterm_raises
+from lerobot_tcfmp.files import sigterm_raises, write_json_atomic
+from lerobot_tcfmp.instructions.paraphrases import DATASET_TABLE, check_table_covers, load_paraphrase_table
 
 logger = logging.getLogger(__name__)
 
@@ -79,6 +81,14 @@ def build_parser() -> argparse.ArgumentParser:
         action="store_true",
         help="also write observation.environment_state (16 gym-pusht keypoints of the block)",
     )
+    parser.add_argument(
+        "--paraphrases",
+        type=Path,
+        default=None,
+        metavar="FILE",
+        help="a paraphrase table for the dataset's tasks (e.g. configs/instructions/pusht.json), shipped as "
+        "<root>/meta/instruction_paraphrases.json; train with --policy.instruction_paraphrases=dataset",
+    )
     parser.add_argument("--no-images", action="store_true", help="omit observation.image (much faster)")
     parser.add_argument("--image-writer-threads", type=int, default=4, help="PNG writer threads (default: %(default)s)")
     parser.add_argument("--no-progress", action="store_true", help="hide the progress bar")
@@ -119,20 +129,35 @@ def main(argv: Sequence[str] | None = None) -> int:
         progress=not args.no_progress,
     )
     try:
+        table = _paraphrase_table(args)  # checked before anything is converted
         with sigterm_raises():  # SIGTERM cleans up like Ctrl-C: no partial root is left
             if args.two_goal:
-                convert_two_goal_pusht(args.root, repo_id=args.repo_id or TWO_GOAL_REPO_ID, **common)
+                root = convert_two_goal_pusht(args.root, repo_id=args.repo_id or TWO_GOAL_REPO_ID, **common)
             else:
-                convert_pusht(
+                root = convert_pusht(
                     args.root,
                     zarr_path=_zarr_path(args),
                     repo_id=args.repo_id or DEFAULT_REPO_ID,
                     instruction=_instruction(args),
                     **common,
                 )
-    except (FileExistsError, FileNotFoundError, ConversionArgumentError) as err:
+        if table is not None:
+            write_json_atomic(
+                Path(root) / DATASET_TABLE,
+                {"description": f"tcfmp-convert-pusht --paraphrases {args.paraphrases}", "paraphrases": table},
+            )
+    except (FileExistsError, FileNotFoundError, ConversionArgumentError, ValueError) as err:
         parser.error(str(err))
     return 0
+
+
+def _paraphrase_table(args: argparse.Namespace) -> dict[str, list[str]] | None:
+    """The `--paraphrases` table, checked against the tasks this conversion writes."""
+    if args.paraphrases is None:
+        return None
+    table = load_paraphrase_table(args.paraphrases)
+    check_table_covers(table, list(INSTRUCTIONS.values()) if args.two_goal else [_instruction(args)])
+    return {task: list(phrasings) for task, phrasings in table.items()}
 
 
 def _zarr_path(args: argparse.Namespace) -> Path | None:

@@ -23,6 +23,8 @@ from lerobot.utils.constants import ACTION, OBS_ENV_STATE, OBS_STATE
 
 from lerobot_tcfmp import compat
 from lerobot_tcfmp.flow import guidance, inpainting, paths, solvers
+from lerobot_tcfmp.instructions import paraphrases
+from lerobot_tcfmp.instructions.guard import InstructionGuard
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
@@ -49,9 +51,19 @@ class TCFMPPolicy(RecedingHorizonPolicy):
     name = "tcfmp"
     loss_name = "fm_loss"
 
-    def __init__(self, config: TCFMPConfig, **kwargs):
-        """`kwargs` (dataset_stats, dataset_meta from `make_policy`) are accepted and unused:
-        normalisation lives in the processors."""
+    def __init__(self, config: TCFMPConfig, dataset_meta=None, **kwargs):
+        """`dataset_meta` (from `make_policy` when training starts) gives the training tasks, recorded in
+        `config.known_instructions` with their phrasings; other `kwargs` (dataset_stats) are accepted and
+        unused: normalisation lives in the processors."""
+        self._paraphrase_sampler = None
+        if config.use_text and dataset_meta is not None:
+            tasks = [config.instruction] if config.instruction else [str(t) for t in dataset_meta.tasks.index]
+            table = None
+            if config.instruction_paraphrases:
+                table = paraphrases.training_table(config.instruction_paraphrases, tasks, dataset_meta.root)
+                self._paraphrase_sampler = paraphrases.ParaphraseSampler(table)
+            if not config.known_instructions:
+                config.known_instructions = paraphrases.known_instructions(tasks, table)
         super().__init__(config)
         self.model = TCFMPModel(config)
         self.ema = (
@@ -65,6 +77,12 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             else None
         )
         self._warned_no_text = False
+        self._guard: InstructionGuard | None = None
+        if config.use_text and config.known_instructions:
+            # filled by the text encoder at the first training step (`known_embeddings`), then saved
+            self.register_buffer(
+                "known_instruction_embeddings", torch.zeros(len(config.known_instructions), config.text_embed_dim)
+            )
 
     # ---- LeRobot contract -------------------------------------------------------------------------
     def update(self) -> None:
@@ -88,7 +106,12 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                     'Use a dataset whose frames carry a task string, set `--policy.instruction="..."`, '
                     "or train FMP without text with `--policy.use_text=false`."
                 )
+            self.known_embeddings()
+            texts = self._training_phrasings(texts)
             text_emb, has_text = self._encode_text(texts, device=batch[OBS_STATE].device)
+            if text_emb is not None and self.config.text_embedding_noise > 0:
+                noise = torch.randn_like(text_emb) * self.config.text_embedding_noise
+                text_emb = F.normalize(text_emb + noise, dim=-1)
         return self.model.compute_loss(batch, text_emb, has_text)
 
     @torch.no_grad()
@@ -242,6 +265,8 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         if self.config.use_text:
             texts = self._instructions(batch, batch[OBS_STATE].shape[0])
             text_emb, has_text = self._encode_text(texts, device=obs[OBS_STATE].device)
+            if text_emb is not None:
+                self.instruction_guard().check(texts, text_emb)
             if text_emb is None and not self._warned_no_text:
                 logging.warning(
                     "TC-FMP got no instruction (batch['task'] missing or empty and no `instruction` in the "
@@ -250,6 +275,53 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                 )
                 self._warned_no_text = True
         return self.inference_model.generate_actions(obs, text_emb, noise=noise, has_text=has_text, inpaint=inpaint)
+
+    # ---- instructions -----------------------------------------------------------------------------
+    def known_embeddings(self) -> Tensor | None:
+        """(N, D) embeddings of `config.known_instructions` as stored in the checkpoint; computed by the text
+        encoder when not yet filled (a policy built for training). None when the config records none."""
+        known = getattr(self, "known_instruction_embeddings", None)
+        if known is None:
+            return None
+        if (known.norm(dim=-1) == 0).any():
+            known.copy_(self.text_encoder(self.config.known_instructions, device=known.device))
+        return known
+
+    def instruction_guard(self) -> InstructionGuard:
+        """The guard of `config.instruction_guard`, built at the first instruction; with the stored embeddings
+        it also checks once that the text encoder still gives them (another encoder makes every
+        instruction unknown to the network)."""
+        if self._guard is None:
+            cfg = self.config
+            known = self.known_embeddings()
+            mode = cfg.instruction_guard
+            if known is None:
+                if mode != "off":
+                    logging.info("This checkpoint records no known instructions (trained before the guard): no check.")
+                mode, known = "off", torch.zeros(0, cfg.text_embed_dim)
+            elif mode != "off":
+                now = self.text_encoder(cfg.known_instructions, device=known.device)
+                agreement = F.cosine_similarity(now, known, dim=-1).min().item()
+                if agreement < 0.99:
+                    logging.warning(
+                        "The text encoder %r embeds this policy's training instructions differently from training "
+                        "(lowest cosine similarity %.3f): it is not the encoder the policy was trained with; check "
+                        "--policy.text_encoder.",
+                        cfg.text_encoder,
+                        agreement,
+                    )
+            names = cfg.known_instructions if len(known) else []
+            self._guard = InstructionGuard(names, known, cfg.instruction_guard_threshold, mode)
+        return self._guard
+
+    def _training_phrasings(self, texts: list[str]) -> list[str]:
+        """Each window's instruction replaced by a phrasing of its task drawn from the paraphrase table."""
+        if not self.config.instruction_paraphrases:
+            return texts
+        if self._paraphrase_sampler is None:  # resumed or fine-tuned: the table is read when training starts
+            path = paraphrases.resolve_table_path(self.config.instruction_paraphrases, None)
+            self._paraphrase_sampler = paraphrases.ParaphraseSampler(paraphrases.load_paraphrase_table(path))
+        return self._paraphrase_sampler(texts)
 
     # ---- helpers ----------------------------------------------------------------------------------
     def _encode_text(self, texts: list[str] | None, device: torch.device) -> tuple[Tensor | None, Tensor | None]:
