@@ -10,7 +10,9 @@ One call = one (method, training seed) run, state mode:
 3. roll every checkpoint out in `lerobot_tcfmp/PushTGoal-v0` through LeRobot's eval code
    (`lerobot_tcfmp.benchmarking.pusht`), for each goal env and each instruction kind, on seeds 100000...:
    - `matching`: the env's goal's training instruction; `swapped`: the other goal's;
-   - `paraphrase<i>`: `goals.PARAPHRASES` of the env's goal, never seen in training;
+   - `paraphrase<i>`: the env's goal in words never seen in training, `benchmarks/instructions/<set>.json`
+     ("two_goal"; `--instruction-set test`, the default: evaluation only, never used to choose a setting;
+     `validation`: for choosing settings);
    - `empty`: "" (the null text condition; no guidance, so evaluated once);
    TC-FMP at each guidance scale w (evaluation only, same checkpoints); FMP (no text) once per goal;
 4. per cell: success (the env's goal), average max reward, and for BOTH goals the share of episodes that
@@ -24,6 +26,11 @@ One call = one (method, training seed) run, state mode:
     python benchmarks/two_goal.py --method fmp --seed 0
     python benchmarks/two_goal.py --report            # markdown table over every result file
     python benchmarks/two_goal.py --method tcfmp --seed 0 --quick --out /tmp/res   # smoke test
+    python benchmarks/two_goal.py --method tcfmp --seed 0 --paraphrases configs/instructions/two_goal.json
+
+Training variants (issue 45) get their own recipe tag: `--paraphrases TABLE` (each window's instruction a
+phrasing of its goal's, `--policy.instruction_paraphrases`) adds `_para`, `--text-embedding-noise S` adds
+`_noiseS`.
 """
 
 from __future__ import annotations
@@ -63,7 +70,6 @@ from lerobot_tcfmp.envs.pusht_goal.goals import (
     GOAL_NAMES,
     GOAL_POSES,
     INSTRUCTIONS,
-    PARAPHRASES,
     other_goal,
 )
 from lerobot_tcfmp.files import write_json_atomic
@@ -84,6 +90,7 @@ DEFAULT_EPISODES = 100  # per goal, per instruction, per checkpoint
 SUCCESS_COVERAGE = 0.95  # gym-pusht's success rule, applied to each goal
 RESULT_SCHEMA_VERSION = 1
 DATASET_REPO_ID = "local/pusht_two_goal"
+INSTRUCTION_SETS = REPO_ROOT / "benchmarks" / "instructions"
 # --quick: a smoke test of the whole pipeline, never a result.
 QUICK = {
     "episodes_per_goal": 2,
@@ -124,16 +131,23 @@ def make_recording_envs(env_cfg, n_envs: int, *, recorders: list[GoalCoverageRec
     return make_recording_vector_env(env_cfg, n_envs, wrap=GoalCoverageRecorder, recorders=recorders)
 
 
+def instruction_set(name: str = "test") -> dict[str, list[str]]:
+    """The paraphrases of each goal in `benchmarks/instructions/<name>.json`."""
+    return json.loads((INSTRUCTION_SETS / f"{name}.json").read_text())["two_goal"]
+
+
 def eval_cells(
     method: str,
     guidance: list[float],
     n_paraphrases: int | None = None,
     control_guidance: list[float] | None = None,
+    paraphrases: dict[str, list[str]] | None = None,
 ) -> list[dict]:
     """Every (env goal, instruction kind, w) to evaluate; `w` None = the checkpoint's own (no text / empty).
     The matching instruction at every w of `guidance`; the controls (swapped, paraphrases) at every w of
     `control_guidance` (default: `guidance`)."""
     control_guidance = guidance if control_guidance is None else control_guidance
+    paraphrases = paraphrases or instruction_set()
     cells = []
     for goal in GOAL_NAMES:
         if method == "fmp":  # no text: the instruction cannot matter
@@ -145,7 +159,7 @@ def eval_cells(
             ("matching", INSTRUCTIONS[goal], goal),
             ("swapped", INSTRUCTIONS[other_goal(goal)], other_goal(goal)),
         ]
-        prompts += [(f"paraphrase{i}", text, goal) for i, text in enumerate(PARAPHRASES[goal][:n_paraphrases])]
+        prompts += [(f"paraphrase{i}", text, goal) for i, text in enumerate(paraphrases[goal][:n_paraphrases])]
         for kind, text, named in prompts:
             ws = guidance if kind == "matching" else control_guidance
             cells += [{"goal": goal, "kind": kind, "instruction": text, "named_goal": named, "w": w} for w in ws]
@@ -265,17 +279,31 @@ def ensure_two_goal_dataset(data_root: Path, episodes_per_goal: int | None) -> P
     return root
 
 
-def train_flags(method: str, down_dims: list[int]) -> list[str]:
+def train_flags(
+    method: str, down_dims: list[int], paraphrases: Path | None = None, text_embedding_noise: float = 0.0
+) -> list[str]:
     """`tcfmp-train` policy flags: the state config; the instruction is each frame's task (no override)."""
     if method == "fmp":
         return method_flags("fmp", "state", down_dims, None)
     if method == "tcfmp":
-        return [
+        flags = [
             f"--config_path={MODE_CONFIGS['state']}",
             f"--policy.down_dims={dims_flag(down_dims)}",
             "--policy.instruction=null",
         ]
+        if paraphrases is not None:
+            flags.append(f"--policy.instruction_paraphrases={paraphrases.resolve()}")
+        if text_embedding_noise:
+            flags.append(f"--policy.text_embedding_noise={text_embedding_noise}")
+        return flags
     raise ValueError(f"method must be one of {METHODS}, got {method!r}")
+
+
+def variant_suffix(paraphrases: Path | None, text_embedding_noise: float) -> str:
+    """The recipe tag's suffix of a training variant (issue 45): `_para`, `_noise<S>`, both or none."""
+    return ("_para" if paraphrases is not None else "") + (
+        f"_noise{text_embedding_noise:g}" if text_embedding_noise else ""
+    )
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -301,6 +329,14 @@ def build_parser() -> argparse.ArgumentParser:
         default=None,
         help=f"w values of the swapped and paraphrased instructions (default {CONTROL_GUIDANCE})",
     )
+    p.add_argument(
+        "--instruction-set",
+        default="test",
+        choices=("test", "validation"),
+        help="paraphrases evaluated, benchmarks/instructions/<set>.json (default test: evaluation only)",
+    )
+    p.add_argument("--paraphrases", type=Path, default=None, help="training paraphrase table (recipe tag + _para)")
+    p.add_argument("--text-embedding-noise", type=float, default=0.0, help="training text noise (tag + _noise<S>)")
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE)
     p.add_argument("--device", default="cpu")
     p.add_argument("--quick", action="store_true", help=f"smoke-test budget {QUICK}; result flagged quick")
@@ -329,19 +365,23 @@ def run(args: argparse.Namespace) -> Path:
     if args.checkpoints < 1 or steps % args.checkpoints:
         raise SystemExit(f"--steps ({steps}) must be a positive multiple of --checkpoints ({args.checkpoints})")
 
-    tag = recipe_tag(down_dims, batch_size, steps)
+    if args.method == "fmp" and (args.paraphrases or args.text_embedding_noise):
+        raise SystemExit("--paraphrases and --text-embedding-noise act on the instruction: FMP has none")
+    train_tag = recipe_tag(down_dims, batch_size, steps) + variant_suffix(args.paraphrases, args.text_embedding_noise)
+    # validation-set evaluations of the same training runs are reported apart
+    tag = train_tag + (f"_{args.instruction_set}" if args.instruction_set != "test" else "")
     result_path = args.out / "two_goal" / "state" / tag / args.method / f"seed{args.seed}.json"
     partial_path = result_path.with_name(f"seed{args.seed}.partial.json")
     if result_path.is_file():
         logger.info("%s exists: nothing to do", result_path)
         return result_path
     work_dir = args.work_dir or (args.out / "_work" if quick else REPO_ROOT / "outputs/bench_runs")
-    train_dir = (work_dir / "two_goal" / tag / args.method / f"seed{args.seed}").resolve()
+    train_dir = (work_dir / "two_goal" / train_tag / args.method / f"seed{args.seed}").resolve()
     dataset_root = ensure_two_goal_dataset(args.data_root, QUICK["episodes_per_goal"] if quick else None)
 
     train_cmd = [
         *tcfmp_train_command(),
-        *train_flags(args.method, down_dims),
+        *train_flags(args.method, down_dims, args.paraphrases, args.text_embedding_noise),
         f"--dataset.repo_id={DATASET_REPO_ID}",
         f"--dataset.root={dataset_root}",
         f"--output_dir={train_dir}",
@@ -399,6 +439,7 @@ def run(args: argparse.Namespace) -> Path:
                 "env": "lerobot_tcfmp/PushTGoal-v0 via lerobot.envs (SyncVectorEnv)",
                 "obs_type": "environment_state_agent_pos",
                 "episodes_per_cell": episodes,
+                "instruction_set": f"benchmarks/instructions/{args.instruction_set}.json",
                 "envs_per_batch": args.eval_batch_size,
                 "start_seed": EVAL_START_SEED,
                 "max_episode_steps": episode_length,
@@ -410,7 +451,7 @@ def run(args: argparse.Namespace) -> Path:
             "created_utc": datetime.now(UTC).strftime("%Y%m%dT%H%M%SZ"),
         }
     )
-    cells = eval_cells(args.method, guidance, n_paraphrases, control_guidance)
+    cells = eval_cells(args.method, guidance, n_paraphrases, control_guidance, instruction_set(args.instruction_set))
 
     def evaluate(model_dir: Path, cell: dict) -> dict:
         return evaluate_cell(

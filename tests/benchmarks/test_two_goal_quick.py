@@ -9,11 +9,13 @@ import numpy as np
 import pytest
 import report_two_goal
 import two_goal
-from benchmark_helpers import BENCH, run_script
+from benchmark_helpers import BENCH, REPO_ROOT, run_script
 from gymnasium.vector import AutoresetMode
 
 from lerobot_tcfmp.envs import PUSHT_GOAL_ID
-from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS, PARAPHRASES
+from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS
+
+PARAPHRASES = two_goal.instruction_set("test")
 
 
 def test_cells_cover_every_instruction_kind_and_guidance():
@@ -179,14 +181,19 @@ def test_quick_run_writes_a_result_per_goal_and_instruction(tmp_path):
         out,
         "--data-root",
         tmp_path / "data",
+        "--paraphrases",
+        REPO_ROOT / "configs/instructions/two_goal.json",
     ]
     proc = run_script(cmd, timeout=300)
     assert proc.returncode == 0, proc.stderr[-5000:]
-    path = out / "two_goal/state/w16_b8_4/tcfmp/seed0.json"  # the recipe tag of the --quick budget
+    path = out / "two_goal/state/w16_b8_4_para/tcfmp/seed0.json"  # the --quick budget's tag, trained with paraphrases
     assert sorted(p.name for p in path.parent.iterdir()) == ["seed0.json"]  # the partial file is gone
     r = json.loads(path.read_text())
     assert r["complete"] and r["quick"] and r["data"]["episodes"] == 4
     assert r["policy_config"]["instruction"] is None and r["policy_config"]["use_text"] is True
+    assert r["policy_config"]["instruction_paraphrases"].endswith("configs/instructions/two_goal.json")
+    table = json.loads((REPO_ROOT / "configs/instructions/two_goal.json").read_text())["paraphrases"]
+    assert len(r["policy_config"]["known_instructions"]) == sum(1 + len(v) for v in table.values())
     (ckpt,) = r["checkpoints"]
     assert ckpt["step"] == 4 and len(ckpt["cells"]) == 8
     for key, cell in ckpt["cells"].items():
