@@ -13,8 +13,9 @@ instruction).
     python benchmarks/instructions_pusht.py --checkpoint ... --name quick --episodes 2 --episode-length 20 \
         --paraphrases 1 --out /tmp/res    # smoke test
 
-Writes `<out>/instructions/pusht/<name>.json` when every cell is done; `<name>.partial.json` holds the finished
-cells meanwhile (written atomically after each) and a rerun skips them.
+Writes `<out>/instructions/pusht/<name>.json` (`validation/<name>.json` with `--set validation`) when every
+cell is done; `<name>.partial.json` holds the finished cells meanwhile (written atomically after each) and a
+rerun skips them.
 """
 
 from __future__ import annotations
@@ -80,7 +81,8 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     args = build_parser().parse_args(argv)
-    path = args.out / "instructions" / "pusht" / f"{args.name}.json"
+    folder = args.out / "instructions" / "pusht"
+    path = (folder / "validation" if args.set == "validation" else folder) / f"{args.name}.json"
     partial = path.with_name(f"{args.name}.partial.json")
     if path.is_file():
         logger.info("%s exists: nothing to do", path)

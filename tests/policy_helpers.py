@@ -131,8 +131,9 @@ def queue_lengths(policy) -> dict[str, int]:
     return {k: len(q) for k, q in policy._queues.items()}
 
 
-def tiny_image_checkpoint(folder: Path, n_obs_steps: int) -> Path:
-    """An untrained TC-FMP for PushT's sim robot (agent position + 96 x 96 camera), with its processors."""
+def tiny_image_checkpoint(folder: Path, n_obs_steps: int, known_instructions: list[str] | None = None) -> Path:
+    """An untrained TC-FMP for PushT's sim robot (agent position + 96 x 96 camera), with its processors; with
+    `known_instructions`, it knows them (their embeddings by the real sentence encoder), so the guard checks."""
     cfg = TCFMPConfig(
         input_features={
             "observation.state": PolicyFeature(FeatureType.STATE, (2,)),
@@ -146,9 +147,11 @@ def tiny_image_checkpoint(folder: Path, n_obs_steps: int) -> Path:
         num_inference_steps=2,
         device="cpu",
         push_to_hub=False,
+        known_instructions=list(known_instructions or []),
     )
     torch.manual_seed(0)
     policy = TCFMPPolicy(cfg)
+    policy.known_embeddings()  # fills the stored embeddings (no-op without known instructions)
     stats = {  # PushT's 512 x 512 workspace for the agent and the action; images about mid-grey
         "observation.state": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},
         "action": {"min": torch.zeros(2), "max": torch.full((2,), 512.0)},

@@ -2,6 +2,7 @@
 
 import json
 import os
+import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -11,6 +12,9 @@ import pytest
 from lerobot_tcfmp import compat
 
 pytestmark = pytest.mark.lerobot_cli  # also run under LeRobot 0.6.1 in CI
+
+REPO = Path(__file__).resolve().parents[2]
+UNRELATED = "Bake a chocolate cake."
 
 TINY = [
     "--policy.down_dims=[32,64]",
@@ -202,9 +206,10 @@ NO_INSTRUCTION_WARNING = "TC-FMP got no instruction"
 
 
 def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
-    """Two-goal PushT: convert 2 episodes of each goal's set, lerobot-train a tiny TC-FMP on the merged data
-    (its instruction = each frame's task), then `lerobot-eval --env.type=pusht_goal --env.goal=lower_right`
-    writes eval_info.json and passes the env's instruction to the policy."""
+    """Two-goal PushT: convert 2 episodes of each goal's set with its paraphrase table, lerobot-train a tiny
+    TC-FMP on the merged data (its instruction = a phrasing of each frame's task), then `lerobot-eval
+    --env.type=pusht_goal --env.goal=lower_right` writes eval_info.json and passes the env's instruction to the
+    policy; `--policy.instruction=` reaches it too (the guard names an unrelated one, not a paraphrase)."""
     data = tmp_path / "data"
     _run(
         [
@@ -217,6 +222,8 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
             "--no-images",
             "--environment-state",
             "--no-progress",
+            "--paraphrases",
+            str(REPO / "configs" / "instructions" / "two_goal.json"),
         ],
         tmp_path,
     )
@@ -228,6 +235,7 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
             f"--dataset.root={data}",
             "--dataset.video_backend=pyav",
             "--policy.type=tcfmp",
+            "--policy.instruction_paraphrases=dataset",
             *TINY,
             "--policy.push_to_hub=false",
             "--policy.device=cpu",
@@ -244,6 +252,8 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
     ckpt = train_dir / "checkpoints" / "last" / "pretrained_model"
     config = json.loads((ckpt / "config.json").read_text())
     assert config["type"] == "tcfmp" and config["instruction"] is None  # the text comes from data / env
+    table = json.loads((data / "meta" / "instruction_paraphrases.json").read_text())["paraphrases"]
+    assert len(config["known_instructions"]) == sum(1 + len(v) for v in table.values())
 
     eval_dir = tmp_path / "eval"
     proc = _run(
@@ -267,3 +277,24 @@ def test_two_goal_pusht_lerobot_eval_on_the_moved_goal(tmp_path):
     assert overall["n_episodes"] == 1
     assert 0.0 <= overall["avg_max_reward"] <= 1.0 and 0.0 <= overall["pc_success"] <= 100.0
     assert all(Path(p).is_file() for p in overall["video_paths"])
+
+    for instruction, warned in (("Steer the gray T to the green zone at the bottom right.", False), (UNRELATED, True)):
+        proc = _run(
+            [
+                _bin("lerobot-eval"),
+                f"--policy.path={ckpt}",
+                "--policy.device=cpu",
+                f"--policy.instruction={instruction}",
+                "--env.type=pusht_goal",
+                "--env.goal=lower_right",
+                "--env.obs_type=environment_state_agent_pos",
+                "--env.episode_length=4",
+                "--eval.n_episodes=1",
+                *compat.eval_batch_flags(has_image=False, n_episodes=1, batch_size=1),
+                f"--output_dir={tmp_path / 'eval_instruction'}",
+            ],
+            tmp_path,
+        )
+        log = proc.stdout + proc.stderr
+        assert (f"Instruction {instruction!r} is unlike every instruction" in log) is warned, log[-3000:]
+        shutil.rmtree(tmp_path / "eval_instruction")

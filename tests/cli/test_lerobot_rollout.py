@@ -1,5 +1,6 @@
 """LeRobot 0.7's `lerobot-rollout` drives TC-FMP on its sim robot (`--robot.type=sim --robot.env.type=pusht`),
-synchronously and with Real-Time Chunking, the instruction coming from `--task`; the checkpoints are tiny,
+synchronously and with Real-Time Chunking, the instruction coming from `--task` (the instruction guard sees
+it); the checkpoints are tiny,
 untrained image policies (what is tested is the deployment path, not the policy's skill).
 
 The sim robot names PushT's camera `observation.images.image`; a policy trained on the converted PushT data
@@ -25,7 +26,9 @@ RENAME = '--rename_map={"observation.images.image": "observation.image"}'
 @pytest.fixture(scope="module")
 def checkpoints(tmp_path_factory) -> dict[int, Path]:
     root = tmp_path_factory.mktemp("rollout_ckpt")
-    return {s: tiny_image_checkpoint(root / f"h_o{s}", s) for s in (1, 2)}
+    found = {s: tiny_image_checkpoint(root / f"h_o{s}", s) for s in (1, 2)}
+    found["known"] = tiny_image_checkpoint(root / "known", 1, known_instructions=[TASK])
+    return found
 
 
 def rollout(checkpoint: Path, *flags: str, duration: int = 4) -> subprocess.CompletedProcess:
@@ -45,6 +48,17 @@ def test_sync_rollout_on_the_sim_robot_with_the_instruction_from_task(checkpoint
     # Without --task the policy samples with the null text and says so.
     untold = rollout(checkpoints[1], RENAME, duration=2)
     assert untold.returncode == 0 and NO_TEXT in untold.stdout + untold.stderr
+
+
+def test_task_reaches_the_policy_and_the_guard_names_an_unrelated_one(checkpoints):
+    unrelated = "Bake a chocolate cake."
+    proc = rollout(checkpoints["known"], RENAME, f"--task={unrelated}", duration=2)
+    log = proc.stdout + proc.stderr
+    assert proc.returncode == 0, log[-4000:]
+    assert f"Instruction {unrelated!r} is unlike every instruction" in log and f"nearest is {TASK!r}" in log
+    paraphrase = "Move the T block so it lies on the T-shaped target."
+    quiet = rollout(checkpoints["known"], RENAME, f"--task={paraphrase}", duration=2)
+    assert quiet.returncode == 0 and "is unlike every instruction" not in quiet.stdout + quiet.stderr
 
 
 def test_rtc_rollout_on_the_sim_robot(checkpoints):

@@ -62,6 +62,6 @@ def test_paraphrase_training_end_to_end(tmp_path, caplog):
     with caplog.at_level(logging.WARNING):
         policy.select_action({**obs, "task": ["Steer the gray T over to the green zone."]})
         policy.reset()
-        policy.select_action({**obs, "task": ["What time is it in Tokyo?"]})
+        policy.select_action({**obs, "task": ["Bake a chocolate cake."]})
     warnings = [r.getMessage() for r in caplog.records if r.levelno >= logging.WARNING]
-    assert len(warnings) == 1 and "'What time is it in Tokyo?'" in warnings[0], warnings
+    assert len(warnings) == 1 and "'Bake a chocolate cake.'" in warnings[0], warnings

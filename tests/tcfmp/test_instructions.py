@@ -142,3 +142,14 @@ def test_old_checkpoints_without_known_instructions_run_unguarded():
 def test_bad_instruction_settings_are_named(overrides, match):
     with pytest.raises(ValueError, match=match):
         tiny_config(**overrides)
+
+
+def test_a_config_instruction_says_once_that_it_overrides_the_task(caplog):
+    policy = with_fake_text(TCFMPPolicy(tiny_config(instruction="Go."))).eval()
+    with caplog.at_level(logging.INFO):
+        for _ in range(10):  # two chunks
+            policy.select_action(step_observation(policy.config, task="Fold the towel."))
+    told = [r.getMessage() for r in caplog.records if "is used; the batch's task" in r.getMessage()]
+    assert told == ["config.instruction 'Go.' is used; the batch's task 'Fold the towel.' is not "
+                    "(--policy.instruction=null lets the task through)."]  # fmt: skip
+    assert policy.fake_encode.calls == [["Go."]]

@@ -77,6 +77,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             else None
         )
         self._warned_no_text = False
+        self._told_override = False
         self._guard: InstructionGuard | None = None
         if config.use_text and config.known_instructions:
             # filled by the text encoder at the first training step (`known_embeddings`), then saved
@@ -333,13 +334,22 @@ class TCFMPPolicy(RecedingHorizonPolicy):
 
     def _instructions(self, batch: dict, batch_size: int) -> list[str] | None:
         """The instruction strings of a batch: `config.instruction` if set, else batch['task'], else None."""
-        if self.config.instruction is not None:
-            return [self.config.instruction] * batch_size
         texts = batch.get(TASK)
-        if texts is None:
-            return None
         if isinstance(texts, str):
             texts = [texts]
+        if self.config.instruction is not None:
+            other = [t for t in texts or [] if isinstance(t, str) and t and t != self.config.instruction]
+            if other and not self._told_override:
+                logging.info(
+                    "config.instruction %r is used; the batch's task %r is not (--policy.instruction=null lets "
+                    "the task through).",
+                    self.config.instruction,
+                    other[0],
+                )
+                self._told_override = True
+            return [self.config.instruction] * batch_size
+        if texts is None:
+            return None
         texts = list(texts)
         if len(texts) == 1 and batch_size > 1:
             texts = texts * batch_size

@@ -1,0 +1,193 @@
+"""BENCHMARKS.md's section on instructions in words the policy never saw (issue 45): the instruction guard's
+rates (`<results>/instructions/guard.json`, `benchmarks/instruction_guard.py`), standard PushT per paraphrase
+(`<results>/instructions/pusht/*.json`, `benchmarks/instructions_pusht.py`) and the two-goal PushT trained with
+paraphrases (the `_para` recipes of `benchmarks/two_goal.py`). Registered with `report_sections`."""
+
+from __future__ import annotations
+
+import json
+import statistics
+from pathlib import Path
+
+from report_sections import Context, section, seed_range
+from report_stats import fmt_mean_std, read_json_files, spread
+from report_two_goal import load_results
+
+HEADING = "Instructions in other words"
+BANK_LABELS = {
+    "pusht_one_sentence": "PushT, the training sentence only",
+    "pusht_paraphrase_table": "PushT, sentence + configs/instructions/pusht.json",
+    "two_goal_one_sentence": "two-goal, the two training sentences only",
+    "two_goal_paraphrase_table": "two-goal, sentences + configs/instructions/two_goal.json",
+}
+
+
+def guard_lines(ctx: Context) -> list[str]:
+    path = ctx.results / "instructions" / "guard.json"
+    if not path.is_file():
+        return []
+    guard = json.loads(path.read_text())
+    ctx.used.add(path)
+    t = guard["threshold"]
+    rows = []
+    for name, bank in guard["banks"].items():
+        r = bank["rates"]["test"]
+        goal = f"{r['pc_nearest_names_the_goal']:.0f}" if "pc_nearest_names_the_goal" in r else "-"
+        rows.append(
+            f"| {BANK_LABELS.get(name, name)} | {bank['known']} | {r['pc_paraphrases_silent']:.0f} "
+            f"({r['n_paraphrases']}) | {r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} |"
+        )
+    missed = sorted(
+        {x["instruction"] for b in guard["banks"].values() for x in b["scores"]["test"]["unrelated"]
+         if x["similarity"] >= t["threshold"]}
+    )  # fmt: skip
+    return [
+        "### The instruction guard",
+        "",
+        f"Cosine similarity of an instruction's embedding ({guard['text_encoder']}) to the nearest instruction the "
+        f"checkpoint knows; below the threshold the policy warns (`--policy.instruction_guard=warn`, the default), "
+        f"refuses (`strict`) or stays silent (`off`). Threshold {t['threshold']:.2f}, chosen on "
+        f"benchmarks/instructions/validation.json ({t['rule']}: unrelated sentences up to {t['gap'][0]:.2f}, "
+        f"paraphrases from {t['gap'][1]:.2f}, scored against the paraphrase tables); the rates below are on "
+        "benchmarks/instructions/test.json, used for nothing else. `python benchmarks/instruction_guard.py`.",
+        "",
+        "| what the checkpoint knows | known | paraphrases silent % (n) | unrelated fired % (n) | "
+        "nearest known names the goal % |",
+        "|---|---|---|---|---|",
+        *rows,
+        "",
+        "Unrelated test sentences the guard lets through: " + (", ".join(f'"{m}"' for m in missed) or "none") + ". "
+        "A similarity guard cannot tell a different task about the same object from the task itself. Without a "
+        "paraphrase table the checkpoint knows one sentence per task, and many paraphrases fall below the threshold "
+        "(they are warned about; as the table below shows, such a policy does fail on them).",
+        "",
+    ]
+
+
+def pusht_lines(ctx: Context) -> list[str]:
+    runs = [
+        r for r in read_json_files(ctx.results / "instructions" / "pusht") if r.get("benchmark") == "instructions_pusht"
+    ]
+    runs = [r for r in runs if ctx.include_quick or r["episodes"] >= 50]
+    if not runs:
+        return []
+    ctx.use(runs)
+    seeds = [s for r in runs for c in r["cells"] for s in c["seeds"]]
+    summary, names = [], []
+    per_text: dict[str, dict[str, float]] = {}
+    for r in runs:
+        name = Path(r["_path"]).stem
+        names.append(name)
+        table = r["policy"].get("instruction_paraphrases")
+        trained = "paraphrase table" if table else "one sentence"
+        if r["policy"].get("text_embedding_noise"):
+            trained += f", text noise {r['policy']['text_embedding_noise']:g}"
+        for w in sorted({c["w"] for c in r["cells"]}):
+            cells = [c for c in r["cells"] if c["w"] == w]
+            train = [c for c in cells if c["kind"] == "training"]
+            paras = [c for c in cells if c["kind"].startswith("paraphrase")]
+            if not train or not paras:
+                continue
+            p = spread([c["pc_success"] for c in paras])
+            reward = statistics.fmean(c["avg_max_reward"] for c in paras)
+            summary.append(
+                f"| `{name}` | {trained} | {r['train']['seed']} | {w:g} | {train[0]['pc_success']:.0f} | "
+                f"{fmt_mean_std(p)} | {min(c['pc_success'] for c in paras):.0f} | {reward:.3f} |"
+            )
+            for c in cells:
+                per_text.setdefault(c["instruction"], {})[f"{name} w{w:g}"] = c["pc_success"]
+    columns = sorted({k for v in per_text.values() for k in v})
+    sims = {
+        t: v["similarity"]
+        for r in runs
+        for t, v in r["guard"].items()
+        if not r["policy"].get("instruction_paraphrases")
+    }
+    detail = [
+        f"| {text} | {sims.get(text, float('nan')):.2f} | " + " | ".join(
+            f"{per_text[text][c]:.0f}" if c in per_text[text] else "-" for c in columns
+        ) + " |"
+        for text in per_text
+    ]  # fmt: skip
+    return [
+        "### Standard PushT",
+        "",
+        "The main job's config (`configs/pusht_state_cpu.json`) trained with its one sentence (as the main job) or "
+        "with the PushT paraphrase table (`--policy.instruction_paraphrases=configs/instructions/pusht.json`), each "
+        "checkpoint evaluated on its training sentence and on the 12 evaluation-only paraphrases of "
+        f"benchmarks/instructions/test.json, {runs[0]['episodes']} episodes per instruction, env seeds "
+        f"{seed_range(seeds)}. `python benchmarks/instructions_pusht.py --checkpoint <last> --name <name>`.",
+        "",
+        "| checkpoint | trained with | training seed | w | training sentence success % | paraphrases success % "
+        "(mean ± std over paraphrases) | worst paraphrase % | paraphrases avg max reward |",
+        "|---|---|---|---|---|---|---|---|",
+        *summary,
+        "",
+        "Per instruction (success %; 'similarity': to the training sentence, what the guard of a one-sentence "
+        "checkpoint sees):",
+        "",
+        "| instruction | similarity | " + " | ".join(columns) + " |",
+        "|---|---|" + "---|" * len(columns),
+        *detail,
+        "",
+    ]
+
+
+def two_goal_lines(ctx: Context) -> list[str]:
+    by_recipe = {k: v for k, v in load_results(ctx.results).items() if "_para" in k or "_noise" in k}
+    if not by_recipe:
+        return []
+    lines = ["### Two-goal PushT", ""]
+    for recipe, results in sorted(by_recipe.items()):
+        ctx.use(results)
+        groups: dict[tuple, list[float]] = {}
+        named: dict[tuple, list[float]] = {}
+        seeds = []
+        for r in results:
+            for cell in r["checkpoints"][-1]["cells"].values():
+                key = (
+                    cell["goal"],
+                    "paraphrases" if cell["kind"].startswith("paraphrase") else cell["kind"],
+                    cell["w"],
+                )
+                groups.setdefault(key, []).append(cell["pc_success"])
+                if cell.get("share_of_successes_at_named_goal") is not None:
+                    named.setdefault(key, []).append(cell["share_of_successes_at_named_goal"])
+                seeds += cell["seeds"]
+        rows = []
+        for key, v in sorted(groups.items(), key=lambda kv: (kv[0][0], kv[0][1], kv[0][2] or 0)):
+            goal, kind, w = key
+            at_named = f"{statistics.fmean(named[key]):.0f}" if key in named else "-"
+            w_text = "-" if w is None else f"{w:g}"
+            rows.append(
+                f"| {goal} | {kind} | {w_text} | {len(v)} | {statistics.fmean(v):.1f} | {min(v):.0f} | {at_named} |"
+            )
+        training_seeds = sorted(r["seed"] for r in results)
+        lines += [
+            f"Recipe `{recipe}` (training seeds {training_seeds}; `python benchmarks/two_goal.py --method tcfmp "
+            f"--seed S --paraphrases configs/instructions/two_goal.json`), env seeds {seed_range(seeds)}, paraphrases "
+            "of benchmarks/instructions/test.json. Success % pooled over training seeds and, for `paraphrases`, over "
+            "the 12 paraphrases of each goal (n = cells pooled); 'at named goal': share of successes at the goal the "
+            "instruction names.",
+            "",
+            "| env goal | instruction | w | cells | success % (mean) | worst cell % | successes at named goal % |",
+            "|---|---|---|---|---|---|---|",
+            *rows,
+            "",
+        ]
+    return lines
+
+
+@section(45, HEADING)
+def instructions_section(ctx: Context) -> list[str]:
+    body = guard_lines(ctx) + pusht_lines(ctx) + two_goal_lines(ctx)
+    if not body:
+        return []
+    intro = [
+        "Does the policy understand an instruction in words it never saw (issue 45)? Paraphrases are evaluation-only "
+        "(benchmarks/instructions/test.json, committed before any paraphrase training, 18b4874); settings are chosen "
+        "on benchmarks/instructions/validation.json. Training phrasings are templates (configs/instructions/, "
+        "experiments/training_phrasings.py).",
+        "",
+    ]
+    return intro + body

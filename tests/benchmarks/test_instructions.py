@@ -1,0 +1,72 @@
+"""benchmarks/instruction_guard.py and benchmarks/instructions_pusht.py (issue 45), and their report section."""
+
+import json
+import sys
+
+import pytest
+import report_instructions
+import report_sections
+from benchmark_helpers import BENCH, REPO_ROOT, run_script
+
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import INSTRUCTION_GUARD_THRESHOLD
+
+SETS = REPO_ROOT / "benchmarks" / "instructions"
+
+
+def test_evaluation_and_training_phrasings_are_apart():
+    test, validation = (json.loads((SETS / f"{n}.json").read_text()) for n in ("test", "validation"))
+    evaluation = set(test["pusht"]) | {p for ps in test["two_goal"].values() for p in ps}
+    choosing = set(validation["pusht"]) | {p for ps in validation["two_goal"].values() for p in ps}
+    training = set()
+    for name in ("pusht", "two_goal"):
+        table = json.loads((REPO_ROOT / "configs" / "instructions" / f"{name}.json").read_text())["paraphrases"]
+        training |= set(table) | {p for ps in table.values() for p in ps}
+    assert not evaluation & training and not choosing & training and not evaluation & choosing
+    assert len(test["pusht"]) >= 10 and all(len(v) >= 10 for v in test["two_goal"].values())
+    assert len(test["unrelated"]) == 50 and not set(test["unrelated"]) & set(validation["unrelated"])
+
+
+def test_the_guard_benchmark_chooses_the_configs_default_threshold(tmp_path):
+    proc = run_script([sys.executable, BENCH / "instruction_guard.py", "--out", tmp_path], timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    fresh = json.loads((tmp_path / "instructions" / "guard.json").read_text())
+    assert fresh["threshold"]["threshold"] == INSTRUCTION_GUARD_THRESHOLD  # the default is the measured one
+    committed = json.loads((REPO_ROOT / "benchmarks/results/instructions/guard.json").read_text())
+    assert committed["threshold"] == fresh["threshold"]
+    for bank in fresh["banks"].values():
+        assert set(bank["rates"]) == {"validation", "test"}
+        assert bank["rates"]["test"]["n_unrelated"] == 50
+
+
+def test_instructions_pusht_end_to_end_on_a_quick_checkpoint(tmp_path):
+    """A quick TC-FMP P4 run (pusht_comparison.py --quick), then its training sentence and two paraphrases on 2
+    short episodes each, a rerun that finds the file, and the report section over it."""
+    out = tmp_path / "results"
+    train = [sys.executable, BENCH / "pusht_comparison.py", "--method", "tcfmp_p4", "--mode", "state", "--seed", "0",
+             "--quick", "--out", out, "--data-root", tmp_path / "data", "--work-dir", tmp_path / "work"]  # fmt: skip
+    proc = run_script(train, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    run = json.loads(next((out / "pusht" / "state" / "tcfmp_p4").glob("*.json")).read_text())
+    ckpt = run["checkpoints"][-1]["path"]
+    cmd = [sys.executable, BENCH / "instructions_pusht.py", "--checkpoint", ckpt, "--name", "quick", "--paraphrases",
+           "2", "--episodes", "2", "--batch-size", "2", "--episode-length", "20", "--guidance", "1", "3",
+           "--out", out]  # fmt: skip
+    proc = run_script(cmd, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    r = json.loads((out / "instructions" / "pusht" / "quick.json").read_text())
+    test = json.loads((SETS / "test.json").read_text())["pusht"]
+    assert [(c["kind"], c["w"]) for c in r["cells"]] == [
+        (k, w) for w in (1.0, 3.0) for k in ("training", "paraphrase0", "paraphrase1")
+    ]
+    assert [c["instruction"] for c in r["cells"][1:3]] == test[:2]
+    assert r["cells"][0]["instruction"] == "Push the T-shaped gray block to goal zone in green."
+    training = r["cells"][0]["instruction"]
+    assert r["guard"][test[0]]["known_instructions"] == 1
+    assert r["guard"][training]["similarity"] == pytest.approx(1.0, abs=1e-5)
+    for c in r["cells"]:
+        assert c["seeds"] == [100000, 100001] and 0 <= c["avg_max_reward"] <= 1
+    again = run_script(cmd, timeout=300)
+    assert again.returncode == 0 and "nothing to do" in again.stderr
+    ctx = report_sections.Context(results=out, out=tmp_path / "B.md", include_quick=True)
+    text = "\n".join(report_instructions.pusht_lines(ctx))
+    assert "`quick` | one sentence | 0 | 3 |" in text and test[1] in text
