@@ -44,7 +44,7 @@ import torch
 
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PUSHT_EPISODE_LENGTH, make_pusht_env_config
-from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.files import finish_partial, write_json_atomic
 from lerobot_tcfmp.flow.inpainting import SCHEDULES
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 
@@ -230,9 +230,7 @@ def main(argv: list[str] | None = None) -> int:
         result["latency"] = chunk_latency(args.checkpoint, args.latency_chunks)
         result.update(machine=machine_info("cpu"), git=git_info())
         logger.info("chunk latency: %s", result["latency"])
-    write_json_atomic(path, result)
-    partial.unlink(missing_ok=True)
-    logger.info("-> %s", path)
+    logger.info("-> %s", finish_partial(path, partial, result))
     return 0
 
 

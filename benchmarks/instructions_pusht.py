@@ -31,7 +31,7 @@ from pathlib import Path
 
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PUSHT_EPISODE_LENGTH, make_pusht_env_config
-from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.files import finish_partial, write_json_atomic
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 
 logger = logging.getLogger("instructions_pusht")
@@ -134,9 +134,7 @@ def main(argv: list[str] | None = None) -> int:
             write_json_atomic(partial, result)
             logger.info("%s (w = %s) %r: %.1f %% success, avg max reward %.3f", kind, w, text, cell["pc_success"],
                         cell["avg_max_reward"])  # fmt: skip
-    write_json_atomic(path, result)
-    partial.unlink(missing_ok=True)
-    logger.info("-> %s", path)
+    logger.info("-> %s", finish_partial(path, partial, result))
     return 0
 
 

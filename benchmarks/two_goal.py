@@ -72,7 +72,7 @@ from lerobot_tcfmp.envs.pusht_goal.goals import (
     INSTRUCTIONS,
     other_goal,
 )
-from lerobot_tcfmp.files import write_json_atomic
+from lerobot_tcfmp.files import finish_partial, write_json_atomic
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED
 from lerobot_tcfmp.rollout.recorder import (
     SeededEpisodeRecorder,
@@ -466,9 +466,7 @@ def run(args: argparse.Namespace) -> Path:
 
     run_cells(result, checkpoints, cells, evaluate, partial_path)
     result["complete"] = True
-    write_json_atomic(result_path, result)
-    partial_path.unlink(missing_ok=True)
-    logger.info("Wrote %s", result_path)
+    logger.info("Wrote %s", finish_partial(result_path, partial_path, result))
     return result_path
 
 

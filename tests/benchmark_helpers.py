@@ -1,7 +1,9 @@
 """What the benchmark-script tests share: the repository paths and one way to run a script offline."""
 
+import json
 import os
 import subprocess
+import sys
 from pathlib import Path
 
 REPO_ROOT = Path(__file__).resolve().parents[1]
@@ -34,6 +36,19 @@ def run_checked(cmd: list, timeout: int = 600) -> None:
     """`run_script(cmd)`, which must exit 0 (the assertion shows the end of its output)."""
     proc = run_script(cmd, timeout=timeout)
     assert proc.returncode == 0, f"{' '.join(map(str, cmd))} failed:\n{proc.stdout[-3000:]}\n{proc.stderr[-6000:]}"
+
+
+def quick_comparison_checkpoint(tmp_path: Path, method: str) -> str:
+    """The last checkpoint of a `pusht_comparison.py --quick` state run of `method` (4 training steps) in
+    `tmp_path`: what the single-checkpoint benchmarks' end-to-end tests roll out."""
+    out = tmp_path / "results"
+    run_checked(
+        [sys.executable, BENCH / "pusht_comparison.py", "--method", method, "--mode", "state", "--seed", "0", "--quick",
+         "--out", out, "--data-root", tmp_path / "data", "--work-dir", tmp_path / "work"],
+        timeout=600,
+    )  # fmt: skip
+    run = json.loads(next((out / "pusht" / "state" / method).glob("*.json")).read_text())
+    return run["checkpoints"][-1]["path"]
 
 
 # `lerobot-rollout` (LeRobot 0.7) driving PushT's sim robot at its control rate, bounded runs, no return move.

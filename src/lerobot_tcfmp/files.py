@@ -33,6 +33,13 @@ def write_json_atomic(path: Path, obj: dict) -> None:
     write_text_atomic(path, json.dumps(obj, indent=2) + "\n")
 
 
+def finish_partial(path: Path, partial: Path, obj: dict) -> Path:
+    """A resumable result done: `obj` written as `path` (atomically), then its `partial` file removed; `path`."""
+    write_json_atomic(path, obj)
+    partial.unlink(missing_ok=True)
+    return path
+
+
 def partial_root(root: Path) -> Path:
     """The temporary sibling a conversion into `root` writes to."""
     return root.with_name(root.name + ".partial")

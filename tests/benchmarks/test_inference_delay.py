@@ -7,7 +7,7 @@ from types import SimpleNamespace
 
 import pytest
 import torch
-from benchmark_helpers import BENCH, run_script
+from benchmark_helpers import BENCH, quick_comparison_checkpoint, run_script
 from inference_delay import DelayedChunks, cells
 
 H_O, H_P, H_A = 2, 16, 8
@@ -92,12 +92,7 @@ def test_the_runner_end_to_end_on_a_quick_checkpoint(tmp_path):
     """A quick FMP run (pusht_comparison.py --quick), then every cell of two delays on 2 episodes, the chunk
     timing, and a rerun that finds every cell done."""
     out = tmp_path / "results"
-    train = [sys.executable, BENCH / "pusht_comparison.py", "--method", "fmp", "--mode", "state", "--seed", "0",
-             "--quick", "--out", out, "--data-root", tmp_path / "data", "--work-dir", tmp_path / "work"]  # fmt: skip
-    proc = run_script(train, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    run = json.loads(next((out / "pusht" / "state" / "fmp").glob("*.json")).read_text())
-    ckpt = run["checkpoints"][-1]["path"]
+    ckpt = quick_comparison_checkpoint(tmp_path, "fmp")
     cmd = [sys.executable, BENCH / "inference_delay.py", "--checkpoint", ckpt, "--name", "quick", "--delays", "0",
            "2", "--episodes", "2", "--batch-size", "2", "--episode-length", "20", "--latency-chunks", "2",
            "--out", out]  # fmt: skip

@@ -6,7 +6,7 @@ import sys
 import pytest
 import report_instructions
 import report_sections
-from benchmark_helpers import BENCH, REPO_ROOT, run_script
+from benchmark_helpers import BENCH, REPO_ROOT, quick_comparison_checkpoint, run_script
 
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import INSTRUCTION_GUARD_THRESHOLD
 
@@ -42,12 +42,7 @@ def test_instructions_pusht_end_to_end_on_a_quick_checkpoint(tmp_path):
     """A quick TC-FMP P4 run (pusht_comparison.py --quick), then its training sentence and two paraphrases on 2
     short episodes each, a rerun that finds the file, and the report section over it."""
     out = tmp_path / "results"
-    train = [sys.executable, BENCH / "pusht_comparison.py", "--method", "tcfmp_p4", "--mode", "state", "--seed", "0",
-             "--quick", "--out", out, "--data-root", tmp_path / "data", "--work-dir", tmp_path / "work"]  # fmt: skip
-    proc = run_script(train, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    run = json.loads(next((out / "pusht" / "state" / "tcfmp_p4").glob("*.json")).read_text())
-    ckpt = run["checkpoints"][-1]["path"]
+    ckpt = quick_comparison_checkpoint(tmp_path, "tcfmp_p4")
     cmd = [sys.executable, BENCH / "instructions_pusht.py", "--checkpoint", ckpt, "--name", "quick", "--paraphrases",
            "2", "--episodes", "2", "--batch-size", "2", "--episode-length", "20", "--guidance", "1", "3",
            "--out", out]  # fmt: skip
