@@ -7,8 +7,8 @@ thresholds. The default threshold is chosen on `benchmarks/instructions/validati
 unrelated sentences, the banks with paraphrase tables pooled): the midpoint between the lowest paraphrase score
 and the highest unrelated score when they separate, else the threshold with the best balanced accuracy. The
 rates are then measured on `test.json`, used for nothing else: the share of the 50 unrelated sentences the guard
-fires on, the share of paraphrases it stays silent on, and (two-goal) how often the nearest known instruction
-names the paraphrase's goal.
+fires on, the share of paraphrases it stays silent on, and (two-goal) how often the nearest known instruction,
+and the task `instruction_mapping="task"` maps the paraphrase to (`instructions.task_map`), name its goal.
 
     python benchmarks/instruction_guard.py      # -> benchmarks/results/instructions/guard.json
 """
@@ -30,7 +30,8 @@ from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_i
 from lerobot_tcfmp.envs.pusht_goal.goals import INSTRUCTIONS
 from lerobot_tcfmp.files import write_json_atomic
 from lerobot_tcfmp.instructions.guard import nearest_known
-from lerobot_tcfmp.instructions.paraphrases import known_instructions, load_paraphrase_table
+from lerobot_tcfmp.instructions.paraphrases import known_instructions, load_paraphrase_table, task_rows
+from lerobot_tcfmp.instructions.task_map import TaskMap
 from lerobot_tcfmp.nn.text import sentence_transformer_encode_fn
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import DEFAULT_TEXT_ENCODER
 
@@ -50,7 +51,7 @@ def banks() -> dict[str, dict]:
     def labelled(tasks, table):
         known = known_instructions(tasks, table)
         owner = {s: t for t in tasks for s in (t, *(table or {}).get(t, ()))}
-        return {"known": known, "owner": [owner[s] for s in known]}
+        return {"known": known, "owner": [owner[s] for s in known], "task_rows": task_rows(known, tasks, table)}
 
     return {
         "pusht_one_sentence": {"task": "pusht", "table": False, **labelled([PUSHT_TASK], None)},
@@ -98,10 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     scored: dict[str, dict] = {}
     for bank_name, bank in banks().items():
         known_emb = embed(bank["known"])
+        task_map = TaskMap(known_emb, bank["task_rows"])
         per_set = {}
         for set_name, instruction_set in sets.items():
             paras = paraphrases_of(instruction_set, bank["task"])
-            sims, idx = nearest_known(embed(p for p, _ in paras), known_emb)
+            para_emb = embed(p for p, _ in paras)
+            sims, idx = nearest_known(para_emb, known_emb)
+            mapped = task_map(para_emb).tolist()
             unrelated_sims, unrelated_idx = nearest_known(embed(instruction_set["unrelated"]), known_emb)
             per_set[set_name] = {
                 "paraphrases": [
@@ -111,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
                         "similarity": s,
                         "nearest_known": bank["known"][i],
                         "nearest_goal": goal_of.get(bank["owner"][i]),
+                        "task_map_goal": goal_of.get(bank["known"][m]),
                     }
-                    for (text, goal), s, i in zip(paras, sims.tolist(), idx.tolist(), strict=True)
+                    for (text, goal), s, i, m in zip(paras, sims.tolist(), idx.tolist(), mapped, strict=True)
                 ],
                 "unrelated": [
                     {"instruction": text, "similarity": s, "nearest_known": bank["known"][i]}
@@ -142,6 +147,9 @@ def main(argv: list[str] | None = None) -> int:
             if bank["task"] == "two_goal":
                 rates["pc_nearest_names_the_goal"] = (
                     100.0 * sum(x["goal"] == x["nearest_goal"] for x in paras) / len(paras)
+                )
+                rates["pc_task_map_names_the_goal"] = (
+                    100.0 * sum(x["goal"] == x["task_map_goal"] for x in paras) / len(paras)
                 )
             bank.setdefault("rates", {})[set_name] = rates
             logger.info("%s, %s: %s", set_name, bank_name, rates)

@@ -71,6 +71,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--paraphrases", type=int, default=None, help="only the first N paraphrases of the set")
     p.add_argument("--guidance", type=float, nargs="+", default=None, help="w values (default: the checkpoint's)")
     p.add_argument("--episodes", type=int, default=100)
+    p.add_argument(
+        "--instruction-mapping", default="embedding", choices=("embedding", "task"), help="--policy.instruction_mapping"
+    )
     p.add_argument("--start-seed", type=int, default=EVAL_START_SEED, help="first env seed (test range 100000)")
     p.add_argument("--batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together")
     p.add_argument("--episode-length", type=int, default=PUSHT_EPISODE_LENGTH)
@@ -102,6 +105,7 @@ def main(argv: list[str] | None = None) -> int:
             "benchmark": "instructions_pusht",
             "checkpoint": str(args.checkpoint),
             "instruction_set": args.set,
+            "instruction_mapping": args.instruction_mapping,
             "episodes": args.episodes,
             "env_seeds": [args.start_seed, args.start_seed + args.episodes - 1],
             "episode_length": args.episode_length,
@@ -125,7 +129,11 @@ def main(argv: list[str] | None = None) -> int:
                 n_episodes=args.episodes,
                 batch_size=args.batch_size,
                 start_seed=args.start_seed,
-                policy_overrides={"instruction": text, "guidance_scale": w},
+                policy_overrides={
+                    "instruction": text,
+                    "guidance_scale": w,
+                    "instruction_mapping": args.instruction_mapping,
+                },
             )
             cell = {"kind": kind, "instruction": text, "w": w}
             cell.update({k: numbers[k] for k in CELL_NUMBERS})

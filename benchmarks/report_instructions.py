@@ -33,9 +33,10 @@ def guard_lines(ctx: Context) -> list[str]:
     for name, bank in guard["banks"].items():
         r = bank["rates"]["test"]
         goal = f"{r['pc_nearest_names_the_goal']:.0f}" if "pc_nearest_names_the_goal" in r else "-"
+        mapped = f"{r['pc_task_map_names_the_goal']:.0f}" if "pc_task_map_names_the_goal" in r else "-"
         rows.append(
             f"| {BANK_LABELS.get(name, name)} | {bank['known']} | {r['pc_paraphrases_silent']:.0f} "
-            f"({r['n_paraphrases']}) | {r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} |"
+            f"({r['n_paraphrases']}) | {r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} | {mapped} |"
         )
     missed = sorted(
         {x["instruction"] for b in guard["banks"].values() for x in b["scores"]["test"]["unrelated"]
@@ -52,8 +53,8 @@ def guard_lines(ctx: Context) -> list[str]:
         "benchmarks/instructions/test.json, used for nothing else. `python benchmarks/instruction_guard.py`.",
         "",
         "| what the checkpoint knows | known | paraphrases silent % (n) | unrelated fired % (n) | "
-        "nearest known names the goal % |",
-        "|---|---|---|---|---|",
+        "nearest known names the goal % | task map names the goal % |",
+        "|---|---|---|---|---|---|",
         *rows,
         "",
         "Unrelated test sentences the guard lets through: " + (", ".join(f'"{m}"' for m in missed) or "none") + ". "
@@ -80,6 +81,8 @@ def pusht_lines(ctx: Context) -> list[str]:
         names.append(name)
         table = r["policy"].get("instruction_paraphrases")
         trained = "paraphrase table" if table else "one sentence"
+        if r.get("instruction_mapping", "embedding") != "embedding":
+            trained += f", mapped to the {r['instruction_mapping']}"
         if r["policy"].get("text_embedding_noise"):
             trained += f", text noise {r['policy']['text_embedding_noise']:g}"
         for w in sorted({c["w"] for c in r["cells"]}):
@@ -133,8 +136,40 @@ def pusht_lines(ctx: Context) -> list[str]:
     ]
 
 
+def pusht_validation_lines(ctx: Context) -> list[str]:
+    """The guidance scales tried on the validation instructions and seeds (`--set validation`)."""
+    runs = read_json_files(ctx.results / "instructions" / "pusht" / "validation")
+    runs = [r for r in runs if r.get("benchmark") == "instructions_pusht"]
+    if not runs:
+        return []
+    ctx.use(runs)
+    rows, seeds = [], []
+    for r in runs:
+        for w in sorted({c["w"] for c in r["cells"]}):
+            cells = [c for c in r["cells"] if c["w"] == w]
+            paras = [c["pc_success"] for c in cells if c["kind"] != "training"]
+            train = [c["pc_success"] for c in cells if c["kind"] == "training"]
+            seeds += [s for c in cells for s in c["seeds"]]
+            rows.append(
+                f"| `{Path(r['_path']).stem}` | {w:g} | {train[0]:.0f} | {statistics.fmean(paras):.1f} | "
+                f"{min(paras):.0f} |"
+            )
+    return [
+        "Guidance scale chosen on the validation instructions (benchmarks/instructions/validation.json, "
+        f"{runs[0]['episodes']} episodes per instruction, env seeds {seed_range(seeds)}; rule fixed before the "
+        "run: the w with the highest mean paraphrase success, ties to the smaller):",
+        "",
+        "| checkpoint | w | training sentence success % | validation paraphrases success % (mean) | worst % |",
+        "|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+
+
 def two_goal_lines(ctx: Context) -> list[str]:
-    by_recipe = {k: v for k, v in load_results(ctx.results).items() if "_para" in k or "_noise" in k}
+    by_recipe = {
+        k: v for k, v in load_results(ctx.results).items() if ("_para" in k or "_noise" in k) and "_validation" not in k
+    }
     if not by_recipe:
         return []
     lines = ["### Two-goal PushT", ""]
@@ -180,7 +215,7 @@ def two_goal_lines(ctx: Context) -> list[str]:
 
 @section(45, HEADING)
 def instructions_section(ctx: Context) -> list[str]:
-    body = guard_lines(ctx) + pusht_lines(ctx) + two_goal_lines(ctx)
+    body = guard_lines(ctx) + pusht_lines(ctx) + pusht_validation_lines(ctx) + two_goal_lines(ctx)
     if not body:
         return []
     intro = [

@@ -188,7 +188,16 @@ def goal_metrics(episodes: list[dict], env_goal: str, named_goal: str | None) ->
 
 
 def evaluate_cell(
-    model_dir: Path, cell: dict, *, method: str, n_episodes: int, batch_size: int, device: str, episode_length: int
+    model_dir: Path,
+    cell: dict,
+    *,
+    method: str,
+    n_episodes: int,
+    batch_size: int,
+    device: str,
+    episode_length: int,
+    instruction_mapping: str = "embedding",
+    start_seed: int = EVAL_START_SEED,
 ) -> dict:
     """Roll a checkpoint out in one (goal env, instruction, w) cell; LeRobot's numbers plus `goal_metrics`."""
     from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
@@ -202,6 +211,7 @@ def evaluate_cell(
     overrides = None
     if method == "tcfmp":  # the env's instruction must reach the policy: no saved override
         overrides = {"instruction": None, **({"guidance_scale": cell["w"]} if cell["w"] is not None else {})}
+        overrides["instruction_mapping"] = instruction_mapping
     recorders: list[GoalCoverageRecorder] = []
     numbers = evaluate_checkpoint(
         model_dir,
@@ -211,6 +221,7 @@ def evaluate_cell(
         device=device,
         episode_length=episode_length,
         policy_overrides=overrides,
+        start_seed=start_seed,
         env_cfg=env_cfg,
         make_envs=lambda cfg, n_envs: make_recording_envs(cfg, n_envs, recorders=recorders),
     )
@@ -336,6 +347,13 @@ def build_parser() -> argparse.ArgumentParser:
         help="paraphrases evaluated, benchmarks/instructions/<set>.json (default test: evaluation only)",
     )
     p.add_argument("--paraphrases", type=Path, default=None, help="training paraphrase table (recipe tag + _para)")
+    p.add_argument(
+        "--instruction-mapping",
+        default="embedding",
+        choices=("embedding", "task"),
+        help="evaluation: --policy.instruction_mapping (task: result tag + _task)",
+    )
+    p.add_argument("--start-seed", type=int, default=EVAL_START_SEED, help="first env seed (validation: 200000)")
     p.add_argument("--text-embedding-noise", type=float, default=0.0, help="training text noise (tag + _noise<S>)")
     p.add_argument("--eval-batch-size", type=int, default=EVAL_BATCH_SIZE)
     p.add_argument("--device", default="cpu")
@@ -369,7 +387,8 @@ def run(args: argparse.Namespace) -> Path:
         raise SystemExit("--paraphrases and --text-embedding-noise act on the instruction: FMP has none")
     train_tag = recipe_tag(down_dims, batch_size, steps) + variant_suffix(args.paraphrases, args.text_embedding_noise)
     # validation-set evaluations of the same training runs are reported apart
-    tag = train_tag + (f"_{args.instruction_set}" if args.instruction_set != "test" else "")
+    tag = train_tag + ("_task" if args.instruction_mapping == "task" else "")
+    tag += f"_{args.instruction_set}" if args.instruction_set != "test" else ""
     result_path = args.out / "two_goal" / "state" / tag / args.method / f"seed{args.seed}.json"
     partial_path = result_path.with_name(f"seed{args.seed}.partial.json")
     if result_path.is_file():
@@ -440,8 +459,9 @@ def run(args: argparse.Namespace) -> Path:
                 "obs_type": "environment_state_agent_pos",
                 "episodes_per_cell": episodes,
                 "instruction_set": f"benchmarks/instructions/{args.instruction_set}.json",
+                "instruction_mapping": args.instruction_mapping,
                 "envs_per_batch": args.eval_batch_size,
-                "start_seed": EVAL_START_SEED,
+                "start_seed": args.start_seed,
                 "max_episode_steps": episode_length,
                 "guidance": guidance,
                 "control_guidance": control_guidance,
@@ -462,6 +482,8 @@ def run(args: argparse.Namespace) -> Path:
             batch_size=args.eval_batch_size,
             device=args.device,
             episode_length=episode_length,
+            instruction_mapping=args.instruction_mapping,
+            start_seed=args.start_seed,
         )
 
     run_cells(result, checkpoints, cells, evaluate, partial_path)

@@ -153,3 +153,50 @@ def test_a_config_instruction_says_once_that_it_overrides_the_task(caplog):
     assert told == ["config.instruction 'Go.' is used; the batch's task 'Fold the towel.' is not "
                     "(--policy.instruction=null lets the task through)."]  # fmt: skip
     assert policy.fake_encode.calls == [["Go."]]
+
+
+def two_task_policy(tmp_path, **overrides):
+    table = {"Go left.": ["Head to the left.", "Left, please."], "Go right.": ["Head to the right.", "Right, please."]}
+    tmp_path.mkdir(parents=True, exist_ok=True)
+    (tmp_path / "p.json").write_text(json.dumps({"paraphrases": table}))
+    cfg = tiny_config(instruction_paraphrases=str(tmp_path / "p.json"), **overrides)
+    policy = with_fake_text(TCFMPPolicy(cfg, dataset_meta=dataset_meta(tmp_path, tasks=("Go left.", "Go right."))))
+    policy.forward(training_batch(policy.config, tasks=["Go left.", "Go right."] * 2))
+    return policy.eval()
+
+
+def captured_text(policy, monkeypatch, task):
+    seen = []
+    original = policy.inference_model.generate_actions
+
+    def spy(obs, text_emb, **kwargs):
+        seen.append(text_emb)
+        return original(obs, text_emb, **kwargs)
+
+    monkeypatch.setattr(policy.inference_model, "generate_actions", spy)
+    policy.reset()
+    policy.select_action(step_observation(policy.config, task=task))
+    return seen[0]
+
+
+def test_task_mapping_conditions_on_the_named_tasks_sentence(tmp_path, monkeypatch):
+    policy = two_task_policy(tmp_path, instruction_mapping="task")
+    assert policy.config.known_instruction_tasks == [0, 0, 0, 3, 3, 3]
+    right = policy.text_encoder(["Go right."])
+    assert torch.equal(captured_text(policy, monkeypatch, "Right, please."), right)
+    assert torch.equal(captured_text(policy, monkeypatch, "Go right."), right)
+    plain = two_task_policy(tmp_path / "plain")
+    assert torch.equal(captured_text(plain, monkeypatch, "Right, please."), plain.text_encoder(["Right, please."]))
+
+
+def test_task_mapping_of_a_checkpoint_saved_without_task_labels_reads_its_table(tmp_path, monkeypatch):
+    policy = two_task_policy(tmp_path)
+    policy.config.known_instruction_tasks = []  # as saved before the labels existed
+    policy.config.instruction_mapping = "task"
+    assert torch.equal(captured_text(policy, monkeypatch, "Left, please."), policy.text_encoder(["Go left."]))
+
+
+def test_task_mapping_needs_known_instructions():
+    policy = with_fake_text(TCFMPPolicy(tiny_config(instruction_mapping="task"))).eval()
+    with pytest.raises(ValueError, match="instruction_mapping='task' needs"):
+        policy.select_action(step_observation(policy.config, task="Anything."))

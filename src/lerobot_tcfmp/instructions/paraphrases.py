@@ -96,6 +96,17 @@ def known_instructions(tasks: Iterable[str], table: dict[str, Sequence[str]] | N
     return list(dict.fromkeys(s for t in tasks for s in (t, *table.get(t, ()))))
 
 
+def task_rows(known: Sequence[str], tasks: Iterable[str], table: dict[str, Sequence[str]] | None) -> list[int]:
+    """For each known instruction, the row in `known` of the task it phrases (a task is its own); instructions of
+    no listed task count as their own task."""
+    row = {s: i for i, s in enumerate(known)}
+    owner = {}
+    for task in tasks:
+        for s in (task, *(table or {}).get(task, ())):
+            owner.setdefault(s, task)
+    return [row.get(owner.get(s, s), i) for i, s in enumerate(known)]
+
+
 class ParaphraseSampler:
     """Replace each instruction by a uniformly drawn phrasing of its task (its own sentence included)."""
 

@@ -27,6 +27,7 @@ GUIDANCE_SCALE_MAX = 100.0
 # midpoint of the gap between unrelated sentences (up to 0.49) and paraphrases (from 0.66) scored against the
 # PushT and two-goal paraphrase tables (benchmarks/results/instructions/guard.json).
 INSTRUCTION_GUARD_THRESHOLD = 0.58
+INSTRUCTION_MAPPINGS = ("embedding", "task")
 
 
 @PreTrainedConfig.register_subclass("tcfmp")
@@ -61,6 +62,11 @@ class TCFMPConfig(RecedingHorizonConfig):
             embedding (unit-norm, 384 dims for all-MiniLM-L6-v2), renormalised after; 0 disables it.
         known_instructions: the instructions the policy was trained on (its tasks, or `instruction`, and their
             phrasings), filled when training starts and saved; the guard compares instructions with them.
+        known_instruction_tasks: for each known instruction, the index in `known_instructions` of the task
+            sentence it phrases (filled with them).
+        instruction_mapping: at inference, what the network is conditioned on: "embedding", the instruction's own
+            sentence embedding; "task", the embedding of the training task sentence the instruction most likely
+            names (`lerobot_tcfmp.instructions.task_map`: a classifier over the known phrasings' embeddings).
         instruction_guard: at inference, an instruction whose embedding is farther than
             `instruction_guard_threshold` from every known instruction gets a warning naming the nearest
             known one ("warn"), an error ("strict"), or nothing ("off"). Checked once per distinct instruction.
@@ -104,6 +110,8 @@ class TCFMPConfig(RecedingHorizonConfig):
     instruction_paraphrases: str | None = None
     text_embedding_noise: float = 0.0
     known_instructions: list[str] = field(default_factory=list)
+    known_instruction_tasks: list[int] = field(default_factory=list)
+    instruction_mapping: str = "embedding"
     instruction_guard: str = "warn"
     instruction_guard_threshold: float = INSTRUCTION_GUARD_THRESHOLD
     cfg_drop_prob: float = 0.1
@@ -145,6 +153,15 @@ class TCFMPConfig(RecedingHorizonConfig):
         check_number("instruction_guard_threshold", self.instruction_guard_threshold, low=-1, high=1)
         if self.instruction_guard not in GUARD_MODES:
             raise ValueError(f"`instruction_guard` must be one of {GUARD_MODES}, got {self.instruction_guard!r}.")
+        if self.instruction_mapping not in INSTRUCTION_MAPPINGS:
+            raise ValueError(
+                f"`instruction_mapping` must be one of {INSTRUCTION_MAPPINGS}, got {self.instruction_mapping!r}."
+            )
+        if self.known_instruction_tasks and len(self.known_instruction_tasks) != len(self.known_instructions):
+            raise ValueError(
+                f"`known_instruction_tasks` ({len(self.known_instruction_tasks)}) must label each of the "
+                f"{len(self.known_instructions)} `known_instructions`; leave both empty to fill them in training."
+            )
         if not self.use_text and (self.instruction_paraphrases or self.text_embedding_noise):
             raise ValueError(
                 "`instruction_paraphrases` and `text_embedding_noise` act on the instruction, but use_text=false: "

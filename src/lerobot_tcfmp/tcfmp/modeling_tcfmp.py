@@ -13,6 +13,7 @@ Shape letters: B batch, S = H_o observation steps, N cameras, T = H_p chunk leng
 """
 
 import logging
+from pathlib import Path
 
 import torch
 import torch.nn.functional as F  # noqa: N812
@@ -25,6 +26,7 @@ from lerobot_tcfmp import compat
 from lerobot_tcfmp.flow import guidance, inpainting, paths, solvers
 from lerobot_tcfmp.instructions import paraphrases
 from lerobot_tcfmp.instructions.guard import InstructionGuard
+from lerobot_tcfmp.instructions.task_map import TaskMap
 from lerobot_tcfmp.nn.embeddings import TimeEmbedding
 from lerobot_tcfmp.nn.observation import observation_encoder_from_config
 from lerobot_tcfmp.nn.text import CachedTextEncoder, sentence_transformer_encode_fn
@@ -64,6 +66,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                 self._paraphrase_sampler = paraphrases.ParaphraseSampler(table)
             if not config.known_instructions:
                 config.known_instructions = paraphrases.known_instructions(tasks, table)
+                config.known_instruction_tasks = paraphrases.task_rows(config.known_instructions, tasks, table)
         super().__init__(config)
         self.model = TCFMPModel(config)
         self.ema = (
@@ -79,6 +82,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         self._warned_no_text = False
         self._told_override = False
         self._guard: InstructionGuard | None = None
+        self._task_map: TaskMap | None = None
         if config.use_text and config.known_instructions:
             # filled by the text encoder at the first training step (`known_embeddings`), then saved
             self.register_buffer(
@@ -268,6 +272,8 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             text_emb, has_text = self._encode_text(texts, device=obs[OBS_STATE].device)
             if text_emb is not None:
                 self.instruction_guard().check(texts, text_emb)
+                if self.config.instruction_mapping == "task":
+                    text_emb = self.task_embeddings(text_emb)
             if text_emb is None and not self._warned_no_text:
                 logging.warning(
                     "TC-FMP got no instruction (batch['task'] missing or empty and no `instruction` in the "
@@ -314,6 +320,32 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             names = cfg.known_instructions if len(known) else []
             self._guard = InstructionGuard(names, known, cfg.instruction_guard_threshold, mode)
         return self._guard
+
+    def task_embeddings(self, text_emb: Tensor) -> Tensor:
+        """`instruction_mapping="task"`: each instruction's embedding (B, D) replaced by that of the training task
+        sentence it most likely names (`lerobot_tcfmp.instructions.task_map`)."""
+        known = self.known_embeddings()
+        if known is None:
+            raise ValueError(
+                "instruction_mapping='task' needs the instructions the policy was trained on, which this checkpoint "
+                "does not record (trained before they were saved): use --policy.instruction_mapping=embedding."
+            )
+        if self._task_map is None:
+            self._task_map = TaskMap(known, self._known_task_rows())
+        return known[self._task_map(text_emb).to(known.device)].to(text_emb)
+
+    def _known_task_rows(self) -> list[int]:
+        """`config.known_instruction_tasks`, or for checkpoints saved without it, the task of each known
+        instruction found in the paraphrase table it was trained with (each its own task without one)."""
+        cfg = self.config
+        if cfg.known_instruction_tasks:
+            return list(cfg.known_instruction_tasks)
+        table = None
+        path = cfg.instruction_paraphrases
+        if path and path != paraphrases.FROM_DATASET and Path(path).is_file():
+            table = paraphrases.load_paraphrase_table(path)
+        tasks = [t for t in cfg.known_instructions if table and t in table]
+        return paraphrases.task_rows(cfg.known_instructions, tasks, table)
 
     def _training_phrasings(self, texts: list[str]) -> list[str]:
         """Each window's instruction replaced by a phrasing of its task drawn from the paraphrase table."""
