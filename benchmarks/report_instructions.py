@@ -11,7 +11,7 @@ from pathlib import Path
 
 from report_sections import Context, section, seed_range
 from report_stats import fmt_mean_std, read_json_files, spread
-from report_two_goal import load_results
+from report_two_goal import INSTRUCTION_VARIANTS, load_results
 
 HEADING = "Instructions in other words"
 BANK_LABELS = {
@@ -20,6 +20,19 @@ BANK_LABELS = {
     "two_goal_one_sentence": "two-goal, the two training sentences only",
     "two_goal_paraphrase_table": "two-goal, sentences + configs/instructions/two_goal.json",
 }
+
+
+def portable_command(cmd: list[str]) -> str:
+    """A recorded command as a user would type it here: no output and work folders, repository-relative paths."""
+    out, skip = [], False
+    for arg in cmd:
+        if skip:
+            skip = False
+        elif arg in ("--out", "--work-dir", "--data-root"):
+            skip = True
+        else:
+            out.append("configs/" + arg.split("/configs/", 1)[1] if "/configs/" in arg else arg)
+    return " ".join(out)
 
 
 def guard_lines(ctx: Context) -> list[str]:
@@ -168,7 +181,9 @@ def pusht_validation_lines(ctx: Context) -> list[str]:
 
 def two_goal_lines(ctx: Context) -> list[str]:
     by_recipe = {
-        k: v for k, v in load_results(ctx.results).items() if ("_para" in k or "_noise" in k) and "_validation" not in k
+        k: v
+        for k, v in load_results(ctx.results).items()
+        if any(part in k for part in INSTRUCTION_VARIANTS) and "_validation" not in k
     }
     if not by_recipe:
         return []
@@ -198,9 +213,10 @@ def two_goal_lines(ctx: Context) -> list[str]:
                 f"| {goal} | {kind} | {w_text} | {len(v)} | {statistics.fmean(v):.1f} | {min(v):.0f} | {at_named} |"
             )
         training_seeds = sorted(r["seed"] for r in results)
+        mapping = results[0]["eval"].get("instruction_mapping", "embedding")
         lines += [
-            f"Recipe `{recipe}` (training seeds {training_seeds}; `python benchmarks/two_goal.py --method tcfmp "
-            f"--seed S --paraphrases configs/instructions/two_goal.json`), env seeds {seed_range(seeds)}, paraphrases "
+            f"Recipe `{recipe}` (training seeds {training_seeds}; `{portable_command(results[0]['command'])}`, mapping "
+            f"`{mapping}`), env seeds {seed_range(seeds)}, paraphrases "
             "of benchmarks/instructions/test.json. Success % pooled over training seeds and, for `paraphrases`, over "
             "the 12 paraphrases of each goal (n = cells pooled); 'at named goal': share of successes at the goal the "
             "instruction names.",

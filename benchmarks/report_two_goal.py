@@ -26,6 +26,9 @@ RECIPES_DOC = REPO_ROOT / "docs" / "experiments" / "two_goal_recipes.md"
 # 100 episodes per goal, 3 seeds, docs/experiments/two_goal_recipes.md): centre / lower right 58.3 / 63.0 % at 1x
 # against 70.3 / 81.0 % at 2x (BENCHMARKS.md "Two-goal PushT").
 STEPS_PER_CONFIG_STEP = 2
+# Recipe-tag parts of the instruction variants (`two_goal.py --paraphrases / --text-embedding-noise /
+# --instruction-mapping task / --instruction-set validation`), reported by report_instructions.py.
+INSTRUCTION_VARIANTS = ("_para", "_noise", "_task", "_validation")
 
 
 def default_steps() -> int:
@@ -212,7 +215,8 @@ def two_goal_section(ctx: Context) -> list[str]:
     results = by_recipe[current]
     episodes = "/".join(sorted({str(r["eval"].get("episodes_per_cell")) for r in results}))
     plot = plot_guidance(ctx.results, ctx.results / "two_goal" / "guidance.png", [current])
-    others = sorted(t for t in by_recipe if t != current)
+    # the instruction variants (issue 45: `_para`, `_noise...`, `_task`, `_validation`) have their own section
+    others = sorted(t for t in by_recipe if t != current and not any(v in t for v in INSTRUCTION_VARIANTS))
     has_fmp = any(r["method"] == "fmp" for r in results)
     lines = [
         "The instruction is the only goal signal. State mode: 206 human episodes with the goal in the centre and "

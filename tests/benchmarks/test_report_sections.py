@@ -14,6 +14,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "Table I: PushT comparison",
         "Table II: bimanual insertion comparison",
         "Two-goal PushT",
+        "Instructions in other words",
         "Inference latency",
         "Acting while thinking: inference delay and RTC",
         "Bimanual insertion: scripted expert",
@@ -25,6 +26,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "table-i-pusht-comparison",
         "table-ii-bimanual-insertion-comparison",
         "two-goal-pusht",
+        "instructions-in-other-words",
         "inference-latency",
         "acting-while-thinking-inference-delay-and-rtc",
         "bimanual-insertion-scripted-expert",
@@ -65,7 +67,8 @@ def test_the_committed_report_has_each_heading_once_and_every_table_names_its_se
     for s in report.load_sections():
         assert text.count(f"\n## {s.heading}\n") == 1, s.heading
     sections = text.split("\n## ")[1:]
-    for part in sections[:4]:  # the evaluated benchmarks: main job, Table I, Table II, two-goal
+    for part in sections[:5]:  # the evaluated benchmarks: main job, Table I, Table II, two-goal, instructions
         assert "(test range)" in part, part.splitlines()[0]
-    assert "no evaluation seeds" in sections[4] and "(test range)" in sections[5] and "seeds 0-99" in sections[6]
+    assert "(validation range)" in sections[4]  # the instructions' settings, chosen on validation seeds
+    assert "no evaluation seeds" in sections[5] and "(test range)" in sections[6] and "seeds 0-99" in sections[7]
     assert "the paper's setting" not in text.replace("not the paper's setting", "")
