@@ -31,7 +31,19 @@ _spec.loader.exec_module(fixture)
 # Config fields added since the fixtures were written: absent from their config.json, so they load
 # with their defaults.
 ADDED_FIELDS: dict[str, set[str]] = {
-    "tcfmp": {"noise_temperature", "episode_clock_fps", "episode_clock_embed_dim"},
+    "tcfmp": {
+        "noise_temperature",
+        "episode_clock_fps",
+        "episode_clock_embed_dim",
+        # issue 45: the instructions
+        "instruction_paraphrases",
+        "text_embedding_noise",
+        "known_instructions",
+        "known_instruction_tasks",
+        "instruction_mapping",
+        "instruction_guard",
+        "instruction_guard_threshold",
+    },
     "sfp": {"freeze_backbone", "start_action"},
 }
 POLICY_CLASS_NAMES = {"tcfmp": "TCFMPPolicy", "sfp": "SFPPolicy"}
