@@ -229,9 +229,43 @@ def two_goal_lines(ctx: Context) -> list[str]:
     return lines
 
 
+def two_goal_validation_lines(ctx: Context) -> list[str]:
+    """The instruction mappings tried on the validation instructions and seeds (`--instruction-set validation`)."""
+    by_recipe = {k: v for k, v in load_results(ctx.results).items() if k.endswith("_validation")}
+    if not by_recipe:
+        return []
+    rows, seeds = [], []
+    for recipe, results in sorted(by_recipe.items()):
+        ctx.use(results)
+        for r in results:
+            cells = list(r["checkpoints"][-1]["cells"].values())
+            seeds += [s for c in cells for s in c["seeds"]]
+            paras = [c["pc_success"] for c in cells if c["kind"].startswith("paraphrase")]
+            matching = [c["pc_success"] for c in cells if c["kind"] == "matching"]
+            named = [c["share_of_successes_at_named_goal"] for c in cells if c["kind"].startswith("paraphrase")]
+            named = [x for x in named if x is not None]
+            rows.append(
+                f"| `{recipe}` | {r['seed']} | {r['eval'].get('instruction_mapping', 'embedding')} | "
+                f"{statistics.fmean(matching):.1f} | {statistics.fmean(paras):.1f} | {min(paras):.0f} | "
+                f"{statistics.fmean(named):.0f} |"
+            )
+    return [
+        "Instruction mapping chosen on the validation instructions (benchmarks/instructions/validation.json, both "
+        f"goals pooled, w = 1, env seeds {seed_range(seeds)}; rule fixed before the run: the mapping with the higher "
+        "mean paraphrase success, ties to `embedding`):",
+        "",
+        "| recipe | training seed | mapping | matching success % (mean of goals) | validation paraphrases success % "
+        "(mean) | worst % | successes at named goal % |",
+        "|---|---|---|---|---|---|---|",
+        *rows,
+        "",
+    ]
+
+
 @section(45, HEADING)
 def instructions_section(ctx: Context) -> list[str]:
-    body = guard_lines(ctx) + pusht_lines(ctx) + pusht_validation_lines(ctx) + two_goal_lines(ctx)
+    body = guard_lines(ctx) + pusht_lines(ctx) + pusht_validation_lines(ctx)
+    body += two_goal_lines(ctx) + two_goal_validation_lines(ctx)
     if not body:
         return []
     intro = [
