@@ -33,6 +33,7 @@ from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_i
 from lerobot_tcfmp.benchmarking.pusht import PUSHT_EPISODE_LENGTH, make_pusht_env_config
 from lerobot_tcfmp.files import finish_partial, write_json_atomic
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import INSTRUCTION_MAPPINGS
 
 logger = logging.getLogger("instructions_pusht")
 
@@ -72,7 +73,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--guidance", type=float, nargs="+", default=None, help="w values (default: the checkpoint's)")
     p.add_argument("--episodes", type=int, default=100)
     p.add_argument(
-        "--instruction-mapping", default="embedding", choices=("embedding", "task"), help="--policy.instruction_mapping"
+        "--instruction-mapping", default="embedding", choices=INSTRUCTION_MAPPINGS, help="--policy.instruction_mapping"
     )
     p.add_argument("--start-seed", type=int, default=EVAL_START_SEED, help="first env seed (test range 100000)")
     p.add_argument("--batch-size", type=int, default=EVAL_BATCH_SIZE, help="envs stepped together")

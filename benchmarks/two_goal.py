@@ -78,6 +78,7 @@ from lerobot_tcfmp.rollout.recorder import (
     SeededEpisodeRecorder,
     make_recording_vector_env,
 )
+from lerobot_tcfmp.tcfmp.configuration_tcfmp import INSTRUCTION_MAPPINGS
 
 logger = logging.getLogger("two_goal")
 
@@ -350,7 +351,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--instruction-mapping",
         default="embedding",
-        choices=("embedding", "task"),
+        choices=INSTRUCTION_MAPPINGS,
         help="evaluation: --policy.instruction_mapping (task: result tag + _task)",
     )
     p.add_argument("--start-seed", type=int, default=EVAL_START_SEED, help="first env seed (validation: 200000)")
