@@ -12,6 +12,8 @@ learning curve, with the training time at which it was saved.
         --train-flags "--policy.down_dims=[64,128,256] --steps=12000 --save_freq=3000"
     python benchmarks/main_job.py --seed 0 --adopt outputs/pusht_main_state_seed0 --log run.log  # record a finished run
     python benchmarks/main_job.py --mode image --seed 0 --recipe cpu_w16 --out benchmarks/results/image_recipe --curve
+    python benchmarks/main_job.py --mode image --seed 0 --recipe cpu_w16_env1 --start-seed 200000 --curve \
+        --train-flags "--policy.env_state_supervision_weight=1" --out benchmarks/results/image_recipe/validation
 """
 
 from __future__ import annotations
@@ -97,6 +99,13 @@ def main(argv: list[str] | None = None) -> int:
     )
     p.add_argument("--curve", action="store_true", help="also roll out every intermediate checkpoint")
     p.add_argument("--episodes", type=int, default=100)
+    p.add_argument(
+        "--start-seed",
+        type=int,
+        default=EVAL_START_SEED,
+        help="first evaluation seed of the job and the curve (the job's EVAL_SEED): the test range by default; "
+        "200000 (validation) for a run that chooses a setting",
+    )
     argv = sys.argv[1:] if argv is None else list(argv)
     args = p.parse_args(argv)
 
@@ -112,6 +121,7 @@ def main(argv: list[str] | None = None) -> int:
             SEED=str(args.seed),
             OUT=str(run_dir),
             EPISODES=str(args.episodes),
+            EVAL_SEED=str(args.start_seed),
             TRAIN_FLAGS=args.train_flags,
         )
         t0 = time.perf_counter()
@@ -156,6 +166,7 @@ def main(argv: list[str] | None = None) -> int:
         "command": ("MODE=image " if args.mode == "image" else "")
         + f"SEED={args.seed}"
         + (f" TRAIN_FLAGS='{args.train_flags}'" if args.train_flags else "")
+        + (f" EVAL_SEED={args.start_seed}" if args.start_seed != EVAL_START_SEED else "")
         + " bash examples/pusht_main.sh",
         "wall_s": wall_s,
         "printed": printed[-1] if printed else None,
@@ -163,7 +174,7 @@ def main(argv: list[str] | None = None) -> int:
         "pc_success": float(eval_info["pc_success"]),
         "avg_max_reward": float(eval_info["avg_max_reward"]),
         "eval_ep_s": float(eval_info["eval_ep_s"]),
-        "eval_start_seed": EVAL_START_SEED,
+        "eval_start_seed": args.start_seed,
         "policy_config": _evaluated_config(
             json.loads((last / "config.json").read_text()), args.reeval_log is not None, args.mode
         ),
@@ -183,7 +194,9 @@ def main(argv: list[str] | None = None) -> int:
         curve = []
         for step, model_dir in list_checkpoints(run_dir / "train"):
             logger.info("Learning curve: checkpoint at step %d", step)
-            numbers = evaluate_checkpoint(model_dir, args.mode, n_episodes=args.episodes, batch_size=50)
+            numbers = evaluate_checkpoint(
+                model_dir, args.mode, n_episodes=args.episodes, batch_size=50, start_seed=args.start_seed
+            )
             curve.append(
                 {
                     "step": step,

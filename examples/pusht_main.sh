@@ -10,7 +10,8 @@
 #   SEED=1 bash examples/pusht_main.sh                 # another training seed
 #
 # Environment: OUT (default outputs/pusht_main_<mode>[_seed<SEED>]), STEPS, SEED (training seed, default
-# the config's), EPISODES (eval episodes on seeds 100000..., default 100), DEVICE (default cpu),
+# the config's), EPISODES (eval episodes, default 100), EVAL_SEED (first evaluation seed, default 100000, the
+# test range; 200000 is the validation range for runs that choose a setting), DEVICE (default cpu),
 # PUSHT_ZARR (default: ../shared/data/pusht/pusht_cchi_v7_replay.zarr), DEMOS (convert only the first N
 # demonstration episodes; for smoke tests), TRAIN_FLAGS (extra tcfmp-train flags, last so they win, e.g.
 # TRAIN_FLAGS="--policy.use_ema=true --steps=12000"), EVAL_ONLY=1 (skip conversion and training:
@@ -25,6 +26,7 @@ START_S=$(date +%s)
 MODE=${MODE:-state}
 OUT=${OUT:-outputs/pusht_main_${MODE}${SEED:+_seed$SEED}}
 EPISODES=${EPISODES:-100}
+EVAL_SEED=${EVAL_SEED:-100000}
 DEVICE=${DEVICE:-cpu}
 ZARR_ARG=()
 [ -n "${PUSHT_ZARR:-}" ] && ZARR_ARG=(--zarr "$PUSHT_ZARR")
@@ -37,6 +39,14 @@ case "$MODE" in
          CONVERT=(); OBS_TYPE=pixels_agent_pos ;;  # 96x96 like the data
   *) echo "MODE must be 'state' or 'image', got '$MODE'" >&2; exit 2 ;;
 esac
+# An image policy whose encoder is supervised by the block's keypoints (`env_state_supervision_weight` > 0, in the
+# config or TRAIN_FLAGS) trains on them as a target, never an input: the data then hold them too.
+if [ "$MODE" = image ] && python -c 'import json, re, sys
+weight = json.load(open(sys.argv[1]))["policy"].get("env_state_supervision_weight", 0)
+flags = re.findall(r"--policy\.env_state_supervision_weight[= ]([^ ]+)", sys.argv[2])
+sys.exit(0 if float(flags[-1] if flags else weight) > 0 else 1)' "$CONFIG" "${TRAIN_FLAGS:-}"; then
+  CONVERT=(--environment-state)
+fi
 STEPS_ARG=()
 [ -n "${STEPS:-}" ] && STEPS_ARG=(--steps="$STEPS" --save_freq="$STEPS")
 [ -n "${SEED:-}" ] && STEPS_ARG+=(--seed="$SEED")
@@ -84,7 +94,7 @@ EVAL_FLAGS=$(python -c 'import sys; from lerobot_tcfmp.compat import main; main(
 # variable set `datasets` answers that with a "Cannot enable progress bars" UserWarning (two per tcfmp-train).
 HF_DATASETS_DISABLE_PROGRESS_BARS=1 \
 lerobot-eval --policy.path="$OUT/train/checkpoints/last/pretrained_model" --env.type=pusht $EVAL_FLAGS \
-  --eval.n_episodes="$EPISODES" --policy.device="$DEVICE" --seed=100000 --output_dir="$EVAL_DIR" $SAMPLER
+  --eval.n_episodes="$EPISODES" --policy.device="$DEVICE" --seed="$EVAL_SEED" --output_dir="$EVAL_DIR" $SAMPLER
 
 python - "$EVAL_DIR/eval_info.json" "$(( $(date +%s) - START_S ))" "${EVAL_ONLY:+evaluation only}" <<'PY'
 import json, sys

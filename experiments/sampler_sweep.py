@@ -1,4 +1,4 @@
-"""Sampler sweep: one TC-FMP checkpoint rolled out in PushT with each ODE solver at each cost.
+"""Sampler sweep: one TC-FMP checkpoint rolled out in PushT (`--mode` state or image) with each solver at each cost.
 
 Evaluation only: the same weights, the saved config with `solver`, `num_inference_steps` and
 `guidance_scale` replaced (with `--noise-temperatures`, also the standard deviation of the initial
@@ -111,6 +111,7 @@ def run(args: argparse.Namespace) -> dict:
             "checkpoint": str(checkpoint),
             "train_seed": args.train_seed,
             "label": args.label,
+            "mode": args.mode,
             "policy_config": saved,
             "episodes": args.episodes,
             "start_seed": args.start_seed,
@@ -129,7 +130,7 @@ def run(args: argparse.Namespace) -> dict:
         t0 = time.perf_counter()
         numbers = evaluate_checkpoint(
             checkpoint,
-            "state",
+            args.mode,
             n_episodes=args.episodes,
             batch_size=args.eval_batch_size,
             start_seed=args.start_seed,
@@ -175,6 +176,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder")
     p.add_argument("--train-seed", type=int, required=True, help="recorded with the result")
     p.add_argument("--label", default="", help="free text recorded with the result (the recipe)")
+    p.add_argument("--mode", choices=("state", "image"), default="state", help="the checkpoint's PushT observations")
     p.add_argument("--solvers", nargs="+", default=list(SOLVERS), choices=SOLVERS)
     p.add_argument(
         "--steps",

@@ -219,6 +219,25 @@ def test_image_main_job_tiny_budget(tmp_path):
     assert "observation.image" in cfg["input_features"] and "observation.environment_state" not in cfg["input_features"]
 
 
+def test_image_main_job_with_the_keypoints_as_a_target(tmp_path):
+    """`TRAIN_FLAGS=--policy.env_state_supervision_weight=1`: the job converts the keypoints with the images, the
+    policy trains on them as a target and is saved without them as an input, and lerobot-eval runs it on pixels."""
+    proc, line = _run_main_job(
+        tmp_path,
+        MODE="image",
+        STEPS="2",
+        EPISODES="1",
+        DEMOS="2",
+        TRAIN_FLAGS="--policy.env_state_supervision_weight=1",
+    )
+    assert line and "(1 episodes)" in line[0], proc.stdout[-2000:]
+    info = json.loads((tmp_path / "main/data/meta/info.json").read_text())
+    assert "observation.environment_state" in info["features"] and "observation.image" in info["features"]
+    cfg = json.loads((tmp_path / "main/train/checkpoints/last/pretrained_model/config.json").read_text())
+    assert "observation.environment_state" not in cfg["input_features"]
+    assert cfg["supervision_features"]["observation.environment_state"]["shape"] == [16]
+
+
 NO_INSTRUCTION_WARNING = "TC-FMP got no instruction"
 
 

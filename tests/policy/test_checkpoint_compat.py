@@ -50,8 +50,10 @@ ADDED_FIELDS: dict[str, set[str]] = {
         "time_sampling",
         "time_sampling_beta",
         "time_sampling_logit_normal",
-        # issue 43: the image encoder's width
+        # issue 43: the image encoder's width, and its supervision by the environment state
         "vision_backbone_width",
+        "env_state_supervision_weight",
+        "supervision_features",
     },
     "sfp": {"freeze_backbone", "start_action", "vision_backbone_width"},
 }

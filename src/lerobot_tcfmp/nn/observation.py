@@ -45,7 +45,7 @@ class ObservationEncoder(nn.Module):
         self.n_obs_steps = n_obs_steps
         self.separate = separate_encoder_per_camera
         self.use_env_state = env_state_dim is not None
-        step_dim = state_dim + (env_state_dim or 0)
+        step_dim = self.state_and_env_dim = state_dim + (env_state_dim or 0)
         self.rgb_encoder = None
         if n_cameras:
             if separate_encoder_per_camera:
@@ -58,7 +58,17 @@ class ObservationEncoder(nn.Module):
                 step_dim += self.rgb_encoder.feature_dim * n_cameras
         self.output_dim = step_dim * n_obs_steps
 
+    @property
+    def image_feature_dim(self) -> int:
+        """Width of one observation step's image features (all cameras); 0 without cameras."""
+        return self.output_dim // self.n_obs_steps - self.state_and_env_dim
+
     def forward(self, batch: dict[str, Tensor]) -> Tensor:
+        return self.encode(batch)[0]
+
+    def encode(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor | None]:
+        """(B, S * step_dim) features, and the image part of them per step, (B, S, image_feature_dim) (None
+        without cameras), for a head that reads the image features alone."""
         state = batch[OBS_STATE]
         if state.ndim != 3 or state.shape[1] != self.n_obs_steps:
             raise ValueError(
@@ -67,6 +77,7 @@ class ObservationEncoder(nn.Module):
             )
         b, s = state.shape[:2]
         feats = [state]
+        img = None
         if self.rgb_encoder is not None:
             images = batch[OBS_IMAGES]
             if self.separate:
@@ -79,7 +90,7 @@ class ObservationEncoder(nn.Module):
             feats.append(img)
         if self.use_env_state:
             feats.append(batch[OBS_ENV_STATE])
-        return torch.cat(feats, dim=-1).flatten(start_dim=1)
+        return torch.cat(feats, dim=-1).flatten(start_dim=1), img
 
 
 def observation_encoder_from_config(config) -> ObservationEncoder:

@@ -10,6 +10,8 @@ the CPU-sized state-based one that the README's main job uses.
 from dataclasses import dataclass, field
 
 from lerobot.configs import PreTrainedConfig
+from lerobot.configs.types import PolicyFeature
+from lerobot.utils.constants import OBS_ENV_STATE
 
 from lerobot_tcfmp.config_checks import check_number, check_positive_ints
 from lerobot_tcfmp.flow.solvers import SOLVERS
@@ -104,6 +106,15 @@ class TCFMPConfig(RecedingHorizonConfig):
             time-indexed reference (the insertion task's), the label depends on the clock, which the
             observation does not show. None (the default): no clock.
         episode_clock_embed_dim: width of the clock's sinusoidal embedding and its MLP.
+        env_state_supervision_weight: image policies, training only: > 0 makes `observation.environment_state`
+            (PushT: the block's 16 keypoints, which the simulator records and no robot or sim-robot camera
+            feed provides) a training target instead of an input. A linear head on each frame's image
+            features regresses it (normalised), and this weight times its mean squared error is added to the
+            flow-matching loss, so the encoder learns where the block is from a direct signal. The policy
+            still reads only the cameras and `observation.state` at inference. 0 (the default): off.
+        supervision_features: the training targets that are not inputs (filled from the dataset's
+            `observation.environment_state` when `env_state_supervision_weight` > 0; saved, for the head's
+            width and the normaliser).
     """
 
     policy_label = "TC-FMP"
@@ -156,6 +167,10 @@ class TCFMPConfig(RecedingHorizonConfig):
     episode_clock_fps: float | None = None
     episode_clock_embed_dim: int = 32
 
+    # Privileged supervision of the image encoder (off: the paper's policy).
+    env_state_supervision_weight: float = 0.0
+    supervision_features: dict[str, PolicyFeature] = field(default_factory=dict)
+
     def _validate(self) -> None:
         """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""
         super()._validate()
@@ -169,6 +184,7 @@ class TCFMPConfig(RecedingHorizonConfig):
         check_number("episode_clock_embed_dim", self.episode_clock_embed_dim, low=4, integer=True)
         check_number("noise_temperature", self.noise_temperature, low=0)
         check_number("text_embedding_noise", self.text_embedding_noise, low=0)
+        check_number("env_state_supervision_weight", self.env_state_supervision_weight, low=0)
         check_number("instruction_guard_threshold", self.instruction_guard_threshold, low=-1, high=1)
         if self.instruction_guard not in GUARD_MODES:
             raise ValueError(f"`instruction_guard` must be one of {GUARD_MODES}, got {self.instruction_guard!r}.")
@@ -233,3 +249,24 @@ class TCFMPConfig(RecedingHorizonConfig):
             )
         if self.episode_clock_embed_dim % 2 != 0 or self.episode_clock_embed_dim < 4:
             raise ValueError(f"`episode_clock_embed_dim` must be even and >= 4, got {self.episode_clock_embed_dim}.")
+
+    def validate_features(self) -> None:
+        """The shared checks, then, with `env_state_supervision_weight` > 0, `observation.environment_state`
+        moved from the inputs to `supervision_features` (once: a loaded config has it there already)."""
+        if self.env_state_supervision_weight > 0:
+            if OBS_ENV_STATE in self.input_features:
+                self.supervision_features = {OBS_ENV_STATE: self.input_features.pop(OBS_ENV_STATE)}
+            if OBS_ENV_STATE not in self.supervision_features:
+                raise ValueError(
+                    f"env_state_supervision_weight={self.env_state_supervision_weight} trains the image encoder to "
+                    f"predict `{OBS_ENV_STATE}`, which the dataset lacks (inputs: {sorted(self.input_features)}). "
+                    "Convert PushT with `tcfmp-convert-pusht --environment-state` (images kept), or pass "
+                    "`--policy.env_state_supervision_weight=0`."
+                )
+        super().validate_features()
+        if self.env_state_supervision_weight > 0 and not self.image_features:
+            raise ValueError(
+                f"env_state_supervision_weight={self.env_state_supervision_weight} supervises the image encoder, "
+                "but the policy has no camera input: for a state policy pass "
+                "`--policy.env_state_supervision_weight=0` (the environment state is then an input)."
+            )

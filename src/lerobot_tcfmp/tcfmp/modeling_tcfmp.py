@@ -400,6 +400,11 @@ class TCFMPModel(nn.Module):
         self.config = config
         self.obs_encoder = observation_encoder_from_config(config)
         cond_dim = self.obs_encoder.output_dim
+        # env_state_supervision_weight > 0: each step's image features -> the (normalised) environment state
+        self.env_state_head = None
+        if config.env_state_supervision_weight > 0:
+            target = config.supervision_features[OBS_ENV_STATE]
+            self.env_state_head = nn.Linear(self.obs_encoder.image_feature_dim, target.shape[0])
         self.clock_embedding = None
         if config.episode_clock_fps is not None:
             self.clock_embedding = TimeEmbedding(config.episode_clock_embed_dim, scale=CLOCK_SCALE)
@@ -424,9 +429,13 @@ class TCFMPModel(nn.Module):
         """observation.state (B, S, Ds) [+ observation.images (B, S, N, C, H, W)]
         [+ observation.environment_state (B, S, De)] -> (B, S * obs_dim), followed by the embedding of
         batch["timestamp"] (B,) when the episode clock is on."""
-        features = self.obs_encoder(batch)
+        return self._encode(batch)[0]
+
+    def _encode(self, batch: dict[str, Tensor]) -> tuple[Tensor, Tensor | None]:
+        """`encode_observations`, and the image features per step (B, S, F) (None without cameras)."""
+        features, image_features = self.obs_encoder.encode(batch)
         if self.clock_embedding is None:
-            return features
+            return features, image_features
         if EPISODE_TIME not in batch:
             raise ValueError(
                 f"TC-FMP with episode_clock_fps={self.config.episode_clock_fps} needs each sample's time since "
@@ -434,7 +443,23 @@ class TCFMPModel(nn.Module):
                 "this batch has none. Train on a LeRobotDataset, or set `--policy.episode_clock_fps=null`."
             )
         episode_time = batch[EPISODE_TIME].to(features).reshape(features.shape[0])
-        return torch.cat([features, self.clock_embedding(episode_time)], dim=-1)
+        return torch.cat([features, self.clock_embedding(episode_time)], dim=-1), image_features
+
+    def env_state_loss(self, batch: dict[str, Tensor], image_features: Tensor) -> Tensor:
+        """Per-sample mean squared error (B,) of the head's environment state from each step's image features
+        (B, S, F) against the batch's (normalised) `observation.environment_state` (B, S, De)."""
+        if OBS_ENV_STATE not in batch:
+            raise ValueError(
+                f"env_state_supervision_weight={self.config.env_state_supervision_weight} needs `{OBS_ENV_STATE}` "
+                "in every training batch (the target), and this batch has none."
+            )
+        target = batch[OBS_ENV_STATE].to(image_features)
+        if target.shape[:2] != image_features.shape[:2]:
+            raise ValueError(
+                f"`{OBS_ENV_STATE}` must be (B, n_obs_steps, De) like the images' steps "
+                f"{tuple(image_features.shape[:2])}, got {tuple(target.shape)}."
+            )
+        return F.mse_loss(self.env_state_head(image_features), target, reduction="none").mean(dim=(1, 2))
 
     def text_condition(self, text_emb: Tensor | None, keep: Tensor | None, batch_size: int) -> Tensor:
         """The text part of the conditioning, (B, D): `text_emb` (B, D) where `keep` (B,) is true (all of it
@@ -461,7 +486,7 @@ class TCFMPModel(nn.Module):
         """
         x_1 = batch[ACTION]  # (B, T, A)
         check_action_chunk(x_1, self.config.horizon)
-        obs_cond = self.encode_observations(batch)
+        obs_cond, image_features = self._encode(batch)
         if text_emb is not None:
             keep = torch.rand(x_1.shape[0], device=x_1.device) >= self.config.cfg_drop_prob  # (B,)
             has_text = keep if has_text is None else has_text & keep
@@ -482,8 +507,12 @@ class TCFMPModel(nn.Module):
 
         if self.config.do_mask_loss_for_padding and "action_is_pad" in batch:
             valid = (~batch["action_is_pad"]).unsqueeze(-1).to(loss.dtype)  # (B, T, 1)
-            return (loss * valid).sum(dim=(1, 2)) / (valid.sum(dim=(1, 2)) * loss.shape[-1]).clamp_min(1)
-        return loss.mean(dim=(1, 2))
+            loss = (loss * valid).sum(dim=(1, 2)) / (valid.sum(dim=(1, 2)) * loss.shape[-1]).clamp_min(1)
+        else:
+            loss = loss.mean(dim=(1, 2))
+        if self.env_state_head is not None:
+            loss = loss + self.config.env_state_supervision_weight * self.env_state_loss(batch, image_features)
+        return loss
 
     def velocity_fn(
         self, obs_cond: Tensor, text_emb: Tensor | None, has_text: Tensor | None = None

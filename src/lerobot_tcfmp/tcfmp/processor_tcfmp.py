@@ -1,4 +1,4 @@
-"""Pre/post-processors of TC-FMP: LeRobot's default steps, unchanged.
+"""Pre/post-processors of TC-FMP: LeRobot's default steps (the normaliser also knows `supervision_features`).
 
 Pre: rename observations -> add batch dim -> device -> normalise (MIN_MAX state/action, MEAN_STD
 images). Post: unnormalise actions -> CPU. The instruction (`task`) passes through untouched and is
@@ -10,7 +10,12 @@ from typing import Any
 
 import torch
 
-from lerobot.processor import PolicyAction, PolicyProcessorPipeline, make_default_pre_post_processors
+from lerobot.processor import (
+    NormalizerProcessorStep,
+    PolicyAction,
+    PolicyProcessorPipeline,
+    make_default_pre_post_processors,
+)
 
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
 
@@ -22,4 +27,9 @@ def make_tcfmp_pre_post_processors(
     PolicyProcessorPipeline[dict[str, Any], dict[str, Any]],
     PolicyProcessorPipeline[PolicyAction, PolicyAction],
 ]:
-    return make_default_pre_post_processors(config, dataset_stats)
+    pre, post = make_default_pre_post_processors(config, dataset_stats)
+    if config.supervision_features:  # training targets that are no input are normalised like the inputs
+        for step in pre.steps:
+            if isinstance(step, NormalizerProcessorStep):
+                step.features = {**step.features, **config.supervision_features}
+    return pre, post
