@@ -54,6 +54,10 @@ ADDED_FIELDS: dict[str, set[str]] = {
         "vision_backbone_width",
         "env_state_supervision_weight",
         "supervision_features",
+        # issue 44: the few-pass student's teacher
+        "distill_teacher",
+        "distill_teacher_steps",
+        "distill_teacher_time_grid",
     },
     "sfp": {"freeze_backbone", "start_action", "vision_backbone_width"},
 }

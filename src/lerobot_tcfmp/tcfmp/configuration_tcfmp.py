@@ -112,6 +112,14 @@ class TCFMPConfig(RecedingHorizonConfig):
             features regresses it (normalised), and this weight times its mean squared error is added to the
             flow-matching loss, so the encoder learns where the block is from a direct signal. The policy
             still reads only the cameras and `observation.state` at inference. 0 (the default): off.
+        distill_teacher: training only: the `pretrained_model` folder of a TC-FMP checkpoint whose guided sampler
+            this policy (the student, initialised from it) learns to reproduce: from the same initial noise and
+            observation, the student's own sampler (`num_inference_steps` unguided steps, CFG folded in, so
+            `guidance_scale` must be 1) is trained to land where the teacher's lands (knowledge distillation of
+            an iterative sampler, Luhman & Luhman 2021, arXiv 2101.02388). None: ordinary flow-matching training.
+        distill_teacher_steps: the teacher's integration steps for the targets (None: its saved sampler's).
+        distill_teacher_time_grid: the teacher's time grid for the targets (None: its saved one); its
+            `time_grid_jump` / `time_grid_power` are the teacher's.
         supervision_features: the training targets that are not inputs (filled from the dataset's
             `observation.environment_state` when `env_state_supervision_weight` > 0; saved, for the head's
             width and the normaliser).
@@ -171,6 +179,11 @@ class TCFMPConfig(RecedingHorizonConfig):
     env_state_supervision_weight: float = 0.0
     supervision_features: dict[str, PolicyFeature] = field(default_factory=dict)
 
+    # Distillation of a teacher's guided sampler into fewer unguided steps (off: flow matching).
+    distill_teacher: str | None = None
+    distill_teacher_steps: int | None = None
+    distill_teacher_time_grid: str | None = None
+
     def _validate(self) -> None:
         """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""
         super()._validate()
@@ -185,6 +198,16 @@ class TCFMPConfig(RecedingHorizonConfig):
         check_number("noise_temperature", self.noise_temperature, low=0)
         check_number("text_embedding_noise", self.text_embedding_noise, low=0)
         check_number("env_state_supervision_weight", self.env_state_supervision_weight, low=0)
+        if self.distill_teacher_steps is not None:
+            check_number("distill_teacher_steps", self.distill_teacher_steps, low=1, integer=True)
+        if self.distill_teacher_time_grid is not None:
+            check_time_grid(self.distill_teacher_time_grid, self.time_grid_power, self.time_grid_jump)
+        if self.distill_teacher and self.guidance_scale != 1.0:
+            raise ValueError(
+                f"A student distilled from a guided teacher (distill_teacher={self.distill_teacher!r}) samples "
+                f"unguided, the teacher's guidance folded in, but guidance_scale={self.guidance_scale}: pass "
+                "`--policy.guidance_scale=1`."
+            )
         check_number("instruction_guard_threshold", self.instruction_guard_threshold, low=-1, high=1)
         if self.instruction_guard not in GUARD_MODES:
             raise ValueError(f"`instruction_guard` must be one of {GUARD_MODES}, got {self.instruction_guard!r}.")

@@ -82,6 +82,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         self._warned_no_text = False
         self._told_override = False
         self._guard: InstructionGuard | None = None
+        self._teacher: list[TCFMPModel] = []  # a list: the frozen teacher is no submodule (never saved)
         self._task_map: TaskMap | None = None
         if config.use_text and config.known_instructions:
             # filled by the text encoder at the first training step (`known_embeddings`), then saved
@@ -117,7 +118,49 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             if text_emb is not None and self.config.text_embedding_noise > 0:
                 noise = torch.randn_like(text_emb) * self.config.text_embedding_noise
                 text_emb = F.normalize(text_emb + noise, dim=-1)
+        if self.config.distill_teacher:
+            return self.model.distillation_loss(batch, text_emb, has_text, self.teacher_model())
         return self.model.compute_loss(batch, text_emb, has_text)
+
+    def teacher_model(self) -> "TCFMPModel":
+        """The frozen network of `config.distill_teacher`, loaded at the first training step with the sampler
+        `distill_teacher_steps` / `distill_teacher_time_grid` (None: the teacher's own) and its guidance."""
+        if not self._teacher:
+            cfg = self.config
+            overrides = {}
+            if cfg.distill_teacher_steps is not None:
+                overrides["num_inference_steps"] = cfg.distill_teacher_steps
+            if cfg.distill_teacher_time_grid is not None:
+                overrides["time_grid"] = cfg.distill_teacher_time_grid
+            path = Path(cfg.distill_teacher)
+            if not (path / "config.json").is_file():
+                raise FileNotFoundError(
+                    f"distill_teacher={cfg.distill_teacher!r} is no TC-FMP checkpoint (no config.json there): pass "
+                    "the teacher's `.../checkpoints/<step>/pretrained_model` folder."
+                )
+            teacher_cfg = TCFMPConfig.from_pretrained(path)
+            for key, value in overrides.items():
+                setattr(teacher_cfg, key, value)
+            teacher = TCFMPPolicy.from_pretrained(path, config=teacher_cfg)
+            if teacher.config.text_encoder != cfg.text_encoder or teacher.config.use_text != cfg.use_text:
+                raise ValueError(
+                    f"The teacher reads instructions with {teacher.config.text_encoder!r} (use_text="
+                    f"{teacher.config.use_text}), this student with {cfg.text_encoder!r} (use_text={cfg.use_text}): "
+                    "a student must keep its teacher's text encoder."
+                )
+            model = teacher.inference_model.to(next(self.model.parameters()).device).eval()
+            model.requires_grad_(False)
+            self._teacher.append(model)
+            logging.info(
+                "Distilling %s (%s-%d, w = %g, time grid %s) into %d unguided step(s).",
+                path,
+                teacher.config.solver,
+                teacher.config.num_inference_steps,
+                teacher.config.guidance_scale,
+                teacher.config.time_grid,
+                cfg.num_inference_steps,
+            )
+        return self._teacher[0]
 
     @torch.no_grad()
     def predict_action_chunk(
@@ -513,6 +556,21 @@ class TCFMPModel(nn.Module):
         if self.env_state_head is not None:
             loss = loss + self.config.env_state_supervision_weight * self.env_state_loss(batch, image_features)
         return loss
+
+    def distillation_loss(
+        self, batch: dict[str, Tensor], text_emb: Tensor | None, has_text: Tensor | None, teacher: "TCFMPModel"
+    ) -> Tensor:
+        """Per-sample squared error (B,) between this model's chunk and `teacher`'s from the same noise and
+        observations: the teacher integrates its guided velocity with its own sampler (no gradient), this
+        model its unguided one with `num_inference_steps` steps, differentiated through every step. The
+        instruction is never dropped: a student with text is asked for the guided teacher's chunk."""
+        x_1 = batch[ACTION]
+        check_action_chunk(x_1, self.config.horizon)
+        noise = torch.randn_like(x_1)
+        with torch.no_grad():
+            target = teacher.sample_chunk(teacher.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
+        chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
+        return F.mse_loss(chunk, target, reduction="none").mean(dim=(1, 2))
 
     def velocity_fn(
         self, obs_cond: Tensor, text_emb: Tensor | None, has_text: Tensor | None = None

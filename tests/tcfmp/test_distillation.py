@@ -1,0 +1,67 @@
+"""Distillation of a teacher's guided sampler (`distill_teacher`): the student's chunk regresses the teacher's from
+the same noise; the teacher is frozen, loaded once, never saved with the student."""
+
+import pytest
+import torch
+
+from lerobot_tcfmp.tcfmp.modeling_tcfmp import TCFMPPolicy
+
+from policy_helpers import tiny_config, tiny_policy, training_batch, with_fake_text
+
+
+def _teacher(tmp_path, **overrides):
+    teacher = tiny_policy(**overrides)
+    teacher.save_pretrained(tmp_path / "teacher")
+    return teacher, tmp_path / "teacher"
+
+
+def _student(path, **overrides):
+    torch.manual_seed(0)
+    student = with_fake_text(TCFMPPolicy(tiny_config(distill_teacher=str(path), guidance_scale=1.0, **overrides)))
+    return student
+
+
+def test_a_student_equal_to_its_one_step_unguided_teacher_has_zero_loss(tmp_path):
+    teacher, path = _teacher(tmp_path, guidance_scale=1.0, num_inference_steps=1)
+    student = _student(path, num_inference_steps=1)
+    student.load_state_dict(teacher.state_dict())
+    loss, _ = student.forward(training_batch(student.config, batch_size=4))
+    assert loss.item() == pytest.approx(0.0, abs=1e-10)
+
+
+def test_the_target_is_the_teachers_guided_chunk_from_the_same_noise(tmp_path):
+    teacher, path = _teacher(tmp_path, guidance_scale=4.0, num_inference_steps=10)
+    student = _student(path, num_inference_steps=1, distill_teacher_steps=3, distill_teacher_time_grid="jump")
+    batch = student._stack_images(training_batch(student.config, batch_size=4), add_time_dim=False)
+    text_emb, has_text = student._encode_text(batch["task"], device=torch.device("cpu"))
+    model = student.teacher_model()  # loading it draws random numbers (the weights' initialisation)
+    torch.manual_seed(5)
+    losses = student.model.distillation_loss(batch, text_emb, has_text, model)
+    torch.manual_seed(5)
+    noise = torch.randn_like(batch["action"])
+    assert (model.config.num_inference_steps, model.config.time_grid, model.config.guidance_scale) == (3, "jump", 4.0)
+    with torch.no_grad():
+        target = model.sample_chunk(model.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
+        chunk = student.model.sample_chunk(student.model.encode_observations(batch), text_emb, noise=noise)
+    assert torch.allclose(losses, ((chunk - target) ** 2).mean(dim=(1, 2)), atol=1e-6)
+
+
+def test_only_the_student_learns_and_only_the_student_is_saved(tmp_path):
+    teacher, path = _teacher(tmp_path, guidance_scale=3.0)
+    student = _student(path, num_inference_steps=2)
+    loss, _ = student.forward(training_batch(student.config, batch_size=4))
+    loss.backward()
+    assert any(p.grad is not None and p.grad.abs().sum() > 0 for p in student.model.velocity_net.parameters())
+    assert all(p.grad is None for p in student.teacher_model().parameters())
+    assert not any(k.startswith("_teacher") or "teacher" in k for k in student.state_dict())
+    assert student.teacher_model() is student.teacher_model()  # loaded once
+
+
+def test_bad_setups_name_the_fix(tmp_path):
+    with pytest.raises(ValueError, match="guidance_scale=1"):
+        tiny_config(distill_teacher=str(tmp_path), guidance_scale=3.0)
+    with pytest.raises(ValueError, match="distill_teacher_steps"):
+        tiny_config(distill_teacher=str(tmp_path), guidance_scale=1.0, distill_teacher_steps=0)
+    student = _student(tmp_path / "nowhere")
+    with pytest.raises(FileNotFoundError, match="pretrained_model"):
+        student.forward(training_batch(student.config, batch_size=2))
