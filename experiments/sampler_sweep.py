@@ -30,7 +30,7 @@ from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import evaluate_checkpoint
 from lerobot_tcfmp.files import write_json_atomic
 from lerobot_tcfmp.flow.solvers import SOLVERS, num_evaluations
-from lerobot_tcfmp.flow.time_grids import TIME_GRIDS, time_grid
+from lerobot_tcfmp.flow.time_grids import time_grid_fields
 from lerobot_tcfmp.rollout.evaluate import EVAL_START_SEED
 
 logger = logging.getLogger("sampler_sweep")
@@ -60,18 +60,6 @@ def entry_key(
         + (f"-t{noise_temperature:g}" if noise_temperature is not None else "")
         + (f"-grid_{time_grid}" if time_grid is not None else "")
     )
-
-
-def time_grid_overrides(spec: str) -> dict:
-    """ "uniform", "front_loaded:<power>" or "jump:<t>" -> the policy fields it sets (ValueError if malformed)."""
-    kind, _, value = spec.partition(":")
-    if kind not in TIME_GRIDS or (kind == "uniform") != (value == ""):
-        raise ValueError(f"--time-grids takes uniform, front_loaded:<power> or jump:<t>, got {spec!r}.")
-    if kind == "uniform":
-        return {"time_grid": "uniform"}
-    parameter = "power" if kind == "front_loaded" else "jump"
-    time_grid(kind, 1, **{parameter: float(value)})  # ValueError naming the field if out of range
-    return {"time_grid": kind, f"time_grid_{parameter}": float(value)}
 
 
 def plan(
@@ -140,7 +128,7 @@ def run(args: argparse.Namespace) -> dict:
                 "guidance_scale": w,
                 **({"n_action_steps": args.n_action_steps} if args.n_action_steps else {}),
                 **({"noise_temperature": temperature} if temperature is not None else {}),
-                **(time_grid_overrides(grid) if grid is not None else {}),
+                **(time_grid_fields(grid) if grid is not None else {}),
             },
         )
         evaluations = num_evaluations(solver, steps)
@@ -221,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     for spec in args.time_grids or []:
         try:
-            time_grid_overrides(spec)
+            time_grid_fields(spec)
         except ValueError as e:
             p.error(str(e))
     args.argv = argv

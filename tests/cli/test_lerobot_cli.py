@@ -251,10 +251,10 @@ def test_distill_a_tiny_main_job_into_one_pass(tmp_path):
         "--steps=2",
         "--log_freq=1",
         "--policy.distill_teacher_steps=2",
-        "--policy.distill_teacher_time_grid=jump",
+        "--policy.distill_teacher_time_grid=jump:0.9",
     ]
     proc = _run(cmd, tmp_path)
-    assert "Distilling" in proc.stderr and "into 1 unguided step(s)" in proc.stderr, proc.stderr[-3000:]
+    assert "(euler-2, w = 5, time grid jump:0.9) into 1 unguided step(s)" in proc.stderr, proc.stderr[-3000:]
     assert "ETA" in proc.stderr
     student = student_dir / "checkpoints/last/pretrained_model"
     cfg = json.loads((student / "config.json").read_text())
@@ -263,7 +263,7 @@ def test_distill_a_tiny_main_job_into_one_pass(tmp_path):
         1.0,
         str(teacher.resolve()),
     )
-    assert cfg["distill_teacher_steps"] == 2 and cfg["distill_teacher_time_grid"] == "jump"
+    assert cfg["distill_teacher_steps"] == 2 and cfg["distill_teacher_time_grid"] == "jump:0.9"
     flags = compat.pusht_eval_flags("environment_state_agent_pos", 1, 1)
     _run(
         [

@@ -2,7 +2,9 @@
 resumed sweep skips what it already holds), malformed grids refused on the command line."""
 
 import pytest
-from sampler_sweep import entry_key, main, plan, time_grid_overrides
+from sampler_sweep import entry_key, main, plan
+
+from lerobot_tcfmp.flow.time_grids import time_grid_fields
 
 
 def test_keys_without_the_new_settings_are_the_old_ones():
@@ -22,12 +24,12 @@ def test_the_plan_crosses_grids_with_the_samplers():
 
 
 def test_grid_specs_set_the_policy_fields():
-    assert time_grid_overrides("uniform") == {"time_grid": "uniform"}
-    assert time_grid_overrides("front_loaded:3") == {"time_grid": "front_loaded", "time_grid_power": 3.0}
-    assert time_grid_overrides("jump:0.75") == {"time_grid": "jump", "time_grid_jump": 0.75}
+    assert time_grid_fields("uniform") == {"time_grid": "uniform"}
+    assert time_grid_fields("front_loaded:3") == {"time_grid": "front_loaded", "time_grid_power": 3.0}
+    assert time_grid_fields("jump:0.75") == {"time_grid": "jump", "time_grid_jump": 0.75}
     for bad in ("jump", "uniform:2", "cosine:1", "jump:1.5"):
         with pytest.raises(ValueError):
-            time_grid_overrides(bad)
+            time_grid_fields(bad)
 
 
 def test_a_malformed_grid_is_a_usage_error(tmp_path, capsys):

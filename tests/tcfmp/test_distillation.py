@@ -31,7 +31,7 @@ def test_a_student_equal_to_its_one_step_unguided_teacher_has_zero_loss(tmp_path
 
 def test_the_target_is_the_teachers_guided_chunk_from_the_same_noise(tmp_path):
     teacher, path = _teacher(tmp_path, guidance_scale=4.0, num_inference_steps=10)
-    student = _student(path, num_inference_steps=1, distill_teacher_steps=3, distill_teacher_time_grid="jump")
+    student = _student(path, num_inference_steps=1, distill_teacher_steps=3, distill_teacher_time_grid="jump:0.9")
     batch = student._stack_images(training_batch(student.config, batch_size=4), add_time_dim=False)
     text_emb, has_text = student._encode_text(batch["task"], device=torch.device("cpu"))
     model = student.teacher_model()  # loading it draws random numbers (the weights' initialisation)
@@ -39,7 +39,8 @@ def test_the_target_is_the_teachers_guided_chunk_from_the_same_noise(tmp_path):
     losses = student.model.distillation_loss(batch, text_emb, has_text, model)
     torch.manual_seed(5)
     noise = torch.randn_like(batch["action"])
-    assert (model.config.num_inference_steps, model.config.time_grid, model.config.guidance_scale) == (3, "jump", 4.0)
+    cfg = model.config
+    assert (cfg.num_inference_steps, cfg.time_grid, cfg.time_grid_jump, cfg.guidance_scale) == (3, "jump", 0.9, 4.0)
     with torch.no_grad():
         target = model.sample_chunk(model.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
         chunk = student.model.sample_chunk(student.model.encode_observations(batch), text_emb, noise=noise)
@@ -62,6 +63,8 @@ def test_bad_setups_name_the_fix(tmp_path):
         tiny_config(distill_teacher=str(tmp_path), guidance_scale=3.0)
     with pytest.raises(ValueError, match="distill_teacher_steps"):
         tiny_config(distill_teacher=str(tmp_path), guidance_scale=1.0, distill_teacher_steps=0)
+    with pytest.raises(ValueError, match="distill_teacher_time_grid.*jump:<t>"):
+        tiny_config(distill_teacher=str(tmp_path), guidance_scale=1.0, distill_teacher_time_grid="jump")
     student = _student(tmp_path / "nowhere")
     with pytest.raises(FileNotFoundError, match="pretrained_model"):
         student.forward(training_batch(student.config, batch_size=2))

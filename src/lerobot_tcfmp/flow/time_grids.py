@@ -7,6 +7,8 @@
 - "jump": n - 1 uniform steps on [0, `jump`], then one step from `jump` to 1 (Dense-Jump's inference
   schedule, arXiv 2509.13574: the last stretch in one step, so no evaluation lands in it). With n = 1 it is
   the single step 0 -> 1.
+
+Written as one string (a command-line value): "uniform", "front_loaded:<power>", "jump:<t>" (`time_grid_fields`).
 """
 
 import torch
@@ -47,3 +49,20 @@ def time_grid(
     else:
         times = fractions
     return times.to(device=device, dtype=dtype)
+
+
+def time_grid_fields(spec: str) -> dict:
+    """A grid written as one string, "uniform", "front_loaded:<power>" or "jump:<t>", -> the policy config fields
+    it sets (`time_grid` and its parameter); ValueError naming the forms if malformed or out of range."""
+    kind, _, value = spec.partition(":")
+    if kind not in TIME_GRIDS or (kind == "uniform") != (value == ""):
+        raise ValueError(f"A time grid is uniform, front_loaded:<power> or jump:<t>, got {spec!r}.")
+    if kind == "uniform":
+        return {"time_grid": "uniform"}
+    parameter = "power" if kind == "front_loaded" else "jump"
+    try:
+        number = float(value)
+    except ValueError:
+        raise ValueError(f"A time grid is uniform, front_loaded:<power> or jump:<t>, got {spec!r}.") from None
+    time_grid(kind, 1, **{parameter: number})  # ValueError naming the field if out of range
+    return {"time_grid": kind, f"time_grid_{parameter}": number}

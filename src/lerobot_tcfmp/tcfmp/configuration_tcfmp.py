@@ -15,7 +15,7 @@ from lerobot.utils.constants import OBS_ENV_STATE
 
 from lerobot_tcfmp.config_checks import check_number, check_positive_ints
 from lerobot_tcfmp.flow.solvers import SOLVERS
-from lerobot_tcfmp.flow.time_grids import check_time_grid
+from lerobot_tcfmp.flow.time_grids import check_time_grid, time_grid_fields
 from lerobot_tcfmp.flow.time_sampling import PI0_BETA, SD3_LOGIT_NORMAL, check_time_sampling
 from lerobot_tcfmp.instructions.guard import GUARD_MODES
 from lerobot_tcfmp.receding_horizon.configuration import RecedingHorizonConfig
@@ -118,8 +118,8 @@ class TCFMPConfig(RecedingHorizonConfig):
             `guidance_scale` must be 1) is trained to land where the teacher's lands (knowledge distillation of
             an iterative sampler, Luhman & Luhman 2021, arXiv 2101.02388). None: ordinary flow-matching training.
         distill_teacher_steps: the teacher's integration steps for the targets (None: its saved sampler's).
-        distill_teacher_time_grid: the teacher's time grid for the targets (None: its saved one); its
-            `time_grid_jump` / `time_grid_power` are the teacher's.
+        distill_teacher_time_grid: the teacher's time grid for the targets, "uniform", "front_loaded:<power>"
+            or "jump:<t>" (`lerobot_tcfmp.flow.time_grids.time_grid_fields`); None: its saved one.
         supervision_features: the training targets that are not inputs (filled from the dataset's
             `observation.environment_state` when `env_state_supervision_weight` > 0; saved, for the head's
             width and the normaliser).
@@ -201,7 +201,10 @@ class TCFMPConfig(RecedingHorizonConfig):
         if self.distill_teacher_steps is not None:
             check_number("distill_teacher_steps", self.distill_teacher_steps, low=1, integer=True)
         if self.distill_teacher_time_grid is not None:
-            check_time_grid(self.distill_teacher_time_grid, self.time_grid_power, self.time_grid_jump)
+            try:
+                time_grid_fields(self.distill_teacher_time_grid)
+            except ValueError as e:
+                raise ValueError(f"`distill_teacher_time_grid`: {e}") from None
         if self.distill_teacher and self.guidance_scale != 1.0:
             raise ValueError(
                 f"A student distilled from a guided teacher (distill_teacher={self.distill_teacher!r}) samples "

@@ -131,7 +131,7 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             if cfg.distill_teacher_steps is not None:
                 overrides["num_inference_steps"] = cfg.distill_teacher_steps
             if cfg.distill_teacher_time_grid is not None:
-                overrides["time_grid"] = cfg.distill_teacher_time_grid
+                overrides.update(time_grids.time_grid_fields(cfg.distill_teacher_time_grid))
             path = Path(cfg.distill_teacher)
             if not (path / "config.json").is_file():
                 raise FileNotFoundError(
@@ -151,13 +151,17 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             model = teacher.inference_model.to(next(self.model.parameters()).device).eval()
             model.requires_grad_(False)
             self._teacher.append(model)
+            tc = teacher.config
+            grid = tc.time_grid + {"jump": f":{tc.time_grid_jump:g}", "front_loaded": f":{tc.time_grid_power:g}"}.get(
+                tc.time_grid, ""
+            )
             logging.info(
                 "Distilling %s (%s-%d, w = %g, time grid %s) into %d unguided step(s).",
                 path,
-                teacher.config.solver,
-                teacher.config.num_inference_steps,
-                teacher.config.guidance_scale,
-                teacher.config.time_grid,
+                tc.solver,
+                tc.num_inference_steps,
+                tc.guidance_scale,
+                grid,
                 cfg.num_inference_steps,
             )
         return self._teacher[0]
