@@ -11,6 +11,9 @@ of TC-FMP and Diffusion Policy at equal U-Net widths, batch 64 by default.
 
     python benchmarks/latency.py                  # full run -> benchmarks/results/latency.{json,md}
     python benchmarks/latency.py --quick --out /tmp/lat   # tiny, for the tests
+    python benchmarks/latency.py --name few_pass_state --checkpoints teacher=T/pretrained_model \
+        'teacher Euler-2 jump=T/pretrained_model@num_inference_steps=2,time_grid=jump,time_grid_jump=0.9' \
+        student=S/pretrained_model       # trained checkpoints, ratio to the first
 """
 
 import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
@@ -30,6 +33,7 @@ from lerobot.policies.diffusion.modeling_diffusion import DiffusionPolicy
 
 from lerobot_tcfmp.benchmarking.provenance import git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PROMPTS, SFP_HIDDEN_DIMS
+from lerobot_tcfmp.files import write_json_atomic
 from lerobot_tcfmp.sfp.configuration_sfp import SFPConfig
 from lerobot_tcfmp.sfp.modeling_sfp import SFPPolicy
 from lerobot_tcfmp.tcfmp.configuration_tcfmp import TCFMPConfig
@@ -287,6 +291,82 @@ def run(args) -> dict:
     }
 
 
+def parse_checkpoint_spec(spec: str) -> tuple[str, Path, dict]:
+    """ "LABEL=PATH" or "LABEL=PATH@field=value,field=value" (sampler fields replaced for the timing) ->
+    (label, path, overrides); ValueError naming the form."""
+    label, sep, rest = spec.partition("=")
+    if not sep or not label or not rest:
+        raise ValueError(f"--checkpoints takes LABEL=PATH[@field=value,...], got {spec!r}.")
+    path, _, fields = rest.partition("@")
+    overrides = {}
+    for item in filter(None, fields.split(",")):
+        key, eq, value = item.partition("=")
+        if not eq:
+            raise ValueError(f"--checkpoints: {item!r} in {spec!r} is no field=value.")
+        overrides[key] = json.loads(value) if value.replace(".", "", 1).lstrip("-").isdigit() else value
+    return label, Path(path), overrides
+
+
+def checkpoint_inputs(config) -> dict:
+    """A batch-1 observation of the checkpoint's input features (random values, normalised scale) and its first
+    known instruction."""
+    s = config.n_obs_steps
+    batch = {key: torch.rand(1, s, *ft.shape) for key, ft in config.input_features.items()}
+    if getattr(config, "use_text", False):
+        known = getattr(config, "known_instructions", None) or [config.instruction or PROMPT]
+        batch["task"] = [known[0]]
+    return batch
+
+
+def run_checkpoints(args) -> dict:
+    """Each `--checkpoints` entry timed at batch 1 as `run` times its rows; ratio to the first entry."""
+    rows = []
+    for spec in args.checkpoints:
+        label, path, overrides = parse_checkpoint_spec(spec)
+        config = TCFMPConfig.from_pretrained(path)
+        for key, value in overrides.items():
+            setattr(config, key, value)
+        policy = TCFMPPolicy.from_pretrained(path, config=config)
+        torch.manual_seed(0)
+        r = time_chunks(policy, policy.model.velocity_net, checkpoint_inputs(config), args.chunks, args.warmup)
+        r.update(
+            name=label,
+            checkpoint=str(path),
+            overrides=overrides,
+            sampler=f"{config.solver}-{config.num_inference_steps}, w={config.guidance_scale:g}, "
+            f"grid {config.time_grid}",
+            inputs=sorted(config.input_features),
+            params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+        )
+        rows.append(r)
+        logging.info("%-40s %5.2f passes, median %.1f ms", label, r["passes_per_chunk"], r["median_ms"])
+    for r in rows:
+        r["ratio_to_first"] = r["median_ms"] / rows[0]["median_ms"]
+    return {
+        "machine": machine(),
+        "git": git_info(),
+        "rows": rows,
+        "command": "python benchmarks/latency.py --checkpoints " + " ".join(f"'{c}'" for c in args.checkpoints),
+    }
+
+
+def checkpoints_markdown(result: dict) -> str:
+    m = result["machine"]
+    lines = [
+        f"Machine: {m['cpu_model']}, {m['cpu_cores']} cores, torch {m['torch']} ({m['torch_threads']} threads), "
+        f"commit {str(result['git']['commit'])[:10]}. Command: `{result['command']}`.",
+        "",
+        "| checkpoint | sampler | passes/chunk | batch/pass | median ms | p90 ms | x first row |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for r in result["rows"]:
+        lines.append(
+            f"| {r['name']} | {r['sampler']} | {r['passes_per_chunk']:g} | {r['batch_per_pass']} | "
+            f"{r['median_ms']:.2f} | {r['p90_ms']:.2f} | {r['ratio_to_first']:.3f} |"
+        )
+    return "\n".join(lines) + "\n"
+
+
 def to_markdown(result: dict) -> str:
     m = result["machine"]
     lines = [
@@ -332,8 +412,26 @@ def main(argv=None):
     parser.add_argument(
         "--default-only", action="store_true", help="only TC-FMP at its default config -> latency_default.json"
     )
+    parser.add_argument(
+        "--checkpoints",
+        nargs="+",
+        default=None,
+        help="time trained TC-FMP checkpoints instead: LABEL=PATH[@field=value,...] (e.g. a teacher and its "
+        "distilled student) -> latency_checkpoints.{json,md}, `--name` naming the pair",
+    )
+    parser.add_argument("--name", default="latency_checkpoints", help="with --checkpoints: the result files' name")
     args = parser.parse_args(argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(message)s", force=True)
+    if args.checkpoints:
+        for spec in args.checkpoints:
+            try:
+                parse_checkpoint_spec(spec)
+            except ValueError as e:
+                parser.error(str(e))
+        result = run_checkpoints(args)
+        write_json_atomic(args.out / f"{args.name}.json", result)
+        (args.out / f"{args.name}.md").write_text(checkpoints_markdown(result))
+        return result
     if args.default_only:
         result = run_default(args)
         args.out.mkdir(parents=True, exist_ok=True)

@@ -4,6 +4,8 @@ import importlib.util
 import json
 from pathlib import Path
 
+import pytest
+
 REPO = Path(__file__).resolve().parents[2]
 
 
@@ -33,3 +35,43 @@ def test_latency_quick(tmp_path):
     assert {t["method"] for t in saved["training"]} == {"tcfmp", "diffusion"}
     table = (tmp_path / "latency.md").read_text()
     assert "TC-FMP Heun-2 CFG batched" in table and "samples/s" in table
+
+
+def test_latency_of_trained_checkpoints(tmp_path):
+    """`--checkpoints`: a saved checkpoint timed as saved and with a 1-step unguided sampler; passes counted."""
+    from policy_helpers import tiny_image_checkpoint
+
+    ckpt = tiny_image_checkpoint(tmp_path / "ckpt", n_obs_steps=2)
+    latency = _load("latency")
+    result = latency.main(
+        [
+            "--out",
+            str(tmp_path),
+            "--name",
+            "pair",
+            "--chunks",
+            "2",
+            "--warmup",
+            "1",
+            "--checkpoints",
+            f"teacher={ckpt}",
+            f"student={ckpt}@num_inference_steps=1,guidance_scale=1,time_grid=jump,time_grid_jump=0.9",
+        ]
+    )
+    saved = json.loads((tmp_path / "pair.json").read_text())
+    assert [r["name"] for r in saved["rows"]] == ["teacher", "student"] == [r["name"] for r in result["rows"]]
+    teacher, student = saved["rows"]
+    assert (teacher["passes_per_chunk"], teacher["batch_per_pass"]) == (2, 2)  # Euler-2, batched CFG (w = 3)
+    assert (student["passes_per_chunk"], student["batch_per_pass"]) == (1, 1)
+    assert student["overrides"] == {
+        "num_inference_steps": 1,
+        "guidance_scale": 1,
+        "time_grid": "jump",
+        "time_grid_jump": 0.9,
+    }
+    assert (
+        teacher["ratio_to_first"] == 1.0
+        and "| student | euler-1, w=1, grid jump |" in (tmp_path / "pair.md").read_text()
+    )
+    with pytest.raises(SystemExit):
+        latency.main(["--out", str(tmp_path), "--checkpoints", "no-label-here"])
