@@ -13,7 +13,7 @@ instruction).
     python benchmarks/instructions_pusht.py --checkpoint ... --name quick --episodes 2 --episode-length 20 \
         --paraphrases 1 --out /tmp/res    # smoke test
 
-Writes `<out>/instructions/pusht/<name>.json` (`validation/<name>.json` with `--set validation`) when every
+Writes `<out>/instructions/pusht/<name>.json` (`<set>/<name>.json` with `--set validation|test_v2`) when every
 cell is done; `<name>.partial.json` holds the finished cells meanwhile (written atomically after each) and a
 rerun skips them.
 """
@@ -68,7 +68,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder of a PushT state policy")
     p.add_argument("--name", required=True, help="result file name (<out>/instructions/pusht/<name>.json)")
-    p.add_argument("--set", default="test", choices=("test", "validation"), help="instruction set (default test)")
+    p.add_argument(
+        "--set",
+        default="test",
+        choices=("test", "test_v2", "validation"),
+        help="instruction set (default test; test_v2: the second evaluation-only set)",
+    )
     p.add_argument("--paraphrases", type=int, default=None, help="only the first N paraphrases of the set")
     p.add_argument("--guidance", type=float, nargs="+", default=None, help="w values (default: the checkpoint's)")
     p.add_argument("--episodes", type=int, default=100)
@@ -86,7 +91,7 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s", force=True)
     args = build_parser().parse_args(argv)
     folder = args.out / "instructions" / "pusht"
-    path = (folder / "validation" if args.set == "validation" else folder) / f"{args.name}.json"
+    path = (folder / args.set if args.set != "test" else folder) / f"{args.name}.json"
     partial = path.with_name(f"{args.name}.partial.json")
     if path.is_file():
         logger.info("%s exists: nothing to do", path)

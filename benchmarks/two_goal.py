@@ -344,8 +344,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument(
         "--instruction-set",
         default="test",
-        choices=("test", "validation"),
-        help="paraphrases evaluated, benchmarks/instructions/<set>.json (default test: evaluation only)",
+        choices=("test", "test_v2", "validation"),
+        help="paraphrases evaluated, benchmarks/instructions/<set>.json (default test: evaluation only; test_v2: the "
+        "second evaluation-only set, for changes made after test.json's failures were read)",
     )
     p.add_argument("--paraphrases", type=Path, default=None, help="training paraphrase table (recipe tag + _para)")
     p.add_argument(

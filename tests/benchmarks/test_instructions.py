@@ -24,6 +24,11 @@ def test_evaluation_and_training_phrasings_are_apart():
     assert not evaluation & training and not choosing & training and not evaluation & choosing
     assert len(test["pusht"]) >= 10 and all(len(v) >= 10 for v in test["two_goal"].values())
     assert len(test["unrelated"]) == 50 and not set(test["unrelated"]) & set(validation["unrelated"])
+    # the second evaluation-only set: apart from all of the above
+    second = json.loads((SETS / "test_v2.json").read_text())
+    fresh = set(second["pusht"]) | {p for ps in second["two_goal"].values() for p in ps}
+    assert not fresh & (training | choosing | evaluation) and len(fresh) == 36
+    assert len(second["pusht"]) >= 10 and all(len(v) >= 10 for v in second["two_goal"].values())
 
 
 def test_the_guard_benchmark_chooses_the_configs_default_threshold(tmp_path):
