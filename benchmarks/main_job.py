@@ -13,7 +13,7 @@ learning curve, with the training time at which it was saved.
     python benchmarks/main_job.py --seed 0 --adopt outputs/pusht_main_state_seed0 --log run.log  # record a finished run
     python benchmarks/main_job.py --mode image --seed 0 --recipe cpu_w16 --out benchmarks/results/image_recipe --curve
     python benchmarks/main_job.py --mode image --seed 0 --recipe cpu_w16_env1 --start-seed 200000 --curve \
-        --train-flags "--policy.env_state_supervision_weight=1" --out benchmarks/results/image_recipe/validation
+        --train-flags="--policy.env_state_supervision_weight=1" --out benchmarks/results/image_recipe/validation
 """
 
 from __future__ import annotations

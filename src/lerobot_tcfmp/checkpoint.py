@@ -35,7 +35,11 @@ def load_safetensors_strict(
     map_location, strict)` (LeRobot's loader)."""
     saved = _saved_shapes(model_file, policy_name)
     expected = {k: tuple(v.shape) for k, v in model.state_dict().items()}
-    missing, unexpected = sorted(expected.keys() - saved.keys()), sorted(saved.keys() - expected.keys())
+    # buffers a policy fills itself when they are still zero (e.g. TC-FMP's known-instruction embeddings, absent
+    # from checkpoints trained before they existed and recomputed at the first training step)
+    fillable = set(getattr(model, "fillable_buffers", ()))
+    missing = sorted(expected.keys() - saved.keys() - fillable)
+    unexpected = sorted(saved.keys() - expected.keys())
     reshaped = [k for k in sorted(expected.keys() & saved.keys()) if expected[k] != saved[k]]
     if missing or unexpected or reshaped:
         problems = []

@@ -68,3 +68,19 @@ def test_bad_setups_name_the_fix(tmp_path):
     student = _student(tmp_path / "nowhere")
     with pytest.raises(FileNotFoundError, match="pretrained_model"):
         student.forward(training_batch(student.config, batch_size=2))
+
+
+def test_a_teacher_saved_before_the_guard_loads_into_a_student_that_knows_its_instructions(tmp_path):
+    """Old checkpoints have no known-instruction embeddings; a student built with a dataset records the dataset's
+    tasks and fills the embeddings at its first step, so loading the teacher's weights into it must not fail."""
+    teacher, path = _teacher(tmp_path, guidance_scale=3.0)
+    assert not teacher.config.known_instructions
+    cfg = tiny_config(
+        distill_teacher=str(path), guidance_scale=1.0, known_instructions=["Push the block to goal zone."]
+    )
+    student = with_fake_text(TCFMPPolicy.from_pretrained(path, config=cfg))
+    assert student.known_instruction_embeddings.abs().sum() == 0  # not in the file: filled at the first step
+    for key, value in teacher.state_dict().items():
+        assert torch.equal(value, student.state_dict()[key]), key
+    student.forward(training_batch(student.config, batch_size=2))
+    assert student.known_instruction_embeddings.norm(dim=-1).min() > 0

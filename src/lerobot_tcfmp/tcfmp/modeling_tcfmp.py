@@ -52,6 +52,9 @@ class TCFMPPolicy(RecedingHorizonPolicy):
     config_class = TCFMPConfig
     name = "tcfmp"
     loss_name = "fm_loss"
+    # May be missing from a checkpoint (trained before the guard): fine-tuning or distilling it with a dataset
+    # fills them from the text encoder at the first step (`known_embeddings`).
+    fillable_buffers = ("known_instruction_embeddings",)
 
     def __init__(self, config: TCFMPConfig, dataset_meta=None, **kwargs):
         """`dataset_meta` (from `make_policy` when training starts) gives the training tasks, recorded in
