@@ -16,7 +16,7 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
-from report_sections import Context, section
+from report_sections import Context, section, seed_range
 from report_stats import fmt_mean_std, read_json_files, spread
 
 HEADING = "Few-pass sampling"
@@ -47,8 +47,8 @@ def _passes(entry: dict) -> str:
 def table(rows: dict[tuple, dict[int, dict]], first_seed: int, episodes: int) -> list[str]:
     """A markdown table: one row per sampler, success and avg max reward as mean ± std over training seeds."""
     lines = [
-        f"| policy | sampler | time grid | network passes per chunk | success % (seeds) | avg max reward | "
-        f"training seeds |",
+        "| policy | sampler | time grid | network passes per chunk | success % (seeds) | avg max reward | "
+        "training seeds |",
         "|---|---|---|---|---|---|---|",
     ]
 
@@ -68,7 +68,7 @@ def table(rows: dict[tuple, dict[int, dict]], first_seed: int, episodes: int) ->
             f"| {name} | Euler-{steps}, w = {w:g} | {grid} | {_passes(entry)} | {fmt_mean_std(spread(success))} "
             f"({', '.join(f'{x:.0f}' for x in success)}) | {statistics.mean(reward):.3f} | {len(seeds)} |"
         )
-    lines += ["", f"{episodes} episodes per cell, env seeds {first_seed}-{first_seed + episodes - 1}."]
+    lines += ["", f"{episodes} episodes per cell, env seeds {seed_range(range(first_seed, first_seed + episodes))}."]
     return lines
 
 

@@ -17,6 +17,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "Two-goal PushT",
         "Instructions in other words",
         "Inference latency",
+        "Few-pass sampling",
         "Acting while thinking: inference delay and RTC",
         "Bimanual insertion: scripted expert",
         "Experiments",
@@ -30,6 +31,7 @@ def test_the_sections_are_the_products_tables_in_order():
         "two-goal-pusht",
         "instructions-in-other-words",
         "inference-latency",
+        "few-pass-sampling",
         "acting-while-thinking-inference-delay-and-rtc",
         "bimanual-insertion-scripted-expert",
         "experiments",
@@ -72,5 +74,8 @@ def test_the_committed_report_has_each_heading_once_and_every_table_names_its_se
     for part in sections[:6]:  # the evaluated benchmarks: main jobs, Table I, Table II, two-goal, instructions
         assert "(test range)" in part, part.splitlines()[0]
     assert "(validation range)" in sections[5]  # the instructions' settings, chosen on validation seeds
-    assert "no evaluation seeds" in sections[6] and "(test range)" in sections[7] and "seeds 0-99" in sections[8]
+    assert (
+        "no evaluation seeds" in sections[6] and "(validation range)" in sections[7] and "(test range)" in sections[7]
+    )
+    assert "(test range)" in sections[8] and "seeds 0-99" in sections[9]
     assert "the paper's setting" not in text.replace("not the paper's setting", "")
