@@ -84,3 +84,16 @@ def test_rtc_refuses_observation_history_with_the_fix(checkpoints):
 def test_a_camera_the_policy_names_otherwise_needs_the_rename_map(checkpoints):
     proc = rollout(checkpoints[1], f"--task={TASK}", duration=2)
     assert proc.returncode != 0 and "--rename_map" in proc.stdout + proc.stderr, proc.stderr[-3000:]
+
+
+def test_the_rollout_benchmark_records_the_cadence_summary(checkpoints, tmp_path):
+    """benchmarks/rollout_sim.py runs lerobot-rollout on the sim robot and writes its cadence numbers."""
+    out = tmp_path / "rollout.json"
+    cmd = ["python", str(Path(__file__).resolve().parents[2] / "benchmarks" / "rollout_sim.py"),
+           "--checkpoint", str(checkpoints[1]), "--task", TASK, "--duration", "3", "--out", str(out)]  # fmt: skip
+    proc = subprocess.run(cmd, env=bench_env(), capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, (proc.stdout + proc.stderr)[-4000:]
+    r = json.loads(out.read_text())
+    assert r["exit_status"] == 0 and r["effective_hz"] > 0 and r["budget_ms"] == 100.0
+    assert 0 <= r["ticks_over_budget"] <= r["ticks_judged"] and r["steps"]["infer"]["calls"] > 0
+    assert f"--task={TASK}" in r["command"] and "--inference.type=sync" in r["command"]
