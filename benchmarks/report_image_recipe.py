@@ -59,8 +59,9 @@ def profile_lines(ctx: Context) -> list[str]:
     return lines
 
 
-def main_job_lines(ctx: Context) -> list[str]:
-    root = ctx.results / "image_recipe" / "main_job"
+def main_job_lines(ctx: Context, validation: bool = False) -> list[str]:
+    """The image main job's runs per recipe (`validation`: the runs on validation seeds that chose the recipe)."""
+    root = ctx.results / "image_recipe" / ("validation/main_job" if validation else "main_job")
     if not root.is_dir():
         return []
     lines = []
@@ -79,16 +80,21 @@ def main_job_lines(ctx: Context) -> list[str]:
         reward = spread([r["avg_max_reward"] for r in runs])
         p = runs[0]["policy_config"]
         t = runs[0]["train_config"]
+        command = runs[0].get("command", "MODE=image SEED=S bash examples/pusht_main.sh")
+        command = command.replace(f"SEED={runs[0]['seed']}", "SEED=S")
         lines += [
-            f"Recipe `{recipe_dir.name}` (`MODE=image SEED=S bash examples/pusht_main.sh`, "
+            f"Recipe `{recipe_dir.name}` (`{command}`, "
             f"configs/pusht_image_cpu.json: ResNet-18 at width {p.get('vision_backbone_width', 64)} from scratch with "
             f"GroupNorm, crop "
             f"{p['crop_shape']}, U-Net {p['down_dims']}, {t['steps']} steps at batch {t['batch_size']}, lr "
-            f"{p['optimizer_lr']:g}, {p['solver']}-{p['num_inference_steps']}, w = {p['guidance_scale']:g}); "
-            f"lerobot-eval, {runs[0]['n_episodes']} episodes on env seeds "
-            f"{seed_range(range(runs[0]['eval_start_seed'], runs[0]['eval_start_seed'] + runs[0]['n_episodes']))}, "
-            "never used to choose a setting of this recipe. "
-            "Wall time: the whole job (conversion, training, evaluation) on 2 CPU cores.",
+            f"{p['optimizer_lr']:g}, {p['solver']}-{p['num_inference_steps']}, w = {p['guidance_scale']:g}"
+            + (f", encoder supervised by the block's keypoints, weight {p['env_state_supervision_weight']:g}"
+               if p.get("env_state_supervision_weight") else ", unsupervised encoder")
+            + f"); lerobot-eval, {runs[0]['n_episodes']} episodes on env seeds "
+            f"{seed_range(range(runs[0]['eval_start_seed'], runs[0]['eval_start_seed'] + runs[0]['n_episodes']))}"
+            + (", the runs that chose the recipe. " if validation else
+               ", never used to choose a setting of this recipe. ")
+            + "Wall time: the whole job (conversion, training, evaluation) on 2 CPU cores.",
             "",
             "| training seed | success % | avg max reward | wall time (min) | eval s/episode | CPU |",
             "|---|---|---|---|---|---|",
@@ -98,7 +104,8 @@ def main_job_lines(ctx: Context) -> list[str]:
             f"{fmt_mean_std(reward, digits=3)}"
             + (f", wall time {statistics.fmean(r['wall_s'] for r in runs if r.get('wall_s')) / 60:.1f} min."
                if any(r.get("wall_s") for r in runs) else ".")
-            + " The issue's bar: 3 seeds, >= 50 % success and >= 0.90 average max reward in <= 60 min.",
+            + ("" if validation else
+               " The issue's bar: 3 seeds, >= 50 % success and >= 0.90 average max reward in <= 60 min."),
             "",
         ]  # fmt: skip
         curve = [
@@ -122,7 +129,10 @@ def main_job_lines(ctx: Context) -> list[str]:
 
 @section(12, HEADING)
 def image_recipe_section(ctx: Context) -> list[str]:
-    body = main_job_lines(ctx) + profile_lines(ctx)
+    validation = main_job_lines(ctx, validation=True)
+    if validation:
+        validation = ["**Validation runs** (choosing the recipe):", "", *validation]
+    body = main_job_lines(ctx) + validation + profile_lines(ctx)
     if not body:
         return []
     intro = [
