@@ -16,7 +16,7 @@ import statistics
 from collections import defaultdict
 from pathlib import Path
 
-from report_sections import Context, section, seed_range
+from report_sections import Context, HeadlineRow, headline, section, seed_range
 from report_stats import fmt_mean_std, read_json_files, spread
 
 HEADING = "Few-pass sampling"
@@ -132,4 +132,40 @@ def few_pass_section(ctx: Context) -> list[str]:
         "batch 2B. How it works and what was tried: [docs/few_pass.md](docs/few_pass.md).",
         "",
         *body,
+    ]
+
+
+def _cell(rows: dict, what: str, grid: str, steps: int) -> list[float]:
+    return [
+        e["pc_success"] for key, per_seed in rows.items() if key[:3] == (what, grid, steps) for e in per_seed.values()
+    ]
+
+
+@headline(52)
+def few_pass_headline(ctx: Context) -> list[HeadlineRow]:
+    root = ctx.results / "few_pass"
+    teachers = read_json_files(root / "test") if (root / "test").is_dir() else []
+    students = read_json_files(root / "students_test") if (root / "students_test").is_dir() else []
+    rows = sampler_rows(teachers)
+    rows.update(sampler_rows(students, students=True))
+    ten, two = _cell(rows, "teacher", "uniform", 10), _cell(rows, "teacher", "jump:0.9", 2)
+    if not ten or not two:
+        return []
+    result = (
+        f"success %: 10 passes (Euler-10) {fmt_mean_std(spread(ten))}, 2 passes (Euler-2, jump grid) "
+        f"{fmt_mean_std(spread(two))} ({len(two)} training seeds)"
+    )
+    for label in sorted({key[0] for key in rows if key[0] != "teacher"}):
+        one = _cell(rows, label, "uniform", 1)
+        if one:
+            result += f"; 1 pass (student of `tcfmp-distill`) {fmt_mean_std(spread(one))} ({len(one)} seeds)"
+    return [
+        HeadlineRow(
+            52,
+            "Few-pass sampling, state PushT (the main job's checkpoints)",
+            result,
+            "100 episodes per cell and seed, env seeds 100000-100099 (test range); grid chosen on validation",
+            "python experiments/sampler_sweep.py --checkpoint <ckpt> --train-seed S --time-grids jump:0.9 ...",
+            HEADING,
+        )
     ]

@@ -22,7 +22,7 @@ def test_the_readme_headline_table_matches_the_result_files():
 def test_the_headline_rows_link_the_benchmarks_sections_and_name_their_commands():
     table = report.headline_table(RESULTS)
     rows = [line for line in table.splitlines()[2:] if line.startswith("| [")]
-    assert len(rows) == 7  # main job, Table I, Table II low / high, the DAgger recipe, two-goal, latency
+    assert len(rows) == 8  # main job, Table I, Table II low / high, the DAgger recipe, two-goal, latency, few-pass
     anchors = {line.split("](BENCHMARKS.md#")[1].split(")")[0] for line in rows}
     assert anchors == {
         "pusht-main-job-state-cpu",
@@ -30,6 +30,7 @@ def test_the_headline_rows_link_the_benchmarks_sections_and_name_their_commands(
         "table-ii-bimanual-insertion-comparison",
         "two-goal-pusht",
         "inference-latency",
+        "few-pass-sampling",
     }
     assert all(line.rstrip().endswith("` |") for line in rows)  # the command, last
     dagger = next(line for line in rows if "DAgger recipe" in line)
