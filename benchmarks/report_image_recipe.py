@@ -8,10 +8,12 @@ from __future__ import annotations
 import statistics
 from pathlib import Path
 
-from report_sections import Context, section, seed_range
+from report_sections import Context, HeadlineRow, headline, section, seed_range
 from report_stats import fmt_mean_std, read_json_files, spread
 
 HEADING = "PushT main job (image, CPU)"
+# The recipe of configs/pusht_image_cpu.json today (its result folder): the README's headline row reports it.
+CURRENT_RECIPE = "cpu_w16_env1_16k"
 COMPONENTS = (
     ("data_gather", "batch gather (uint8 in memory)"),
     ("preprocess", "normalisation"),
@@ -141,3 +143,27 @@ def image_recipe_section(ctx: Context) -> list[str]:
         "",
     ]
     return intro + body
+
+
+@headline(15)
+def image_recipe_headline(ctx: Context) -> list[HeadlineRow]:
+    runs = sorted(read_json_files(ctx.results / "image_recipe" / "main_job" / CURRENT_RECIPE), key=lambda r: r["seed"])
+    if not runs:
+        return []
+    success = spread([r["pc_success"] for r in runs])
+    reward = spread([r["avg_max_reward"] for r in runs])
+    walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
+    first = runs[0]["eval_start_seed"]
+    return [
+        HeadlineRow(
+            15,
+            "PushT main job (image, CPU; encoder supervised by the block's keypoints in training)",
+            f"{fmt_mean_std(success)} % success, avg max reward {fmt_mean_std(reward, digits=3)} "
+            f"({len(runs)} training seed{'s' if len(runs) > 1 else ''}"
+            + (f"; {statistics.fmean(walls):.1f} min per job on 2 CPU cores" if walls else "")
+            + ")",
+            f"100 episodes per seed, env seeds {seed_range(range(first, first + runs[0]['n_episodes']))}",
+            "MODE=image SEED=S bash examples/pusht_main.sh",
+            HEADING,
+        )
+    ]
