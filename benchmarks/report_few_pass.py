@@ -11,7 +11,6 @@ Registered with `report_sections`."""
 
 from __future__ import annotations
 
-import re
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -20,12 +19,6 @@ from report_sections import Context, HeadlineRow, headline, section, seed_range
 from report_stats import fmt_mean_std, read_json_files, spread
 
 HEADING = "Few-pass sampling"
-STUDENT_FILE = re.compile(r"(?P<label>.+)_seed(?P<seed>\d+)\.json$")
-
-
-def _grid_name(entry: dict) -> str:
-    cfg_grid = entry.get("time_grid", "uniform")
-    return cfg_grid if cfg_grid else "uniform"
 
 
 def sampler_rows(runs: list[dict], students: bool = False) -> dict[tuple, dict[int, dict]]:
@@ -34,7 +27,7 @@ def sampler_rows(runs: list[dict], students: bool = False) -> dict[tuple, dict[i
     for run in runs:
         what = run.get("label") if students else "teacher"
         for entry in run["entries"].values():
-            key = (what, _grid_name(entry), entry["steps"], entry["guidance_scale"])
+            key = (what, entry.get("time_grid") or "uniform", entry["steps"], entry["guidance_scale"])
             rows[key][run["train_seed"]] = entry
     return rows
 
