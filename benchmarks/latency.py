@@ -19,6 +19,7 @@ of TC-FMP and Diffusion Policy at equal U-Net widths, batch 64 by default.
 import offline_env  # noqa: F401  (first: offline, no wandb, quiet tqdm)
 
 import argparse
+import dataclasses
 import json
 import logging
 import statistics
@@ -204,7 +205,7 @@ def run(args) -> dict:
             down_dims=list(widths or sizes[size]),
             solver=solver,
             steps=steps,
-            params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+            params_M=round(sum(p.numel() for p in policy.inference_model.parameters()) / 1e6, 2),
         )
         rows.append(r)
         logging.info(
@@ -303,7 +304,10 @@ def parse_checkpoint_spec(spec: str) -> tuple[str, Path, dict]:
         key, eq, value = item.partition("=")
         if not eq:
             raise ValueError(f"--checkpoints: {item!r} in {spec!r} is no field=value.")
-        overrides[key] = json.loads(value) if value.replace(".", "", 1).lstrip("-").isdigit() else value
+        try:
+            overrides[key] = json.loads(value)  # numbers, true/false, null
+        except json.JSONDecodeError:
+            overrides[key] = value  # a name, e.g. time_grid=jump
     return label, Path(path), overrides
 
 
@@ -324,11 +328,16 @@ def run_checkpoints(args) -> dict:
     for spec in args.checkpoints:
         label, path, overrides = parse_checkpoint_spec(spec)
         config = TCFMPConfig.from_pretrained(path)
+        fields = {f.name for f in dataclasses.fields(config)}
+        unknown = sorted(set(overrides) - fields)
+        if unknown:
+            raise SystemExit(f"--checkpoints {spec!r}: {unknown} are no TCFMPConfig fields.")
         for key, value in overrides.items():
             setattr(config, key, value)
         policy = TCFMPPolicy.from_pretrained(path, config=config)
         torch.manual_seed(0)
-        r = time_chunks(policy, policy.model.velocity_net, checkpoint_inputs(config), args.chunks, args.warmup)
+        net = policy.inference_model.velocity_net  # the EMA copy when the checkpoint has one: what samples
+        r = time_chunks(policy, net, checkpoint_inputs(config), args.chunks, args.warmup)
         r.update(
             name=label,
             checkpoint=str(path),
@@ -336,7 +345,7 @@ def run_checkpoints(args) -> dict:
             sampler=f"{config.solver}-{config.num_inference_steps}, w={config.guidance_scale:g}, "
             f"grid {config.time_grid}",
             inputs=sorted(config.input_features),
-            params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
+            params_M=round(sum(p.numel() for p in policy.inference_model.parameters()) / 1e6, 2),
         )
         rows.append(r)
         logging.info("%-40s %5.2f passes, median %.1f ms", label, r["passes_per_chunk"], r["median_ms"])

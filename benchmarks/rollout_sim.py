@@ -83,28 +83,33 @@ def main(argv: list[str] | None = None) -> int:
         *([f"--rename_map={rename}"] if rename else []),
     ]
     t0 = time.perf_counter()
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.duration + 600)
-    text = proc.stdout + proc.stderr
+    try:
+        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.duration + 600)
+        returncode, text = proc.returncode, proc.stdout + proc.stderr
+    except subprocess.TimeoutExpired as e:  # recorded, not lost
+        returncode = "timeout"
+        text = (e.stdout or b"").decode(errors="replace") + (e.stderr or b"").decode(errors="replace")
     summary = parse_summary(text)
     result = {
         "benchmark": "lerobot_rollout_sim",
         "label": args.label,
         "checkpoint": str(args.checkpoint),
         "command": ["lerobot-rollout", *cmd[1:]],
-        "exit_status": proc.returncode,
+        "exit_status": returncode,
         "wall_s": time.perf_counter() - t0,
         **summary,
         "machine": machine_info("cpu"),
         "git": git_info(),
     }
     write_json_atomic(args.out, result)
-    if proc.returncode != 0 or not summary:
+    if returncode != 0 or not summary:
         sys.stderr.write(text[-4000:])
-        print(f"lerobot-rollout exited {proc.returncode}; {args.out} records it", file=sys.stderr)
+        print(f"lerobot-rollout exited {returncode}; {args.out} records it", file=sys.stderr)
         return 1
+    infer = summary.get("steps", {}).get("infer", {}).get("mean_ms", "not reported")
     print(
         f"{args.out}: {summary.get('effective_hz')} Hz, {summary.get('ticks_over_budget')}/"
-        f"{summary.get('ticks_judged')} ticks over budget, infer mean {summary['steps']['infer']['mean_ms']} ms"
+        f"{summary.get('ticks_judged')} ticks over budget, infer mean {infer} ms"
     )
     return 0
 

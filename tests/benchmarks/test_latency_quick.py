@@ -75,3 +75,10 @@ def test_latency_of_trained_checkpoints(tmp_path):
     )
     with pytest.raises(SystemExit):
         latency.main(["--out", str(tmp_path), "--checkpoints", "no-label-here"])
+    with pytest.raises(SystemExit, match="no TCFMPConfig fields"):
+        latency.main(["--out", str(tmp_path), "--checkpoints", f"x={ckpt}@num_inference_stepz=1"])
+    assert latency.parse_checkpoint_spec("a=p@batched_cfg=false,optimizer_lr=1e-4,time_grid=jump")[2] == {
+        "batched_cfg": False,
+        "optimizer_lr": 1e-4,
+        "time_grid": "jump",
+    }

@@ -98,3 +98,13 @@ def test_the_normaliser_scales_the_target_like_an_input():
     assert torch.allclose(out[ENV], torch.full((1, 16), 0.5))  # MIN_MAX to [-1, 1]
     out = preprocessor(step_observation(cfg))  # at inference the target is absent, and nothing asks for it
     assert ENV not in out
+
+
+def test_an_unnormalised_target_is_refused_with_the_cause():
+    """lerobot-train rebuilds a loaded normaliser without `supervision_features` (--resume, --policy.path): raw
+    keypoints (pixels) must not reach the loss silently."""
+    policy = tiny_policy(image=True, env_state_supervision_weight=1.0)
+    batch = training_batch(policy.config, batch_size=2)
+    batch[ENV] = torch.full((2, policy.config.n_obs_steps, 16), 256.0)
+    with pytest.raises(ValueError, match="unnormalised.*tcfmp-train"):
+        policy.forward(batch)

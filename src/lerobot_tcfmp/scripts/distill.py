@@ -2,7 +2,7 @@
 
     tcfmp-distill --teacher=outputs/pusht_main_state/train/checkpoints/last/pretrained_model \
         --output_dir=outputs/pusht_student [--steps=2000] [--policy.num_inference_steps=1] \
-        [--policy.distill_teacher_steps=2 --policy.distill_teacher_time_grid=jump] [any tcfmp-train flag]
+        [--policy.distill_teacher_steps=2 --policy.distill_teacher_time_grid=jump:0.9] [any tcfmp-train flag]
 
 The student is a normal `tcfmp` checkpoint initialised from the teacher's weights, its config recording how it
 samples (`num_inference_steps` unguided Euler steps, `guidance_scale=1`, `distill_teacher`): lerobot-eval,
@@ -12,7 +12,6 @@ observation, the student's chunk regresses the teacher's guided one. Progress an
 checkpoints every `--save_freq` steps. An existing output folder is never overwritten.
 """
 
-import logging
 import sys
 from pathlib import Path
 
@@ -72,7 +71,7 @@ def main() -> None:
     from lerobot_tcfmp.scripts import train
 
     args = train_args(sys.argv[1:])
-    logging.getLogger(__name__).info("tcfmp-distill: tcfmp-train %s", " ".join(args))
+    print("tcfmp-distill: tcfmp-train " + " ".join(args), file=sys.stderr)  # before tcfmp-train sets up logging
     sys.argv = [sys.argv[0], *args]
     train.main()
 

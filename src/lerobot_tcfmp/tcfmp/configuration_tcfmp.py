@@ -209,7 +209,7 @@ class TCFMPConfig(RecedingHorizonConfig):
             raise ValueError(
                 f"A student distilled from a guided teacher (distill_teacher={self.distill_teacher!r}) samples "
                 f"unguided, the teacher's guidance folded in, but guidance_scale={self.guidance_scale}: pass "
-                "`--policy.guidance_scale=1`."
+                "`--policy.guidance_scale=1` (or `--policy.distill_teacher=null` to use it as an ordinary policy)."
             )
         check_number("instruction_guard_threshold", self.instruction_guard_threshold, low=-1, high=1)
         if self.instruction_guard not in GUARD_MODES:

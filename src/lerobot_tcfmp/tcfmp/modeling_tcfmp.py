@@ -139,7 +139,8 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             if not (path / "config.json").is_file():
                 raise FileNotFoundError(
                     f"distill_teacher={cfg.distill_teacher!r} is no TC-FMP checkpoint (no config.json there): pass "
-                    "the teacher's `.../checkpoints/<step>/pretrained_model` folder."
+                    "the teacher's `.../checkpoints/<step>/pretrained_model` folder, or, to train this distilled "
+                    "student further as an ordinary policy, `--policy.distill_teacher=null`."
                 )
             teacher_cfg = TCFMPConfig.from_pretrained(path)
             for key, value in overrides.items():
@@ -504,6 +505,14 @@ class TCFMPModel(nn.Module):
                 "in every training batch (the target), and this batch has none."
             )
         target = batch[OBS_ENV_STATE].to(image_features)
+        if target.abs().max() > 1.5:  # MIN_MAX-normalised values lie in [-1, 1]
+            raise ValueError(
+                f"`{OBS_ENV_STATE}` reaches the supervision loss unnormalised (values up to "
+                f"{target.abs().max().item():.3g}): the preprocessor's normaliser does not list it. lerobot-train "
+                "rebuilds a loaded normaliser from the inputs and outputs only (--resume, --policy.path); train with "
+                "tcfmp-train, whose processors keep `supervision_features`, or pass "
+                "`--policy.env_state_supervision_weight=0`."
+            )
         if target.shape[:2] != image_features.shape[:2]:
             raise ValueError(
                 f"`{OBS_ENV_STATE}` must be (B, n_obs_steps, De) like the images' steps "
