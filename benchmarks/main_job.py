@@ -111,6 +111,12 @@ def main(argv: list[str] | None = None) -> int:
 
     result_path = args.out / "main_job" / args.recipe / f"seed{args.seed}.json"
     if result_path.is_file() and args.reeval_log is None:
+        recorded = json.loads(result_path.read_text()).get("eval_start_seed", EVAL_START_SEED)
+        if recorded != args.start_seed:
+            raise SystemExit(
+                f"{result_path} holds a run evaluated from seed {recorded}, not {args.start_seed}: pass another --out "
+                "(e.g. <out>/validation for the validation range)."
+            )
         logger.info("%s exists: nothing to do", result_path)
         return 0
     run_dir = args.adopt or args.run_dir or REPO_ROOT / f"outputs/pusht_main_{args.mode}_{args.recipe}_seed{args.seed}"
