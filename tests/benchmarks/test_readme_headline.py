@@ -22,10 +22,11 @@ def test_the_readme_headline_table_matches_the_result_files():
 def test_the_headline_rows_link_the_benchmarks_sections_and_name_their_commands():
     table = report.headline_table(RESULTS)
     rows = [line for line in table.splitlines()[2:] if line.startswith("| [")]
-    assert len(rows) == 8  # main job, Table I, Table II low / high, the DAgger recipe, two-goal, latency, few-pass
+    assert len(rows) == 9  # main jobs (state, image), Table I, Table II low / high, DAgger, two-goal, latency, few-pass
     anchors = {line.split("](BENCHMARKS.md#")[1].split(")")[0] for line in rows}
     assert anchors == {
         "pusht-main-job-state-cpu",
+        "pusht-main-job-image-cpu",
         "table-i-pusht-comparison",
         "table-ii-bimanual-insertion-comparison",
         "two-goal-pusht",
