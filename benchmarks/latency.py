@@ -205,7 +205,7 @@ def run(args) -> dict:
             down_dims=list(widths or sizes[size]),
             solver=solver,
             steps=steps,
-            params_M=round(sum(p.numel() for p in policy.inference_model.parameters()) / 1e6, 2),
+            params_M=round(sum(p.numel() for p in policy.parameters()) / 1e6, 2),
         )
         rows.append(r)
         logging.info(
