@@ -240,6 +240,55 @@ def test_image_main_job_without_the_keypoint_target(tmp_path):
     assert "observation.environment_state" not in cfg["input_features"] and not cfg["supervision_features"]
 
 
+def test_distill_a_tiny_main_job_into_one_pass(tmp_path):
+    """`tcfmp-distill` on the main job's checkpoint (tiny budget): a 1-step unguided student, a normal tcfmp
+    checkpoint that records how it samples and lerobot-eval runs; bad input names the fix."""
+    _run_main_job(tmp_path, STEPS="2", EPISODES="1", DEMOS="2")
+    teacher = tmp_path / "main/train/checkpoints/last/pretrained_model"
+    student_dir = tmp_path / "student"
+    cmd = [
+        _bin("tcfmp-distill"),
+        f"--teacher={teacher}",
+        f"--output_dir={student_dir}",
+        "--steps=2",
+        "--log_freq=1",
+        "--policy.distill_teacher_steps=2",
+        "--policy.distill_teacher_time_grid=jump:0.9",
+    ]
+    proc = _run(cmd, tmp_path)
+    assert "(euler-2, w = 5, time grid jump:0.9) into 1 unguided step(s)" in proc.stderr, proc.stderr[-3000:]
+    assert "ETA" in proc.stderr
+    student = student_dir / "checkpoints/last/pretrained_model"
+    cfg = json.loads((student / "config.json").read_text())
+    assert (cfg["num_inference_steps"], cfg["guidance_scale"], cfg["distill_teacher"]) == (
+        1,
+        1.0,
+        str(teacher.resolve()),
+    )
+    assert cfg["distill_teacher_steps"] == 2 and cfg["distill_teacher_time_grid"] == "jump:0.9"
+    flags = compat.pusht_eval_flags("environment_state_agent_pos", 1, 1)
+    _run(
+        [
+            _bin("lerobot-eval"),
+            f"--policy.path={student}",
+            "--env.type=pusht",
+            *flags,
+            "--eval.n_episodes=1",
+            "--policy.device=cpu",
+            f"--output_dir={tmp_path / 'eval'}",
+        ],
+        tmp_path,
+    )
+    assert json.loads((tmp_path / "eval/eval_info.json").read_text())["overall"]["n_episodes"] == 1
+    for bad, message in (
+        ([f"--teacher={tmp_path}", f"--output_dir={tmp_path / 'x'}"], "holds no config.json"),
+        ([f"--teacher={teacher}", f"--output_dir={student_dir}"], "exists: remove it"),
+        ([f"--output_dir={tmp_path / 'y'}"], "needs --teacher="),
+    ):
+        proc = subprocess.run([_bin("tcfmp-distill"), *bad], env=_env(), capture_output=True, text=True, timeout=60)
+        assert proc.returncode != 0 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
+
+
 NO_INSTRUCTION_WARNING = "TC-FMP got no instruction"
 
 
