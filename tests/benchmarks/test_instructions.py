@@ -29,6 +29,8 @@ def test_evaluation_and_training_phrasings_are_apart():
     fresh = set(second["pusht"]) | {p for ps in second["two_goal"].values() for p in ps}
     assert not fresh & (training | choosing | evaluation) and len(fresh) == 36
     assert len(second["pusht"]) >= 10 and all(len(v) >= 10 for v in second["two_goal"].values())
+    assert len(set(second["unrelated"])) == 50
+    assert not set(second["unrelated"]) & (set(test["unrelated"]) | set(validation["unrelated"]))
 
 
 def test_the_guard_benchmark_chooses_the_configs_default_threshold(tmp_path):
