@@ -6,9 +6,10 @@ of an instruction's embedding (all-MiniLM-L6-v2) to its nearest known instructio
 thresholds. The default threshold is chosen on `benchmarks/instructions/validation.json` (paraphrases vs
 unrelated sentences, the banks with paraphrase tables pooled): the midpoint between the lowest paraphrase score
 and the highest unrelated score when they separate, else the threshold with the best balanced accuracy. The
-rates are then measured on `test.json`, used for nothing else: the share of the 50 unrelated sentences the guard
-fires on, the share of paraphrases it stays silent on, and (two-goal) how often the nearest known instruction,
-and the task `instruction_mapping="task"` maps the paraphrase to (`instructions.task_map`), name its goal.
+rates are then measured on the evaluation-only sets, `test.json` and `test_v2.json` (written later, before any
+change judged on it), used for nothing else: the share of the 50 unrelated sentences of each the guard fires on,
+the share of paraphrases it stays silent on, and (two-goal) how often the nearest known instruction, and the task
+`instruction_mapping="task"` maps the paraphrase to (`instructions.task_map`), name its goal.
 
     python benchmarks/instruction_guard.py      # -> benchmarks/results/instructions/guard.json
 """
@@ -39,6 +40,7 @@ logger = logging.getLogger("instruction_guard")
 
 SETS = REPO_ROOT / "benchmarks" / "instructions"
 TABLES = REPO_ROOT / "configs" / "instructions"
+TEST_SETS = ("test", "test_v2")  # evaluation only: the rates are reported on each
 PUSHT_TASK = "Push the T-shaped gray block to goal zone in green."  # configs/pusht_state_cpu.json's instruction
 
 
@@ -94,7 +96,7 @@ def main(argv: list[str] | None = None) -> int:
     def embed(texts):
         return torch.as_tensor(encode(list(texts)))
 
-    sets = {name: json.loads((SETS / f"{name}.json").read_text()) for name in ("validation", "test")}
+    sets = {name: json.loads((SETS / f"{name}.json").read_text()) for name in ("validation", *TEST_SETS)}
     goal_of = {sentence: goal for goal, sentence in INSTRUCTIONS.items()}
     scored: dict[str, dict] = {}
     for bank_name, bank in banks().items():

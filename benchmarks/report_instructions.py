@@ -42,17 +42,20 @@ def guard_lines(ctx: Context) -> list[str]:
     guard = json.loads(path.read_text())
     ctx.used.add(path)
     t = guard["threshold"]
+    test_sets = [n for n in ("test", "test_v2") if all(n in b["rates"] for b in guard["banks"].values())]
     rows = []
     for name, bank in guard["banks"].items():
-        r = bank["rates"]["test"]
-        goal = f"{r['pc_nearest_names_the_goal']:.0f}" if "pc_nearest_names_the_goal" in r else "-"
-        mapped = f"{r['pc_task_map_names_the_goal']:.0f}" if "pc_task_map_names_the_goal" in r else "-"
-        rows.append(
-            f"| {BANK_LABELS.get(name, name)} | {bank['known']} | {r['pc_paraphrases_silent']:.0f} "
-            f"({r['n_paraphrases']}) | {r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} | {mapped} |"
-        )
+        for set_name in test_sets:
+            r = bank["rates"][set_name]
+            goal = f"{r['pc_nearest_names_the_goal']:.0f}" if "pc_nearest_names_the_goal" in r else "-"
+            mapped = f"{r['pc_task_map_names_the_goal']:.0f}" if "pc_task_map_names_the_goal" in r else "-"
+            rows.append(
+                f"| {BANK_LABELS.get(name, name)} | {set_name}.json | {bank['known']} | "
+                f"{r['pc_paraphrases_silent']:.0f} ({r['n_paraphrases']}) | "
+                f"{r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} | {mapped} |"
+            )
     missed = sorted(
-        {x["instruction"] for b in guard["banks"].values() for x in b["scores"]["test"]["unrelated"]
+        {x["instruction"] for b in guard["banks"].values() for n in test_sets for x in b["scores"][n]["unrelated"]
          if x["similarity"] >= t["threshold"]}
     )  # fmt: skip
     return [
@@ -63,11 +66,13 @@ def guard_lines(ctx: Context) -> list[str]:
         f"refuses (`strict`) or stays silent (`off`). Threshold {t['threshold']:.2f}, chosen on "
         f"benchmarks/instructions/validation.json ({t['rule']}: unrelated sentences up to {t['gap'][0]:.2f}, "
         f"paraphrases from {t['gap'][1]:.2f}, scored against the paraphrase tables); the rates below are on "
-        "benchmarks/instructions/test.json, used for nothing else. `python benchmarks/instruction_guard.py`.",
+        "the evaluation-only sets benchmarks/instructions/" + " and ".join(f"{n}.json" for n in test_sets) + ", used "
+        "for nothing else (test_v2.json was written after test.json's results had been read, before any change "
+        "judged on it). `python benchmarks/instruction_guard.py`.",
         "",
-        "| what the checkpoint knows | known | paraphrases silent % (n) | unrelated fired % (n) | "
+        "| what the checkpoint knows | set | known | paraphrases silent % (n) | unrelated fired % (n) | "
         "nearest known names the goal % | task map names the goal % |",
-        "|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|",
         *rows,
         "",
         "Unrelated test sentences the guard lets through: " + (", ".join(f'"{m}"' for m in missed) or "none") + ". "

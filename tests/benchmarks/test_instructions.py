@@ -41,8 +41,8 @@ def test_the_guard_benchmark_chooses_the_configs_default_threshold(tmp_path):
     committed = json.loads((REPO_ROOT / "benchmarks/results/instructions/guard.json").read_text())
     assert committed["threshold"] == fresh["threshold"]
     for bank in fresh["banks"].values():
-        assert set(bank["rates"]) == {"validation", "test"}
-        assert bank["rates"]["test"]["n_unrelated"] == 50
+        assert set(bank["rates"]) == {"validation", "test", "test_v2"}
+        assert bank["rates"]["test"]["n_unrelated"] == bank["rates"]["test_v2"]["n_unrelated"] == 50
 
 
 def test_instructions_pusht_end_to_end_on_a_quick_checkpoint(tmp_path):
