@@ -11,6 +11,7 @@ Registered with `report_sections`."""
 
 from __future__ import annotations
 
+import itertools
 import statistics
 from collections import defaultdict
 from pathlib import Path
@@ -74,7 +75,58 @@ def _range_tables(ctx: Context, teachers: Path, students: Path, what: str) -> li
     rows = sampler_rows(runs)
     rows.update(sampler_rows(student_runs, students=True))
     first = (runs or student_runs)[0]
-    return [f"**{what}**", "", *table(rows, first["start_seed"], first["episodes"]), ""]
+    lines = [f"**{what}**", "", *table(rows, first["start_seed"], first["episodes"]), ""]
+    plot = plot_success_vs_passes(rows, teachers.parent / f"success_vs_passes_{teachers.name}.png")
+    if plot is not None:
+        ctx.use([plot])
+        lines += [f"![success against network passes, {teachers.name}]({ctx.link(plot)})", ""]
+    return lines
+
+
+def plot_success_vs_passes(rows: dict[tuple, dict[int, dict]], path: Path) -> Path | None:
+    """Success against network passes per chunk on one evaluation range: the teacher's Euler on the uniform grid
+    as a line, its other time grids and each student as points (mean ± std over training seeds). None without
+    the teacher's uniform grid."""
+
+    def points(what, grid):
+        out = []
+        for key in sorted(k for k in rows if k[:2] == (what, grid)):
+            per_seed = rows[key]
+            seeds = sorted(per_seed)
+            first = per_seed[seeds[0]]
+            x = spread([per_seed[s]["pc_success"] for s in seeds])
+            out.append((first["velocity_evaluations"], x["mean"], x["std"] or 0.0, len(seeds), key[3]))
+        return sorted(out)
+
+    euler = points("teacher", "uniform")
+    if not euler:
+        return None
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(8.5, 4))
+    ax.errorbar([p[0] for p in euler], [p[1] for p in euler], yerr=[p[2] for p in euler], marker="o", capsize=3,
+                label=f"teacher, Euler, uniform grid, w = {'/'.join(sorted({f'{p[4]:g}' for p in euler}))} "
+                      f"({max(p[3] for p in euler)} seeds)")  # fmt: skip
+    series = sorted({(k[0], k[1]) for k in rows} - {("teacher", "uniform")})
+    for marker, (what, grid) in zip(itertools.cycle("s^Dv<>ph"), series):
+        pts = points(what, grid)
+        name = f"teacher, Euler, {grid} grid" if what == "teacher" else f"student {what}"
+        ax.errorbar([p[0] for p in pts], [p[1] for p in pts], yerr=[p[2] for p in pts], marker=marker, capsize=3,
+                    linestyle="none", label=f"{name} ({max(p[3] for p in pts)} seeds)")  # fmt: skip
+    ax.set_xscale("log", base=2)
+    ax.set_xticks([1, 2, 3, 5, 10], ["1", "2", "3", "5", "10"])
+    ax.set_xlabel("network passes per chunk (teacher: batch 2B; student: batch B)", fontsize=9)
+    ax.set_ylabel("success % (100 episodes per seed)")
+    ax.grid(alpha=0.3)
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.02, 1))
+    fig.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(path, dpi=100)
+    plt.close(fig)
+    return path
 
 
 def latency_lines(ctx: Context) -> list[str]:

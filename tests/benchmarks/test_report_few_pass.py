@@ -51,5 +51,10 @@ def test_the_section_reads_the_sweeps_the_students_and_the_latency(tmp_path):
     assert "| student `j09` | Euler-1, w = 1 | uniform | 1 (batch B) | 60.5 ± 0.7 (60, 61) |" in text
     assert "200000-200099 (validation range)" in text and "100000-100099 (test range)" in text
     assert "| student | euler-1, w=1 | 1 | 1 | 2.00 | 2.50 | 0.100 |" in text
+    # the success-vs-passes plot of the validation range (the test range has no teacher sweep here)
+    plot = root / "success_vs_passes_time_grids_validation.png"
+    assert plot.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"]({plot.name}" not in text
+    assert "](few_pass/success_vs_passes_time_grids_validation.png)" in text
+    assert not (root / "success_vs_passes_test.png").exists()
     # the validation tables come before the test tables
     assert text.index("(validation range)") < text.index("(test range)")
