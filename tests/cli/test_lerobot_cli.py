@@ -167,6 +167,48 @@ def test_tcfmp_train_held_out_loss_leaves_training_unchanged(tmp_path):
     assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
 
 
+def test_tcfmp_train_resumes_a_stopped_run_to_the_same_weights(tmp_path):
+    """A run stopped after its step-3 checkpoint (the later one removed, `last` pointing at 3) and continued with
+    lerobot-train's `--resume=true` ends with the weights (EMA included) and held-out loss curve of the run that
+    never stopped: optimiser, scheduler, RNG and data order are restored."""
+    from safetensors.torch import load_file
+
+    flags = ("--dataset.eval_split=0.3", "--eval_steps=3", "--policy.use_ema=true")
+    full = _tiny_train(tmp_path, "full", *flags, save_freq=3)
+    stopped = tmp_path / "stopped"
+    shutil.copytree(full, stopped, symlinks=True)
+    shutil.rmtree(stopped / "checkpoints" / "000006")
+    (stopped / "checkpoints" / "last").unlink()
+    (stopped / "checkpoints" / "last").symlink_to("000003")
+    config = stopped / "checkpoints/last/pretrained_model/train_config.json"
+    # no --output_dir: the run continues in the checkpoint's own folder (its config names the copied-from one)
+    untouched = (full / "checkpoints/000006/pretrained_model/model.safetensors").stat().st_mtime_ns
+    proc = _run([_bin("tcfmp-train"), f"--config_path={config}", "--resume=true"], tmp_path)
+    assert "resuming" in proc.stderr and "after step 3 of 6" in proc.stderr, proc.stderr[-3000:]
+    assert (full / "checkpoints/000006/pretrained_model/model.safetensors").stat().st_mtime_ns == untouched
+    assert (stopped / "checkpoints" / "last").resolve().name == "000006"
+    a = load_file(full / "checkpoints/last/pretrained_model/model.safetensors")
+    b = load_file(stopped / "checkpoints/last/pretrained_model/model.safetensors")
+    assert any(k.startswith("ema.") for k in a)
+    assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
+    curve = json.loads((full / "loss_curve.json").read_text())
+    assert json.loads((stopped / "loss_curve.json").read_text()) == curve and len(curve["points"]) == 2
+    # a checkpoint folder without its training state cannot be resumed: the message names the fix
+    shutil.rmtree(stopped / "checkpoints" / "000006" / "training_state")
+    proc = subprocess.run(
+        [_bin("tcfmp-train"), f"--config_path={config}", "--resume=true", "--steps=9"],
+        cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode != 0 and "cannot be resumed" in proc.stderr and "--policy.path=" in proc.stderr
+    # nor a finished run without more --steps
+    proc = subprocess.run(
+        [_bin("tcfmp-train"), f"--config_path={full / 'checkpoints/last/pretrained_model/train_config.json'}",
+         "--resume=true"],
+        cwd=tmp_path, env=_env(), capture_output=True, text=True, timeout=300,
+    )  # fmt: skip
+    assert proc.returncode != 0 and "nothing to resume" in proc.stderr and "a larger --steps" in proc.stderr
+
+
 def _run_main_job(tmp_path, **job_env):
     """`bash examples/pusht_main.sh` into tmp_path/main with `job_env` (STEPS, EPISODES, ...); asserts it succeeded.
     Returns the process and its result lines ("TC-FMP on PushT ...")."""

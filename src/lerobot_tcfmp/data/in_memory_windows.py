@@ -87,6 +87,12 @@ class InMemoryWindows:
         idx, self._order = self._order[:batch_size], self._order[batch_size:]
         return idx
 
+    def skip(self, n_batches: int, batch_size: int) -> None:
+        """Advance the sampler past `n_batches` batches without building them: a resumed run then draws the
+        windows the uninterrupted run would have drawn next."""
+        for _ in range(n_batches):
+            self._next_indices(batch_size)
+
     def batch(self, indices: Tensor) -> dict:
         """The LeRobot training batch of the windows starting at `indices` (B,)."""
         out: dict = {}

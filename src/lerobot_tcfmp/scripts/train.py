@@ -3,7 +3,7 @@
 Takes exactly lerobot-train's flags (`--policy.type=tcfmp --dataset.repo_id=... --dataset.root=...
 --config_path=...`) and builds the dataset, policy, processors, optimiser and scheduler with LeRobot's
 own factories; it writes LeRobot checkpoints (`checkpoints/<step>/pretrained_model`, `last`) that
-lerobot-eval, `from_pretrained` and `--resume` read. Only the data path differs: windows are cut from
+lerobot-eval and `from_pretrained` read. Only the data path differs: windows are cut from
 tensors in memory (`InMemoryWindows`) instead of per-sample Arrow queries, which on a 2-core CPU is
 what makes state-based PushT training fit in minutes. Single process, single device; for GPUs,
 multi-GPU or video datasets use lerobot-train.
@@ -15,8 +15,16 @@ caps both); the curve is written to `<output_dir>/loss_curve.json`. Training sto
 the first non-finite loss or gradient, naming the step and the batch's source frames; no checkpoint is
 written after it. With `--policy.path` (fine-tuning) the checkpoint's processor files are checked first
 (`lerobot_tcfmp.processor_safety`): a step class outside LeRobot's registry is refused, not run.
+
+Resuming, as lerobot-train does: `tcfmp-train --config_path=<run>/checkpoints/last/pretrained_model/train_config.json
+--resume=true` (any flag may still override, e.g. a larger `--steps`) continues the run in its own output folder
+from that checkpoint: its weights (EMA included) and processors, the optimiser, scheduler and RNG states LeRobot
+saved in `training_state/`, and the data order (the window sampler is replayed to the checkpoint's step). A run
+stopped after a checkpoint and resumed ends with the same weights as one that never stopped
+(`tests/cli/test_lerobot_cli.py`); without `--output_dir` it writes into the checkpoint's own run folder.
 """
 
+import json
 import logging
 import sys
 import time
@@ -33,8 +41,11 @@ from lerobot.configs import parser
 from lerobot.configs.train import TrainPipelineConfig
 from lerobot.datasets.factory import make_train_eval_datasets
 from lerobot.optim.factory import make_optimizer_and_scheduler
+from lerobot.optim.optimizers import load_optimizer_state
+from lerobot.optim.schedulers import load_scheduler_state
 from lerobot.policies import make_policy, make_pre_post_processors
-from lerobot.utils.random_utils import set_seed
+from lerobot.utils.constants import PRETRAINED_MODEL_DIR, TRAINING_STATE_DIR
+from lerobot.utils.random_utils import load_rng_state, set_seed
 from lerobot.utils.utils import init_logging
 
 from lerobot_tcfmp.compat import config_path_args, save_checkpoint
@@ -45,9 +56,15 @@ from lerobot_tcfmp.processor_safety import check_processor_files
 
 def train(cfg: TrainPipelineConfig) -> Path:
     """Train and return the last checkpoint's `pretrained_model` directory."""
-    cfg.validate()
     if cfg.resume:
-        raise ValueError("tcfmp-train does not resume runs: use lerobot-train --resume=true on its checkpoints.")
+        check_resume_arguments()
+    cfg.validate()
+    resume_dir = resume_checkpoint(cfg) if cfg.resume else None
+    started_from = cfg.policy.pretrained_path  # what the run started from (the teacher of a student), kept
+    if resume_dir is not None:
+        if parser.parse_arg("output_dir") is None:  # the checkpoint's own run, wherever it now lies
+            cfg.output_dir = resume_dir.resolve().parent.parent
+        cfg.policy.pretrained_path = resume_dir.resolve() / PRETRAINED_MODEL_DIR  # its weights and processors
     if cfg.seed is not None:
         set_seed(cfg.seed)
     torch.device(cfg.policy.device or "cpu")  # an unknown --policy.device fails here, before any data is read
@@ -60,10 +77,35 @@ def train(cfg: TrainPipelineConfig) -> Path:
     preprocessor, postprocessor = make_pre_post_processors(
         policy_cfg=cfg.policy, pretrained_path=cfg.policy.pretrained_path, dataset_stats=dataset.meta.stats
     )
+    cfg.policy.pretrained_path = started_from
     optimizer, scheduler = make_optimizer_and_scheduler(cfg, policy)
     windows = InMemoryWindows(
         dataset, drop_n_last_frames=getattr(cfg.policy, "drop_n_last_frames", 0), seed=cfg.seed or 0
     )
+    start_step = 0
+    if resume_dir is not None:
+        state_dir = resume_dir / TRAINING_STATE_DIR
+        saved = json.loads((state_dir / "training_step.json").read_text())
+        start_step = int(saved["step"])
+        if start_step >= cfg.steps:
+            raise ValueError(
+                f"{resume_dir} is at step {start_step} and the run has --steps={cfg.steps}: nothing to resume. Pass "
+                "a larger --steps to train further."
+            )
+        optimizer = load_optimizer_state(optimizer, state_dir)
+        if scheduler is not None:
+            scheduler = load_scheduler_state(scheduler, state_dir)
+        saved_batch = int(saved.get("batch_size", cfg.batch_size))
+        if saved_batch != cfg.batch_size:
+            logging.warning(
+                "Resuming at --batch_size=%d after %d steps at batch %d: the data order continues from the same "
+                "point, but the run is no longer the one that never stopped.",
+                cfg.batch_size,
+                start_step,
+                saved_batch,
+            )
+        windows.skip(start_step, saved_batch)  # the batches drawn before the checkpoint, at their batch size
+        logging.info("tcfmp-train: resuming %s after step %d of %d", resume_dir, start_step, cfg.steps)
     loss_curve = None
     if eval_dataset is not None and cfg.eval_steps > 0:
         eval_windows = InMemoryWindows(eval_dataset, drop_n_last_frames=getattr(cfg.policy, "drop_n_last_frames", 0))
@@ -75,6 +117,10 @@ def train(cfg: TrainPipelineConfig) -> Path:
             "windows_each": len(eval_starts),
             "points": [],
         }
+        curve_path = Path(cfg.output_dir) / "loss_curve.json"
+        if resume_dir is not None and curve_path.is_file():  # the stopped run's points up to the checkpoint
+            old = json.loads(curve_path.read_text()).get("points", [])
+            loss_curve["points"] = [p for p in old if p["step"] <= start_step]
     n_params = sum(p.numel() for p in policy.parameters() if p.requires_grad)
     logging.info(
         "tcfmp-train: %s, %d learnable parameters, %d frames, %d episodes, %d steps at batch %d -> %s",
@@ -88,10 +134,14 @@ def train(cfg: TrainPipelineConfig) -> Path:
     )
 
     policy.train()
+    if resume_dir is not None:  # last, after everything that draws random numbers while it is built
+        if hasattr(policy, "load_for_resume"):
+            policy.load_for_resume()
+        load_rng_state(resume_dir / TRAINING_STATE_DIR)
     last_dir = None
     t_start = t_log = time.perf_counter()
     loss_sum, n_log = 0.0, 0
-    for step in range(1, cfg.steps + 1):
+    for step in range(start_step + 1, cfg.steps + 1):
         raw, indices = windows.sample(cfg.batch_size, return_indices=True)
         batch = preprocessor(raw)
         loss, _ = policy.forward(batch)
@@ -117,7 +167,7 @@ def train(cfg: TrainPipelineConfig) -> Path:
 
         if cfg.log_freq > 0 and step % cfg.log_freq == 0:
             now = time.perf_counter()
-            eta_min = (now - t_start) / step * (cfg.steps - step) / 60
+            eta_min = (now - t_start) / (step - start_step) * (cfg.steps - step) / 60
             logging.info(
                 "step %d/%d loss %.4f grad_norm %.3f lr %.2e %.1f samples/s, ETA %.1f min",
                 step,
@@ -162,6 +212,41 @@ def train(cfg: TrainPipelineConfig) -> Path:
     return last_dir
 
 
+def check_resume_arguments() -> None:
+    """Refuse `--resume=true` without a local checkpoint config, or with `--policy.path`, before LeRobot's own
+    parsing would take a missing path for a Hub repo id."""
+    config_path = parser.parse_arg("config_path")
+    if parser.get_path_arg("policy"):
+        raise ValueError(
+            "--resume=true continues a run from its checkpoint's config; --policy.path starts a new one from "
+            "weights (fine-tuning). Pass one of them."
+        )
+    if not config_path or not Path(config_path).exists():
+        raise ValueError(
+            "--resume=true needs --config_path=<run>/checkpoints/<step or last>/pretrained_model/train_config.json, "
+            f"a local file (got {config_path!r}; tcfmp-train resumes no Hub runs)."
+        )
+
+
+def resume_checkpoint(cfg: TrainPipelineConfig) -> Path:
+    """The checkpoint step folder `--resume=true` continues from (LeRobot's `cfg.checkpoint_path`), checked."""
+    checkpoint = getattr(cfg, "checkpoint_path", None)
+    if checkpoint is None or not (Path(checkpoint) / PRETRAINED_MODEL_DIR).is_dir():
+        raise ValueError(
+            "--resume=true needs --config_path=<run>/checkpoints/<step or last>/pretrained_model/train_config.json "
+            f"naming a local checkpoint (got checkpoint {checkpoint})."
+        )
+    checkpoint = Path(checkpoint)
+    state_file = checkpoint / TRAINING_STATE_DIR / "training_step.json"
+    if not state_file.is_file():
+        raise ValueError(
+            f"{checkpoint} has no {TRAINING_STATE_DIR}/training_step.json: it holds a model but no training state "
+            "(optimizer, scheduler, RNG), so it cannot be resumed. Fine-tune from it instead with --policy.path="
+            f"{checkpoint / PRETRAINED_MODEL_DIR}."
+        )
+    return checkpoint
+
+
 def heldout_flow_loss(
     policy, preprocessor, windows: InMemoryWindows, starts: torch.Tensor, batch_size: int, seed: int = 0
 ) -> float:
@@ -173,7 +258,8 @@ def heldout_flow_loss(
     was_training = policy.training
     policy.eval()
     total, count = 0.0, 0
-    with torch.no_grad(), torch.random.fork_rng(devices=[]):
+    devices = [torch.cuda.current_device()] if torch.cuda.is_available() else []  # manual_seed seeds CUDA too
+    with torch.no_grad(), torch.random.fork_rng(devices=devices):
         torch.manual_seed(seed)
         for i in range(0, len(starts), batch_size):
             batch = preprocessor(windows.batch(starts[i : i + batch_size]))

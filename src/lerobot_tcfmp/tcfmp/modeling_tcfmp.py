@@ -125,6 +125,17 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             return self.model.distillation_loss(batch, text_emb, has_text, self.teacher_model())
         return self.model.compute_loss(batch, text_emb, has_text)
 
+    def load_for_resume(self) -> None:
+        """Load now what a fresh run's first training step loads: the text encoder, filled with the known
+        instructions as that step fills it (`known_embeddings`), and the distillation teacher. `tcfmp-train
+        --resume=true` calls it before restoring the RNG state, so that loading (which initialises layers from
+        the global RNG) draws nothing the run that never stopped did not draw at its first step."""
+        device = next(self.model.parameters()).device
+        if self.text_encoder is not None and self.config.known_instructions:
+            self.text_encoder(self.config.known_instructions, device=device)
+        if self.config.distill_teacher:
+            self.teacher_model()
+
     def teacher_model(self) -> "TCFMPModel":
         """The frozen network of `config.distill_teacher`, loaded at the first training step with the sampler
         `distill_teacher_steps` / `distill_teacher_time_grid` (None: the teacher's own) and its guidance."""
