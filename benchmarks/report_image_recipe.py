@@ -5,7 +5,6 @@ Registered with `report_sections`."""
 
 from __future__ import annotations
 
-import statistics
 from pathlib import Path
 
 from report_sections import Context, HeadlineRow, headline, section, seed_range
@@ -61,6 +60,13 @@ def profile_lines(ctx: Context) -> list[str]:
     return lines
 
 
+def wall_minutes(run: dict) -> str:
+    """A job's wall time in minutes, † when a note says why it is no clean measure (`wall_time_note`)."""
+    if not run.get("wall_s"):
+        return "not recorded"
+    return f"{run['wall_s'] / 60:.1f}" + (" †" if run.get("wall_time_note") else "")
+
+
 def main_job_lines(ctx: Context, validation: bool = False) -> list[str]:
     """The image main job's runs per recipe (`validation`: the runs on validation seeds that chose the recipe)."""
     root = ctx.results / "image_recipe" / ("validation/main_job" if validation else "main_job")
@@ -73,11 +79,11 @@ def main_job_lines(ctx: Context, validation: bool = False) -> list[str]:
             continue
         ctx.use(runs)
         rows = [
-            f"| {r['seed']} | {r['pc_success']:.0f} | {r['avg_max_reward']:.3f} | "
-            + (f"{r['wall_s'] / 60:.1f}" if r.get("wall_s") else "not recorded")
-            + f" | {r['eval_ep_s']:.2f} | {r['machine']['cpu_model']} |"
+            f"| {r['seed']} | {r['pc_success']:.0f} | {r['avg_max_reward']:.3f} | {wall_minutes(r)} | "
+            f"{r['eval_ep_s']:.2f} | {r['machine']['cpu_model']} |"
             for r in runs
         ]
+        notes = [f"† Seed {r['seed']}, wall time: {r['wall_time_note']}" for r in runs if r.get("wall_time_note")]
         success = spread([r["pc_success"] for r in runs])
         reward = spread([r["avg_max_reward"] for r in runs])
         p = runs[0]["policy_config"]
@@ -104,11 +110,12 @@ def main_job_lines(ctx: Context, validation: bool = False) -> list[str]:
             "",
             f"Over {len(runs)} training seed(s): success {fmt_mean_std(success)} %, avg max reward "
             f"{fmt_mean_std(reward, digits=3)}"
-            + (f", wall time {statistics.fmean(r['wall_s'] for r in runs if r.get('wall_s')) / 60:.1f} min."
+            + (f", wall time {' / '.join(wall_minutes(r) for r in runs)} min."
                if any(r.get("wall_s") for r in runs) else ".")
             + ("" if validation else
                " The issue's bar: 3 seeds, >= 50 % success and >= 0.90 average max reward in <= 60 min."),
             "",
+            *(x for note in notes for x in (note, "")),
         ]  # fmt: skip
         curve = [
             f"| {r['seed']} | {c['step']} | {c['train_s'] / 60:.1f} | {c['pc_success']:.0f} | "
@@ -152,7 +159,7 @@ def image_recipe_headline(ctx: Context) -> list[HeadlineRow]:
         return []
     success = spread([r["pc_success"] for r in runs])
     reward = spread([r["avg_max_reward"] for r in runs])
-    walls = [r["wall_s"] / 60 for r in runs if r.get("wall_s")]
+    walls = [wall_minutes(r) for r in runs if r.get("wall_s")]
     first = runs[0]["eval_start_seed"]
     return [
         HeadlineRow(
@@ -160,7 +167,8 @@ def image_recipe_headline(ctx: Context) -> list[HeadlineRow]:
             "PushT main job (image, CPU; encoder supervised by the block's keypoints in training)",
             f"{fmt_mean_std(success)} % success, avg max reward {fmt_mean_std(reward, digits=3)} "
             f"({len(runs)} training seed{'s' if len(runs) > 1 else ''}"
-            + (f"; {statistics.fmean(walls):.1f} min per job on 2 CPU cores" if walls else "")
+            + (f"; {' / '.join(walls)} min per job on 2 CPU cores" if walls else "")
+            + ("; † the job shared or lost CPU time, see BENCHMARKS.md" if any("†" in w for w in walls) else "")
             + ")",
             f"100 episodes per seed, env seeds {seed_range(range(first, first + runs[0]['n_episodes']))}",
             "MODE=image SEED=S bash examples/pusht_main.sh",
