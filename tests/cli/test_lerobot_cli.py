@@ -292,7 +292,7 @@ def test_distill_a_tiny_main_job_into_one_pass(tmp_path):
         _bin("tcfmp-distill"),
         f"--teacher={teacher}",
         f"--output_dir={student_dir}",
-        "--steps=2",
+        "--steps=3",
         "--log_freq=1",
         "--policy.distill_teacher_steps=2",
         "--policy.distill_teacher_time_grid=jump:0.9",
@@ -322,10 +322,28 @@ def test_distill_a_tiny_main_job_into_one_pass(tmp_path):
         tmp_path,
     )
     assert json.loads((tmp_path / "eval/eval_info.json").read_text())["overall"]["n_episodes"] == 1
+    # checkpoints every quarter of the steps (here every step); a run stopped after step 1 and continued with
+    # --resume=true ends with the student of the run that never stopped (the teacher is loaded before the RNG
+    # state is restored)
+    from safetensors.torch import load_file
+
+    stopped = tmp_path / "student_stopped"
+    shutil.copytree(student_dir, stopped, symlinks=True)
+    for step in ("000002", "000003"):
+        shutil.rmtree(stopped / "checkpoints" / step)
+    (stopped / "checkpoints" / "last").unlink()
+    (stopped / "checkpoints" / "last").symlink_to("000001")
+    proc = _run([_bin("tcfmp-distill"), f"--output_dir={stopped}", "--resume=true"], tmp_path)
+    assert "after step 1 of 3" in proc.stderr and "Distilling" in proc.stderr, proc.stderr[-3000:]
+    a = load_file(student / "model.safetensors")
+    b = load_file(stopped / "checkpoints/last/pretrained_model/model.safetensors")
+    assert a.keys() == b.keys() and all(a[k].equal(b[k]) for k in a)
     for bad, message in (
         ([f"--teacher={tmp_path}", f"--output_dir={tmp_path / 'x'}"], "holds no config.json"),
-        ([f"--teacher={teacher}", f"--output_dir={student_dir}"], "exists: remove it"),
+        ([f"--teacher={teacher}", f"--output_dir={student_dir}"], "exists: continue that run with --resume=true"),
         ([f"--output_dir={tmp_path / 'y'}"], "needs --teacher="),
+        ([f"--output_dir={tmp_path / 'y'}", "--resume=true"], "holds no checkpoint to resume"),
+        ([f"--output_dir={student_dir}", "--resume=true", f"--teacher={teacher}"], "leave out --teacher"),
     ):
         proc = subprocess.run([_bin("tcfmp-distill"), *bad], env=_env(), capture_output=True, text=True, timeout=60)
         assert proc.returncode != 0 and message in proc.stderr and "Traceback" not in proc.stderr, proc.stderr
