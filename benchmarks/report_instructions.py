@@ -229,9 +229,14 @@ def two_goal_lines(ctx: Context) -> list[str]:
         lines += [
             f"Recipe `{recipe}` (training seeds {training_seeds}; `{portable_command(results[0]['command'])}`, mapping "
             f"`{mapping}`), env seeds {seed_range(seeds)}, paraphrases "
-            "of benchmarks/instructions/test.json. Success % pooled over training seeds and, for `paraphrases`, over "
-            "the 12 paraphrases of each goal (n = cells pooled); 'at named goal': share of successes at the goal the "
-            "instruction names.",
+            f"of {results[0]['eval'].get('instruction_set', 'benchmarks/instructions/test.json')}"
+            + (
+                " (evaluation only, written after test.json's failures were read)"
+                if recipe.endswith("_test_v2")
+                else ""
+            )
+            + ". Success % pooled over training seeds and, for `paraphrases`, over the 12 paraphrases of each goal "
+            "(n = cells pooled); 'at named goal': share of successes at the goal the instruction names.",
             "",
             "| env goal | instruction | w | cells | success % (mean) | worst cell % | successes at named goal % |",
             "|---|---|---|---|---|---|---|",

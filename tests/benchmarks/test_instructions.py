@@ -72,3 +72,34 @@ def test_instructions_pusht_end_to_end_on_a_quick_checkpoint(tmp_path):
     ctx = report_sections.Context(results=out, out=tmp_path / "B.md", include_quick=True)
     text = "\n".join(report_instructions.pusht_lines(ctx))
     assert "`quick` | one sentence | 0 | 3 |" in text and test[1] in text
+
+
+def _two_goal_result(recipe: str, seed: int, instruction_set: str, matching: float, paraphrase: float) -> dict:
+    cells = {}
+    for goal in ("centre", "lower_right"):
+        for kind, success in (("matching", matching), ("paraphrase0", paraphrase), ("paraphrase1", paraphrase - 10)):
+            cells[f"{goal}/{kind}/w1.0"] = {
+                "goal": goal, "kind": kind, "w": 1.0, "pc_success": success, "seeds": [100000, 100099],
+                "share_of_successes_at_named_goal": 100.0,
+            }  # fmt: skip
+    return {
+        "recipe": recipe, "complete": True, "quick": False, "method": "tcfmp", "seed": seed,
+        "command": ["python", "benchmarks/two_goal.py", "--method", "tcfmp", "--seed", str(seed)],
+        "eval": {"instruction_mapping": "task", "instruction_set": instruction_set},
+        "checkpoints": [{"step": 20000, "cells": cells}],
+    }  # fmt: skip
+
+
+def test_the_two_goal_paraphrase_tables_name_their_instruction_set(tmp_path):
+    """Each evaluation set's results are their own table, naming the set; the paraphrase share is per goal."""
+    for recipe, name, para in (("w64_para_task", "test", 60.0), ("w64_para_task_test_v2", "test_v2", 70.0)):
+        path = tmp_path / "two_goal" / "state" / recipe / "tcfmp" / "seed0.json"
+        path.parent.mkdir(parents=True)
+        path.write_text(json.dumps(_two_goal_result(recipe, 0, f"benchmarks/instructions/{name}.json", 80.0, para)))
+    ctx = report_sections.Context(results=tmp_path, out=tmp_path / "BENCHMARKS.md")
+    text = "\n".join(report_instructions.two_goal_lines(ctx))
+    first, second = text.split("Recipe `w64_para_task_test_v2`")
+    assert "paraphrases of benchmarks/instructions/test.json." in first
+    assert "paraphrases of benchmarks/instructions/test_v2.json (evaluation only" in second
+    assert "centre 69 %, lower_right 69 %" in first  # (60 + 50) / 2 / 80
+    assert "centre 81 %, lower_right 81 %" in second  # (70 + 60) / 2 / 80
