@@ -199,6 +199,7 @@ def evaluate_cell(
     episode_length: int,
     instruction_mapping: str = "embedding",
     start_seed: int = EVAL_START_SEED,
+    paraphrase_table: Path | None = None,
 ) -> dict:
     """Roll a checkpoint out in one (goal env, instruction, w) cell; LeRobot's numbers plus `goal_metrics`."""
     from lerobot_tcfmp.envs.configs import PushTGoalEnvConfig
@@ -213,6 +214,8 @@ def evaluate_cell(
     if method == "tcfmp":  # the env's instruction must reach the policy: no saved override
         overrides = {"instruction": None, **({"guidance_scale": cell["w"]} if cell["w"] is not None else {})}
         overrides["instruction_mapping"] = instruction_mapping
+        if paraphrase_table:  # the table it was trained with: the task map of a label-less checkpoint reads it
+            overrides["instruction_paraphrases"] = str(paraphrase_table)
     recorders: list[GoalCoverageRecorder] = []
     numbers = evaluate_checkpoint(
         model_dir,
@@ -486,6 +489,7 @@ def run(args: argparse.Namespace) -> Path:
             episode_length=episode_length,
             instruction_mapping=args.instruction_mapping,
             start_seed=args.start_seed,
+            paraphrase_table=args.paraphrases,
         )
 
     run_cells(result, checkpoints, cells, evaluate, partial_path)

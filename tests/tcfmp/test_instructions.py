@@ -196,6 +196,17 @@ def test_task_mapping_of_a_checkpoint_saved_without_task_labels_reads_its_table(
     assert torch.equal(captured_text(policy, monkeypatch, "Left, please."), policy.text_encoder(["Go left."]))
 
 
+def test_task_mapping_without_labels_refuses_a_table_that_is_gone(tmp_path, monkeypatch):
+    """A label-less checkpoint whose table path no longer exists is refused with the fix, never mapped with every
+    phrasing as its own task (what a missing table silently did before; session 35)."""
+    policy = two_task_policy(tmp_path)
+    policy.config.known_instruction_tasks = []
+    policy.config.instruction_mapping = "task"
+    policy.config.instruction_paraphrases = str(tmp_path / "gone.json")
+    with pytest.raises(ValueError, match="--policy.instruction_paraphrases=<the table>"):
+        captured_text(policy, monkeypatch, "Left, please.")
+
+
 def test_task_mapping_needs_known_instructions():
     policy = with_fake_text(TCFMPPolicy(tiny_config(instruction_mapping="task"))).eval()
     with pytest.raises(ValueError, match="instruction_mapping='task' needs"):

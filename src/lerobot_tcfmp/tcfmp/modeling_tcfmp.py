@@ -404,7 +404,14 @@ class TCFMPPolicy(RecedingHorizonPolicy):
             return list(cfg.known_instruction_tasks)
         table = None
         path = cfg.instruction_paraphrases
-        if path and path != paraphrases.FROM_DATASET and Path(path).is_file():
+        if path:  # without its table every phrasing would count as its own task: refuse, never degrade silently
+            if path == paraphrases.FROM_DATASET or not Path(path).is_file():
+                raise ValueError(
+                    f"instruction_mapping='task' on a checkpoint saved before it recorded the task of each known "
+                    f"instruction needs the paraphrase table it was trained with, instruction_paraphrases={path!r}, "
+                    "which is not a file here. Pass it: --policy.instruction_paraphrases=<the table> (e.g. "
+                    "configs/instructions/two_goal.json), or use --policy.instruction_mapping=embedding."
+                )
             table = paraphrases.load_paraphrase_table(path)
         tasks = [t for t in cfg.known_instructions if table and t in table]
         return paraphrases.task_rows(cfg.known_instructions, tasks, table)
