@@ -58,6 +58,15 @@ def guard_lines(ctx: Context) -> list[str]:
                 f"{r['pc_paraphrases_silent']:.0f} ({r['n_paraphrases']}) | "
                 f"{r['pc_unrelated_fired']:.0f} ({r['n_unrelated']}) | {goal} | {mapped} |"
             )
+        if len(held_out) > 1:  # the held-out sets pooled: counts, not a mean of percentages
+            rates = [bank["rates"][n] for n in held_out]
+            n_p, n_u = sum(r["n_paraphrases"] for r in rates), sum(r["n_unrelated"] for r in rates)
+            silent = sum(round(r["pc_paraphrases_silent"] * r["n_paraphrases"] / 100) for r in rates)
+            fired = sum(round(r["pc_unrelated_fired"] * r["n_unrelated"] / 100) for r in rates)
+            rows.append(
+                f"| {BANK_LABELS.get(name, name)} | {' + '.join(held_out)} pooled (held out) | {bank['known']} | "
+                f"**{100 * silent / n_p:.0f}** ({n_p}) | **{100 * fired / n_u:.0f}** ({n_u}) | - | - |"
+            )
     missed = sorted(
         {x["instruction"] for b in guard["banks"].values() for n in held_out for x in b["scores"][n]["unrelated"]
          if x["similarity"] >= t["threshold"]}
