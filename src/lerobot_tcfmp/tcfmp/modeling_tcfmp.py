@@ -231,8 +231,12 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                     f"only with its time since the episode's reset: add batch['{EPISODE_TIME}'] (B,) in seconds, "
                     "or call select_action step by step after reset(), which counts the steps."
                 )
-        inpaint = self.rtc_inpainting(prev_chunk_left_over, inference_delay, execution_horizon, obs[OBS_STATE])
-        return self._sample(batch, obs, noise, episode_time=episode_time, inpaint=inpaint)
+        state, inpaint, prefix = obs[OBS_STATE], None, None
+        if self.config.rtc_prefix_max_delay and prev_chunk_left_over is not None:
+            prefix = self.rtc_action_prefix(prev_chunk_left_over, inference_delay, state)
+        else:
+            inpaint = self.rtc_inpainting(prev_chunk_left_over, inference_delay, execution_horizon, state)
+        return self._sample(batch, obs, noise, episode_time=episode_time, inpaint=inpaint, prefix=prefix)
 
     def supports_rtc(self) -> bool:
         """Guided Real-Time Chunking: `predict_action_chunk` takes `inference_delay` and `prev_chunk_left_over`."""
@@ -268,11 +272,9 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         inference_delay: int | None,
         execution_horizon: int | None,
         state: Tensor,
-    ) -> tuple[Tensor, Tensor, float] | Tensor | None:
-        """RTC's (target (B, T, A), weights (T,), max guidance weight) for `TCFMPModel.sample_chunk`, the
-        leftover placed at the chunk's current step (index H_o - 1); None without a leftover. A policy trained
-        with `rtc_prefix_max_delay` gets the action prefix instead (B, T, A + 1): the first d leftover actions,
-        d = `inference_delay` up to the trained maximum (`flow.action_prefix`)."""
+    ) -> tuple[Tensor, Tensor, float] | None:
+        """Guided RTC's (target (B, T, A), weights (T,), max guidance weight) for `TCFMPModel.sample_chunk`,
+        the leftover placed at the chunk's current step (index H_o - 1); None without a leftover."""
         if prev_chunk_left_over is None:
             if inference_delay:
                 raise ValueError(
@@ -283,30 +285,22 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         settings = getattr(self.config, "rtc_config", None)
         schedule = getattr(settings, "prefix_attention_schedule", RTC_DEFAULTS["prefix_attention_schedule"])
         beta = float(getattr(settings, "max_guidance_weight", RTC_DEFAULTS["max_guidance_weight"]))
-        batch_size, action_dim = state.shape[0], self.config.action_feature.shape[0]
-        left = prev_chunk_left_over.to(state)
-        left = left.unsqueeze(0) if left.ndim == 2 else left
-        if left.ndim != 3 or left.shape[0] not in (1, batch_size) or left.shape[2] != action_dim:
-            raise ValueError(
-                f"prev_chunk_left_over must be (L, A={action_dim}) or (B={batch_size}, L, A), got "
-                f"{tuple(prev_chunk_left_over.shape)}."
-            )
-        span, offset = self.executable_steps, self.config.n_obs_steps - 1
-        length = min(left.shape[1], span)
-        if self.config.rtc_prefix_max_delay:
-            return self._action_prefix(left, int(inference_delay or 0), length, batch_size, state)
+        left = self._leftover(prev_chunk_left_over, state)
+        span, offset, length = self.executable_steps, self.config.n_obs_steps - 1, left.shape[1]
         horizon = execution_horizon or getattr(settings, "execution_horizon", None) or length
         delay = int(inference_delay or 0)
-        target = state.new_zeros(batch_size, self.config.horizon, action_dim)
-        target[:, offset : offset + length] = left[:, :length]
+        target = state.new_zeros(state.shape[0], self.config.horizon, left.shape[2])
+        target[:, offset : offset + length] = left
         weights = state.new_zeros(self.config.horizon)
         schedule = getattr(schedule, "value", schedule)  # LeRobot's RTCAttentionSchedule, or its name
         weights[offset:] = inpainting.prefix_weights(delay, min(horizon, length), span, schedule)
         return target, weights, beta
 
-    def _action_prefix(self, left: Tensor, delay: int, length: int, batch_size: int, state: Tensor) -> Tensor:
-        """The leftover's first `delay` actions as the network's prefix input (B, T, A + 1) (`rtc_inpainting`)."""
-        trained = self.config.rtc_prefix_max_delay
+    def rtc_action_prefix(self, prev_chunk_left_over: Tensor, inference_delay: int | None, state: Tensor) -> Tensor:
+        """RTC by action conditioning, for a policy trained with `rtc_prefix_max_delay`: the leftover's first d
+        actions (d = `inference_delay` up to the trained maximum) as the network's prefix input (B, T, A + 1),
+        placed at the chunk's current step (`flow.action_prefix`)."""
+        trained, delay = self.config.rtc_prefix_max_delay, int(inference_delay or 0)
         if delay > trained and not self._warned_delay:
             logging.warning(
                 "inference_delay=%d is more than this policy was trained to take (rtc_prefix_max_delay=%d): the "
@@ -317,12 +311,24 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                 trained,
             )
             self._warned_delay = True
-        delay = min(delay, trained, length)
-        offset = self.config.n_obs_steps - 1
-        values = state.new_zeros(batch_size, self.config.horizon, left.shape[2])
-        values[:, offset : offset + length] = left[:, :length]
-        delays = torch.full((batch_size,), delay, device=state.device)
+        left = self._leftover(prev_chunk_left_over, state)
+        offset, length = self.config.n_obs_steps - 1, left.shape[1]
+        values = state.new_zeros(state.shape[0], self.config.horizon, left.shape[2])
+        values[:, offset : offset + length] = left
+        delays = torch.full((state.shape[0],), min(delay, trained, length), device=state.device)
         return action_prefix.prefix_input(values, action_prefix.known_positions(delays, self.config.horizon, offset))
+
+    def _leftover(self, prev_chunk_left_over: Tensor, state: Tensor) -> Tensor:
+        """The leftover as (B, L, A), L cut to the executable steps; ValueError naming the shapes otherwise."""
+        batch_size, action_dim = state.shape[0], self.config.action_feature.shape[0]
+        left = prev_chunk_left_over.to(state)
+        left = left.unsqueeze(0) if left.ndim == 2 else left
+        if left.ndim != 3 or left.shape[0] not in (1, batch_size) or left.shape[2] != action_dim:
+            raise ValueError(
+                f"prev_chunk_left_over must be (L, A={action_dim}) or (B={batch_size}, L, A), got "
+                f"{tuple(prev_chunk_left_over.shape)}."
+            )
+        return left[:, : self.executable_steps].expand(batch_size, -1, -1)
 
     def plan_chunk(
         self,
@@ -344,11 +350,12 @@ class TCFMPPolicy(RecedingHorizonPolicy):
         obs: dict[str, Tensor],
         noise: Tensor | None = None,
         episode_time: Tensor | None = None,
-        inpaint: tuple[Tensor, Tensor, float] | Tensor | None = None,
+        inpaint: tuple[Tensor, Tensor, float] | None = None,
+        prefix: Tensor | None = None,
     ) -> Tensor:
-        """The executable chunk (B, H_p - H_o + 1, A) (`plan_chunk`'s arguments; `inpaint` from
-        `rtc_inpainting`: guidance settings, or the action prefix of a policy trained with it); the one place
-        the instruction (`batch["task"]`) is read."""
+        """The executable chunk (B, H_p - H_o + 1, A) (`plan_chunk`'s arguments; RTC's `inpaint` from
+        `rtc_inpainting`, or `prefix` from `rtc_action_prefix`); the one place the instruction (`batch["task"]`)
+        is read."""
         fps = self.config.episode_clock_fps
         if fps is not None:  # encode_observations converts and checks it
             if episode_time is None:
@@ -369,10 +376,8 @@ class TCFMPPolicy(RecedingHorizonPolicy):
                     '`--policy.instruction="..."` to condition on text.'
                 )
                 self._warned_no_text = True
-        prefix = inpaint if isinstance(inpaint, Tensor) else None
-        guided = None if prefix is not None else inpaint
         return self.inference_model.generate_actions(
-            obs, text_emb, noise=noise, has_text=has_text, inpaint=guided, prefix=prefix
+            obs, text_emb, noise=noise, has_text=has_text, inpaint=inpaint, prefix=prefix
         )
 
     # ---- instructions -----------------------------------------------------------------------------
