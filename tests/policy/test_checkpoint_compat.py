@@ -58,6 +58,7 @@ ADDED_FIELDS: dict[str, set[str]] = {
         "distill_teacher",
         "distill_teacher_steps",
         "distill_teacher_time_grid",
+        "distill_loss_on_executed",
         # issue 46: RTC by action conditioning
         "rtc_prefix_max_delay",
     },

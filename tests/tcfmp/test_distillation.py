@@ -47,6 +47,34 @@ def test_the_target_is_the_teachers_guided_chunk_from_the_same_noise(tmp_path):
     assert torch.allclose(losses, ((chunk - target) ** 2).mean(dim=(1, 2)), atol=1e-6)
 
 
+def test_the_loss_on_executed_actions_ignores_the_rest_of_the_chunk(tmp_path):
+    _, path = _teacher(tmp_path, guidance_scale=4.0, num_inference_steps=2)
+    student = _student(path, num_inference_steps=1, distill_loss_on_executed=True)
+    cfg = student.config
+    batch = student._stack_images(training_batch(cfg, batch_size=3), add_time_dim=False)
+    text_emb, has_text = student._encode_text(batch["task"], device=torch.device("cpu"))
+    teacher = student.teacher_model()
+    start, stop = cfg.n_obs_steps - 1, cfg.n_obs_steps - 1 + cfg.n_action_steps
+    assert 0 < start and stop < cfg.horizon  # both sides of the executed window exist in the tiny config
+    real = teacher.sample_chunk
+
+    def shifted(*args, **kwargs):  # the teacher's chunk changed outside the executed window only
+        chunk = real(*args, **kwargs).clone()
+        chunk[:, :start] += 5.0
+        chunk[:, stop:] -= 5.0
+        return chunk
+
+    losses = {}
+    for name, sample in (("real", real), ("shifted", shifted)):
+        teacher.sample_chunk = sample
+        torch.manual_seed(3)
+        losses[name] = student.model.distillation_loss(batch, text_emb, has_text, teacher)
+    assert torch.allclose(losses["real"], losses["shifted"])
+    student.config.distill_loss_on_executed = False
+    torch.manual_seed(3)
+    assert (student.model.distillation_loss(batch, text_emb, has_text, teacher) > losses["real"] + 1.0).all()
+
+
 def test_only_the_student_learns_and_only_the_student_is_saved(tmp_path):
     teacher, path = _teacher(tmp_path, guidance_scale=3.0)
     student = _student(path, num_inference_steps=2)

@@ -121,6 +121,9 @@ class TCFMPConfig(RecedingHorizonConfig):
         distill_teacher_steps: the teacher's integration steps for the targets (None: its saved sampler's).
         distill_teacher_time_grid: the teacher's time grid for the targets, "uniform", "front_loaded:<power>"
             or "jump:<t>" (`lerobot_tcfmp.flow.time_grids.time_grid_fields`); None: its saved one.
+        distill_loss_on_executed: True: the distillation loss compares only the chunk's executed actions (the
+            `n_action_steps` from the current step, index n_obs_steps - 1), the ones `select_action` plays;
+            False (the default): the whole chunk.
         rtc_prefix_max_delay: training-time action conditioning for Real-Time Chunking (RTC's inpainting learned
             instead of guided; `lerobot_tcfmp.flow.action_prefix`): > 0 trains the network with, for each
             window, the first d executable actions (d uniform in [0, this]) given as known inputs (extra U-Net
@@ -195,6 +198,7 @@ class TCFMPConfig(RecedingHorizonConfig):
     distill_teacher: str | None = None
     distill_teacher_steps: int | None = None
     distill_teacher_time_grid: str | None = None
+    distill_loss_on_executed: bool = False
 
     def _validate(self) -> None:
         """Every numeric field's range and the combinations that cannot work (ValueError naming the field)."""

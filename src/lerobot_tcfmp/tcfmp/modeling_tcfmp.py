@@ -645,14 +645,19 @@ class TCFMPModel(nn.Module):
         """Per-sample squared error (B,) between this model's chunk and `teacher`'s from the same noise and
         observations: the teacher integrates its guided velocity with its own sampler (no gradient), this
         model its unguided one with `num_inference_steps` steps, differentiated through every step. The
-        instruction is never dropped: a student with text is asked for the guided teacher's chunk."""
+        instruction is never dropped: a student with text is asked for the guided teacher's chunk. With
+        `distill_loss_on_executed` only the executed actions (n_action_steps from index n_obs_steps - 1) count."""
         x_1 = batch[ACTION]
         check_action_chunk(x_1, self.config.horizon)
         noise = torch.randn_like(x_1)
         with torch.no_grad():
             target = teacher.sample_chunk(teacher.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
         chunk = self.sample_chunk(self.encode_observations(batch), text_emb, noise=noise, has_text=has_text)
-        return F.mse_loss(chunk, target, reduction="none").mean(dim=(1, 2))
+        error = F.mse_loss(chunk, target, reduction="none")
+        if self.config.distill_loss_on_executed:
+            start = self.config.n_obs_steps - 1
+            error = error[:, start : start + self.config.n_action_steps]
+        return error.mean(dim=(1, 2))
 
     def velocity_fn(
         self,
