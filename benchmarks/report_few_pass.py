@@ -5,6 +5,8 @@ state PushT main job's checkpoints. Reads `<results>/few_pass/`:
   seed's checkpoint (validation seeds 200000-, test seeds 100000-);
 - `students_validation/<label>_seed<S>.json`, `students_test/<label>_seed<S>.json`: the same script on each
   distilled student (`tcfmp-distill`);
+- `validation_e300/*.json`, `students_validation_e300/<label>_seed<S>.json`: the same on 300 validation episodes
+  (200000-200299), to choose among student recipes on one training seed with less noise;
 - `latency/*.json`: `benchmarks/latency.py --checkpoints` (a teacher, its samplers and its student).
 
 Registered with `report_sections`."""
@@ -163,6 +165,12 @@ def few_pass_section(ctx: Context) -> list[str]:
         root / "students_validation",
         "Validation range (used to choose the time grid, the teacher's sampler for distillation and the student "
         "recipe)",
+    )
+    body += _range_tables(
+        ctx,
+        root / "validation_e300",
+        root / "students_validation_e300",
+        "Validation range, 300 episodes (training seed 0: the student recipes against each other and their teacher)",
     )
     body += _range_tables(ctx, root / "test", root / "students_test", "Test range (the choices above, reported)")
     body += latency_lines(ctx)
