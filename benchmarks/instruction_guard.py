@@ -8,11 +8,11 @@ test sets whose results had been read by session 36: test, test_v2, test_v3; par
 sentences, the banks with paraphrase tables pooled): the two-decimal threshold with the best balanced accuracy,
 the middle of the run when several tie. Until session 36 it was chosen on validation.json alone (0.58, the
 midpoint of a clean gap there), and the test sets showed that gap was too optimistic. The rates are reported on
-every set; held out for the threshold are test_v4.json (written before this rule was run) and test_v5.json, for everything else
-(the task map's goal, the nearest known instruction) every test set: the share of the 50 unrelated sentences of
-each the guard fires on, the share of paraphrases it stays silent on, and (two-goal) how often the nearest known
-instruction, and the task `instruction_mapping="task"` maps the paraphrase to (`instructions.task_map`), name
-its goal.
+every set; held out for the threshold are test_v4.json (written before this rule was run) and test_v5.json, for
+everything else (the task map's goal, the nearest known instruction) every test set: the share of the 50
+unrelated sentences of each the guard fires on, the share of paraphrases it stays silent on, and (two-goal) how
+often the nearest known instruction, and the task `instruction_mapping="task"` maps the paraphrase to
+(`instructions.task_map`), name its goal.
 
     python benchmarks/instruction_guard.py      # -> benchmarks/results/instructions/guard.json
 """
