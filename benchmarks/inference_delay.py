@@ -14,7 +14,8 @@ later; meanwhile the robot runs the previous chunk's next d actions. Execution m
   (`lerobot_tcfmp.flow.inpainting`): the previous chunk's leftover is its prefix, the d actions that run
   meanwhile weighted fully, the rest of the leftover (execution horizon) with LeRobot's LINEAR ramp, maximum
   guidance weight 10 (LeRobot's `RTCConfig` defaults; `--rtc-schedule`, `--rtc-max-guidance-weight` change them,
-  to be chosen on the validation seeds, `--start-seed 200000`).
+  to be chosen on the validation seeds, `--start-seed 200000`), or with `--rtc-inpainting replacement` the prefix
+  moved on its straight path to the leftover instead (`--policy.rtc_inpainting`; no guidance weight).
 
 Every episode's first chunk is planned with the robot at rest (synchronous). d <= H_p - H_o + 1 - H_a (7 for the
 main job's 16 / 2 / 8). The rollouts go through LeRobot's own eval code (`lerobot_tcfmp.rollout.evaluate`), the
@@ -48,7 +49,7 @@ import torch
 from lerobot_tcfmp.benchmarking.provenance import REPO_ROOT, git_info, machine_info
 from lerobot_tcfmp.benchmarking.pusht import PUSHT_EPISODE_LENGTH, make_pusht_env_config
 from lerobot_tcfmp.files import finish_partial, write_json_atomic
-from lerobot_tcfmp.flow.inpainting import SCHEDULES
+from lerobot_tcfmp.flow.inpainting import INPAINTING_METHODS, SCHEDULES
 from lerobot_tcfmp.rollout.evaluate import EVAL_BATCH_SIZE, EVAL_START_SEED, evaluate_in_env
 
 logger = logging.getLogger("inference_delay")
@@ -81,6 +82,8 @@ class DelayedChunks:
                 "left to run while the next one is computed"
             )
         if rtc is not None:  # the RTC settings the policy reads, as LeRobot's rollout sets its RTCConfig
+            rtc = dict(rtc)
+            policy.config.rtc_inpainting = rtc.pop("inpainting", "guidance")  # TC-FMP's own field
             policy.config.rtc_config = types.SimpleNamespace(**rtc)
         self._policy_reset = policy.reset
         self.reset()
@@ -127,7 +130,7 @@ def cells(delays: list[int]) -> list[tuple[int, str]]:
     return [(d, m) for d in delays for m in (("sync",) if d == 0 else ("naive", "rtc"))]
 
 
-def chunk_latency(pretrained_dir: Path, n_chunks: int, warmup: int = 3) -> dict:
+def chunk_latency(pretrained_dir: Path, n_chunks: int, warmup: int = 3, inpainting: str = "guidance") -> dict:
     """Median ms of one chunk at batch 1 (random observation, the checkpoint's sampler) without and with RTC's
     guidance (a leftover of H_p - H_o + 1 - H_a actions, d = 2), interleaved, on this machine's CPU."""
     from lerobot.policies.factory import get_policy_class
@@ -137,6 +140,7 @@ def chunk_latency(pretrained_dir: Path, n_chunks: int, warmup: int = 3) -> dict:
     from lerobot.configs.policies import PreTrainedConfig
 
     cfg = PreTrainedConfig.from_pretrained(pretrained_dir)
+    cfg.rtc_inpainting = inpainting
     policy = get_policy_class(cfg.type).from_pretrained(pretrained_dir, config=cfg).eval()
     s = cfg.n_obs_steps
     batch = {k: torch.rand(1, s, *f.shape) * 2 - 1 for k, f in cfg.input_features.items()}
@@ -179,6 +183,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, help="execution modes to run")
     p.add_argument("--rtc-schedule", default="LINEAR", choices=SCHEDULES, help="RTC's prefix weights")
     p.add_argument("--rtc-max-guidance-weight", type=float, default=10.0, help="RTC's cap of the guidance weight")
+    p.add_argument(
+        "--rtc-inpainting",
+        default="guidance",
+        choices=INPAINTING_METHODS,
+        help="how RTC steers towards the leftover: LeRobot's guidance, or replacement by the straight path",
+    )
     p.add_argument("--out", type=Path, default=REPO_ROOT / "benchmarks/results")
     return p
 
@@ -198,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
     result = json.loads(found.read_text()) if found.is_file() else None
     budget = {"episodes": args.episodes, "start_seed": args.start_seed, "episode_length": args.episode_length}
     rtc = {"prefix_attention_schedule": args.rtc_schedule, "max_guidance_weight": args.rtc_max_guidance_weight}
+    if args.rtc_inpainting != "guidance":  # files made before the option keep their settings key
+        rtc["inpainting"] = args.rtc_inpainting
     settings = (budget, str(args.checkpoint), {**rtc, "execution_horizon": "leftover"})
     if result is None or (result.get("budget"), result.get("checkpoint"), result.get("rtc")) != settings:
         result = {
@@ -237,7 +249,7 @@ def main(argv: list[str] | None = None) -> int:
             "d = %d, %s: %.1f %% success, avg max reward %.3f", delay, mode, cell["pc_success"], cell["avg_max_reward"]
         )
     if args.latency_chunks > 0 and "latency" not in result:
-        result["latency"] = chunk_latency(args.checkpoint, args.latency_chunks)
+        result["latency"] = chunk_latency(args.checkpoint, args.latency_chunks, inpainting=args.rtc_inpainting)
         result.update(machine=machine_info("cpu"), git=git_info())
         logger.info("chunk latency: %s", result["latency"])
     logger.info("-> %s", finish_partial(path, partial, result))

@@ -39,6 +39,8 @@ def rtc_setting(run: dict) -> str:
     if run.get("rtc_method") == "action_prefix":
         return f"action prefix (trained d <= {run['policy_config']['rtc_prefix_max_delay']})"
     rtc = run["rtc"]
+    if rtc.get("inpainting") == "replacement":
+        return f"replacement, {rtc['prefix_attention_schedule']} weights"
     return f"{rtc['prefix_attention_schedule']}, max guidance weight {rtc['max_guidance_weight']:g}"
 
 

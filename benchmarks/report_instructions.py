@@ -111,6 +111,7 @@ def pusht_lines(ctx: Context) -> list[str]:
     seeds = [s for r in runs for c in r["cells"] for s in c["seeds"]]
     summary, names = [], []
     per_text: dict[str, dict[str, float]] = {}
+    by_variant: dict[tuple[str, float], list[tuple[int, float, float]]] = {}
     for r in runs:
         name = Path(r["_path"]).stem
         names.append(name)
@@ -134,6 +135,7 @@ def pusht_lines(ctx: Context) -> list[str]:
             )
             for c in cells:
                 per_text.setdefault(c["instruction"], {})[f"{name} w{w:g}"] = c["pc_success"]
+            by_variant.setdefault((trained, w), []).append((r["train"]["seed"], train[0]["pc_success"], p["mean"]))
     columns = sorted({k for v in per_text.values() for k in v})
     sims = {
         t: v["similarity"]
@@ -147,6 +149,30 @@ def pusht_lines(ctx: Context) -> list[str]:
         ) + " |"
         for text in per_text
     ]  # fmt: skip
+    pooled = []
+    for (trained, w), rows in sorted(by_variant.items()):
+        if len({seed for seed, _, _ in rows}) < 2:
+            continue
+        sentence, paras = spread([t for _, t, _ in rows]), spread([m for _, _, m in rows])
+        gap = spread([m - t for _, t, m in rows])
+        pooled.append(
+            f"| {trained} | {w:g} | {len(rows)} ({', '.join(str(seed) for seed, _, _ in sorted(rows))}) | "
+            f"{fmt_mean_std(sentence)} | {fmt_mean_std(paras)} | {fmt_mean_std(gap)} |"
+        )
+    pooled_lines = (
+        [
+            "Over training seeds (mean ± std of the per-checkpoint numbers above; 'paraphrases - sentence': each "
+            "checkpoint's paraphrase mean minus its training-sentence success, then over the checkpoints):",
+            "",
+            "| trained with | w | checkpoints (training seeds) | training sentence success % | paraphrases success % "
+            "| paraphrases - sentence, points |",
+            "|---|---|---|---|---|---|",
+            *pooled,
+            "",
+        ]
+        if pooled
+        else []
+    )
     return [
         "### Standard PushT",
         "",
@@ -161,6 +187,7 @@ def pusht_lines(ctx: Context) -> list[str]:
         "|---|---|---|---|---|---|---|---|",
         *summary,
         "",
+        *pooled_lines,
         "Per instruction (success %; 'similarity': to the training sentence, what the guard of a one-sentence "
         "checkpoint sees):",
         "",

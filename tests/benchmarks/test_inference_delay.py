@@ -6,6 +6,7 @@ import sys
 from types import SimpleNamespace
 
 import pytest
+import report_inference_delay
 import torch
 from benchmark_helpers import BENCH, quick_comparison_checkpoint, run_script
 from inference_delay import DelayedChunks, cells
@@ -105,3 +106,11 @@ def test_the_runner_end_to_end_on_a_quick_checkpoint(tmp_path):
     assert r["latency"]["plain_ms_median"] > 0 and r["latency"]["rtc_ms_median"] > 0 and r["git"]["commit"]
     again = run_script(cmd, timeout=300)
     assert again.returncode == 0 and again.stderr.count("done, skipped") == 3, again.stderr[-2000:]
+    # RTC by replacement: its own file, the method recorded in the settings (argparse: the last flag wins)
+    replaced = [*cmd, "--name", "quick_replacement", "--delays", "2", "--modes", "rtc", "--rtc-inpainting",
+                "replacement", "--latency-chunks", "0"]  # fmt: skip
+    proc = run_script(replaced, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    r = json.loads((out / "inference_delay" / "quick_replacement.json").read_text())
+    assert r["rtc"]["inpainting"] == "replacement" and [(c["delay"], c["mode"]) for c in r["cells"]] == [(2, "rtc")]
+    assert report_inference_delay.rtc_setting(r) == "replacement, LINEAR weights"

@@ -106,3 +106,32 @@ def test_the_two_goal_paraphrase_tables_name_their_instruction_set(tmp_path):
     assert "paraphrases of benchmarks/instructions/test_v2.json (evaluation only" in second
     assert "centre 69 %, lower_right 69 %" in first  # (60 + 50) / 2 / 80
     assert "centre 81 %, lower_right 81 %" in second  # (70 + 60) / 2 / 80
+
+
+def _pusht_result(seed: int, sentence: float, paraphrases: list[float]) -> dict:
+    sentence_text = "Push the T-shaped gray block to goal zone in green."
+    texts = [sentence_text] + [f"paraphrase {i}" for i in range(len(paraphrases))]
+    cells = [
+        {"kind": "training" if i == 0 else f"paraphrase{i - 1}", "w": 1.0, "instruction": text, "pc_success": success,
+         "avg_max_reward": 0.9, "seeds": [100000, 100099]}
+        for i, (text, success) in enumerate(zip(texts, [sentence, *paraphrases], strict=True))
+    ]  # fmt: skip
+    return {
+        "benchmark": "instructions_pusht", "episodes": 100, "instruction_mapping": "task", "cells": cells,
+        "train": {"seed": seed}, "guard": {}, "policy": {"instruction_paraphrases": "configs/instructions/pusht.json"},
+    }  # fmt: skip
+
+
+def test_the_standard_pusht_table_pools_the_training_seeds(tmp_path):
+    """Checkpoints of one variant at two or more training seeds get a row over the seeds: the sentence's success,
+    the paraphrases' mean and the per-checkpoint gap (paraphrases - sentence), each mean ± std over seeds."""
+    folder = tmp_path / "instructions" / "pusht"
+    folder.mkdir(parents=True)
+    for seed, sentence, paras in ((0, 70.0, [60.0, 66.0]), (1, 60.0, [62.0, 60.0])):
+        (folder / f"para_seed{seed}_task.json").write_text(json.dumps(_pusht_result(seed, sentence, paras)))
+    ctx = report_sections.Context(results=tmp_path, out=tmp_path / "B.md", include_quick=False)
+    text = "\n".join(report_instructions.pusht_lines(ctx))
+    # sentence 70 / 60 -> 65.0 ± 7.1; paraphrase means 63 / 61 -> 62.0 ± 1.4; gaps -7 / +1 -> -3.0 ± 5.7
+    assert "| paraphrase table, mapped to the task | 1 | 2 (0, 1) | 65.0 ± 7.1 | 62.0 ± 1.4 | -3.0 ± 5.7 |" in text
+    (folder / "para_seed1_task.json").unlink()
+    assert "checkpoints (training seeds)" not in "\n".join(report_instructions.pusht_lines(ctx))

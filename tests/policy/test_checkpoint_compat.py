@@ -61,6 +61,7 @@ ADDED_FIELDS: dict[str, set[str]] = {
         "distill_loss_on_executed",
         # issue 46: RTC by action conditioning
         "rtc_prefix_max_delay",
+        "rtc_inpainting",
     },
     "sfp": {"freeze_backbone", "start_action", "vision_backbone_width"},
 }

@@ -117,3 +117,24 @@ def test_chunk_inference_on_a_lerobot_without_it_names_the_fix(monkeypatch):
     monkeypatch.setattr(compat, "CHUNK_INFERENCE", False)  # LeRobot 0.6.1: no lerobot.policies.chunk
     with pytest.raises(RuntimeError, match=r"needs LeRobot >= 0.7.*--inference.type=sync"):
         tiny_policy(n_obs_steps=1).chunk_inference_spec()
+
+
+@pytest.mark.parametrize("n_obs_steps", [1, 2])
+def test_replacement_inpainting_plays_the_delayed_leftover_exactly(n_obs_steps):
+    """`rtc_inpainting="replacement"`: the d actions that run while the chunk is computed come out as the leftover
+    (whatever the guidance scale), the chunk beyond the execution horizon stays close to the plain one, and with no
+    leftover the sampler is today's; an unknown method is refused by the config."""
+    policy = tiny_policy(n_obs_steps=n_obs_steps, guidance_scale=3.0, num_inference_steps=10).eval()
+    policy.config.rtc_inpainting = "replacement"
+    batch, noise = _stacked(policy), torch.randn(2, policy.config.horizon, 2)
+    plain = policy.predict_action_chunk(batch, noise=noise)
+    torch.testing.assert_close(
+        policy.predict_action_chunk(batch, noise=noise, prev_chunk_left_over=None), plain, rtol=0, atol=0
+    )
+    leftover = torch.linspace(-0.8, 0.8, 12).reshape(6, 2)
+    policy.config.rtc_config = SimpleNamespace(prefix_attention_schedule="ZEROS", max_guidance_weight=10.0)
+    rtc = policy.predict_action_chunk(batch, noise=noise, inference_delay=3, prev_chunk_left_over=leftover)
+    torch.testing.assert_close(rtc[:, :3], leftover[:3].expand(2, -1, -1), rtol=0, atol=1e-5)
+    assert not torch.allclose(rtc[:, 3:], plain[:, 3:])  # the rest follows the new prefix through the network
+    with pytest.raises(ValueError, match="rtc_inpainting"):
+        type(policy.config)(rtc_inpainting="paste")

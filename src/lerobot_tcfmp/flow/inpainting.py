@@ -17,6 +17,15 @@ taken from LeRobot because LeRobot's runs in the opposite time convention (noise
 while a TC-FMP chunk starts H_o - 1 steps in the past (the prefix sits at an offset), and it must also run
 under LeRobot 0.6.1, which has no RTC; `tests/flow/test_inpainting.py` pins both equal to LeRobot's.
 
+A second way to the same end, `replacement_velocity` (`--policy.rtc_inpainting=replacement`): inpainting by
+replacement, the standard way to inpaint with a diffusion or flow sampler (as RePaint, Lugmayr et al. 2022, does
+for diffusion; for a straight path no resampling is needed). Where the weight is 1 the chunk moves on the
+straight path from its own initial noise `x_0` to the target, `v = Y - x_0`, so at every step the network sees
+those positions exactly where the path to `Y` puts them at time t (guidance instead pushes them towards `Y`
+with a gain that is capped at the noise end, which leaves them off the path the network was trained on, and
+classifier-free guidance amplifies how the two branches differ there); partial weights blend the two
+velocities, `(1 - W) v + W (Y - x_0)`. No guidance weight, no extra pass.
+
 Composed with classifier-free guidance, the correction applies to the guided velocity
 `v_cfg = v_null + w (v_y - v_null)`. The correction is affine in `v`, so applying it to each branch and then
 combining them gives the same field; with no prefix (`inpainting_velocity(..., target=None)`) the velocity is
@@ -33,6 +42,8 @@ from lerobot_tcfmp.flow.solvers import VelocityFn
 
 PrefixSchedule = Literal["ZEROS", "ONES", "LINEAR", "EXP"]
 SCHEDULES: tuple[str, ...] = ("ZEROS", "ONES", "LINEAR", "EXP")
+# How the prefix steers the sampler: RTC's guidance (LeRobot's) or replacement (module docstring).
+INPAINTING_METHODS: tuple[str, ...] = ("guidance", "replacement")
 
 
 def prefix_weights(delay: int, execution_horizon: int, length: int, schedule: str = "LINEAR") -> Tensor:
@@ -97,3 +108,28 @@ def inpainting_velocity(
         return v + g * w * (target - x_hat)
 
     return rtc
+
+
+def replacement_velocity(velocity: VelocityFn, target: Tensor | None, weights: Tensor, noise: Tensor) -> VelocityFn:
+    """`velocity` with the prefix replaced by the straight path from `noise` to `target` (module docstring):
+    `(1 - W) v + W (Y - x_0)`; where W = 1 the sampled chunk ends at `target` exactly (up to rounding), where
+    W = 0 the velocity is `velocity`'s.
+
+    Args:
+        velocity: `v(x, t)` for x (B, T, A), e.g. the CFG-combined field of one chunk.
+        target: (B, T, A) or (T, A): the previous chunk's leftover at this chunk's positions; None returns
+            `velocity` itself.
+        weights: (T,) prefix weights in [0, 1] (`prefix_weights`, shifted to the leftover's positions).
+        noise: (B, T, A), the sampler's initial noise x_0 (t = 0), the start of each straight path.
+    """
+    if target is None:
+        return velocity
+    if bool(((weights < 0) | (weights > 1)).any()):
+        raise ValueError(f"replacement weights must lie in [0, 1], got {weights.tolist()}.")
+    w = weights.to(noise).reshape(1, -1, 1)
+    path_velocity = target.to(noise) - noise  # constant along each straight path
+
+    def replaced(x: Tensor, t: Tensor) -> Tensor:
+        return (1 - w) * velocity(x, t) + w * path_velocity
+
+    return replaced

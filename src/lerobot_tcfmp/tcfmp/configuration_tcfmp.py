@@ -14,6 +14,7 @@ from lerobot.configs.types import PolicyFeature
 from lerobot.utils.constants import OBS_ENV_STATE
 
 from lerobot_tcfmp.config_checks import check_number, check_positive_ints
+from lerobot_tcfmp.flow.inpainting import INPAINTING_METHODS
 from lerobot_tcfmp.flow.solvers import SOLVERS
 from lerobot_tcfmp.flow.time_grids import check_time_grid, time_grid_fields
 from lerobot_tcfmp.flow.time_sampling import PI0_BETA, SD3_LOGIT_NORMAL, check_time_sampling
@@ -132,6 +133,10 @@ class TCFMPConfig(RecedingHorizonConfig):
             on the d leftover actions that run while it is computed instead of steering the sampler towards
             them. At most horizon - n_obs_steps + 1 - n_action_steps (the actions left to run). 0 (the
             default): off; RTC guides (`lerobot_tcfmp.flow.inpainting`).
+        rtc_inpainting: how guided RTC (rtc_prefix_max_delay = 0) steers the sampler towards the leftover:
+            "guidance" (the default, LeRobot's: the velocity corrected towards it, gain capped by
+            `max_guidance_weight`) or "replacement" (the prefix moved on the straight path from its noise to the
+            leftover; `lerobot_tcfmp.flow.inpainting`). Inference only.
         supervision_features: the training targets that are not inputs (filled from the dataset's
             `observation.environment_state` when `env_state_supervision_weight` > 0; saved, for the head's
             width and the normaliser).
@@ -193,6 +198,7 @@ class TCFMPConfig(RecedingHorizonConfig):
 
     # Training-time action conditioning for RTC (off: RTC guides the sampler).
     rtc_prefix_max_delay: int = 0
+    rtc_inpainting: str = "guidance"
 
     # Distillation of a teacher's guided sampler into fewer unguided steps (off: flow matching).
     distill_teacher: str | None = None
@@ -233,6 +239,11 @@ class TCFMPConfig(RecedingHorizonConfig):
             raise ValueError(
                 f"rtc_prefix_max_delay={self.rtc_prefix_max_delay} (action conditioning) and distill_teacher cannot "
                 "be combined: a distilled student samples without a prefix. Pass `--policy.rtc_prefix_max_delay=0`."
+            )
+        if self.rtc_inpainting not in INPAINTING_METHODS:
+            raise ValueError(
+                f"`rtc_inpainting` must be one of {INPAINTING_METHODS}, got {self.rtc_inpainting!r}: pass "
+                "`--policy.rtc_inpainting=guidance` (LeRobot's RTC) or `replacement`."
             )
         check_number("instruction_guard_threshold", self.instruction_guard_threshold, low=-1, high=1)
         if self.instruction_guard not in GUARD_MODES:

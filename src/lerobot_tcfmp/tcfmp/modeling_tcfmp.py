@@ -694,7 +694,8 @@ class TCFMPModel(nn.Module):
     ) -> Tensor:
         """Integrate noise (t = 0) to a full chunk (B, T, A) (t = 1); drawn here, the noise is scaled by
         `noise_temperature`, an explicit `noise` is used as given. `inpaint` = (target (B, T, A), weights (T,),
-        max guidance weight): RTC's guidance towards the previous chunk (`flow.inpainting`), applied to the
+        max guidance weight): RTC's guidance towards the previous chunk (`flow.inpainting`; with
+        `rtc_inpainting="replacement"` the prefix replaced by its straight path instead), applied to the
         CFG-combined velocity. `prefix` (B, T, A + 1): RTC by conditioning (`flow.action_prefix`), for a
         network trained with `rtc_prefix_max_delay`; the known actions are copied into the chunk."""
         batch_size = obs_cond.shape[0]
@@ -704,9 +705,12 @@ class TCFMPModel(nn.Module):
         elif tuple(noise.shape) != shape:
             raise ValueError(f"`noise` must have shape {shape}, got {tuple(noise.shape)}.")
         velocity = self.velocity_fn(obs_cond, text_emb, has_text, prefix)
-        if inpaint is not None:
-            velocity = inpainting.inpainting_velocity(velocity, *inpaint)
         cfg = self.config
+        if inpaint is not None and cfg.rtc_inpainting == "replacement":
+            target, weights, _ = inpaint  # no guidance weight: the prefix follows its straight path
+            velocity = inpainting.replacement_velocity(velocity, target, weights, noise)
+        elif inpaint is not None:
+            velocity = inpainting.inpainting_velocity(velocity, *inpaint)
         times = time_grids.time_grid(
             cfg.time_grid,
             cfg.num_inference_steps,
