@@ -58,8 +58,9 @@ def _runs(ctx: Context, folder: Path) -> list[dict]:
     return runs
 
 
-def validation_lines(ctx: Context, folder: Path) -> list[str]:
-    """RTC's settings tried on the validation range (`<folder>/*.json`, `--start-seed 200000`): one row per cell."""
+def validation_lines(ctx: Context, folder: Path, note: str | None = None) -> list[str]:
+    """RTC's settings tried on the validation range (`<folder>/*.json`, `--start-seed 200000`): one row per cell;
+    `note` replaces the sentence that ends the table's caption."""
     runs = [r for r in read_json_files(folder) if r.get("benchmark") == "inference_delay"]
     if not runs:
         return []
@@ -77,8 +78,10 @@ def validation_lines(ctx: Context, folder: Path) -> list[str]:
         f"On the validation range (one checkpoint, `{run_folder(runs[0]['checkpoint'])}`, "
         f"{runs[0]['budget']['episodes']} episodes per cell, env seeds {seed_range(seeds)}; `--start-seed 200000`"
         + (
-            " `--rtc-schedule S --rtc-max-guidance-weight B`). The table above uses LeRobot's defaults, which were "
-            "not chosen on these seeds:"
+            note
+            if note is not None
+            else " `--rtc-schedule S --rtc-max-guidance-weight B`). The table above uses LeRobot's defaults, which "
+            "were not chosen on these seeds:"
             if runs[0].get("rtc_method", "guided") == "guided"
             else "), a check before the test range:"
         ),
@@ -166,6 +169,25 @@ def inference_delay_section(ctx: Context) -> list[str]:
             "",
             *results_lines(guided),
             *validation_lines(ctx, folder / "validation"),
+        ]
+    replaced = validation_lines(
+        ctx,
+        folder / "replacement" / "validation",
+        " `--rtc-inpainting replacement --rtc-schedule S` for the replacement rows), every mode on the same "
+        "checkpoint; validation only, nothing of it on the test range yet:",
+    )
+    if replaced:
+        lines += [
+            "#### RTC by replacement",
+            "",
+            "`--policy.rtc_inpainting=replacement`: the prefix moved on the straight path from its noise to the "
+            "leftover instead of guided towards it (no guidance weight; ZEROS: only the d actions that run meanwhile, "
+            "LINEAR: then LeRobot's ramp over the leftover). The checkpoint is the main job's config trained with "
+            "the PushT paraphrase table (`para_std_seed1`, its own sentence at w = 5; the main job's checkpoints "
+            "were not at hand when the method was written). Choice rule, fixed before the run: the replacement "
+            "schedule with the higher mean success over d = 2 and d = 4.",
+            "",
+            *replaced,
         ]
     if prefixed:
         max_delays = sorted({r["policy_config"]["rtc_prefix_max_delay"] for r in prefixed})
