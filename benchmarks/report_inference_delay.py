@@ -176,16 +176,25 @@ def inference_delay_section(ctx: Context) -> list[str]:
         " `--rtc-inpainting replacement --rtc-schedule S` for the replacement rows), every mode on the same "
         "checkpoint; validation only, nothing of it on the test range yet:",
     )
+    replaced_runs = _runs(ctx, folder / "replacement")
+    if replaced_runs:
+        replaced = [
+            "On the test range, the schedule chosen below (ZEROS), the same kind of checkpoint per training seed "
+            "(`--group replacement --rtc-inpainting replacement --rtc-schedule ZEROS`):",
+            "",
+            *results_lines(replaced_runs),
+            *replaced,
+        ]
     if replaced:
         lines += [
             "#### RTC by replacement",
             "",
             "`--policy.rtc_inpainting=replacement`: the prefix moved on the straight path from its noise to the "
             "leftover instead of guided towards it (no guidance weight; ZEROS: only the d actions that run meanwhile, "
-            "LINEAR: then LeRobot's ramp over the leftover). The checkpoint is the main job's config trained with "
-            "the PushT paraphrase table (`para_std_seed1`, its own sentence at w = 5; the main job's checkpoints "
-            "were not at hand when the method was written). Choice rule, fixed before the run: the replacement "
-            "schedule with the higher mean success over d = 2 and d = 4.",
+            "LINEAR: then LeRobot's ramp over the leftover). The checkpoints are the main job's config trained with "
+            "the PushT paraphrase table (`para_std_seed<S>`, their own sentence at w = 5; the main job's "
+            "checkpoints were not at hand when the method was written). Choice rule, fixed before the run: the "
+            "replacement schedule with the higher mean success over d = 2 and d = 4.",
             "",
             *replaced,
         ]

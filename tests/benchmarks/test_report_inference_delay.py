@@ -61,3 +61,26 @@ def test_action_conditioned_runs_get_their_own_table(tmp_path):
     rows = [line for line in lines[prefixed:] if line.startswith("| 2 | RTC |")]
     assert rows == [rows[0]] and rows[0].startswith("| 2 | RTC | 71.0 ± 1.4 |")
     assert len(ctx.used) == 3
+
+
+def test_replacement_runs_get_their_own_subsection_test_range_before_validation(tmp_path):
+    """`replacement/` (test range, one file per training seed) gets a table over seeds, `replacement/validation/`
+    its rows labelled by schedule; the guided table above counts neither."""
+    folder = tmp_path / "inference_delay"
+    (folder / "replacement" / "validation").mkdir(parents=True)
+    _run(folder, "state_seed0", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): 50.0})
+    for s, rtc in ((1, 66.0), (2, 62.0)):
+        _run(folder / "replacement", f"para_std_seed{s}", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): rtc})
+    _run(folder / "replacement" / "validation", "replacement_zeros", {(2, "rtc"): 51.0})
+    val = json.loads((folder / "replacement" / "validation" / "replacement_zeros.json").read_text())
+    val["rtc"] = {"prefix_attention_schedule": "ZEROS", "max_guidance_weight": 10.0, "inpainting": "replacement"}
+    val["checkpoint"] = "/runs/para_std_seed1/train/checkpoints/last/pretrained_model"
+    (folder / "replacement" / "validation" / "replacement_zeros.json").write_text(json.dumps(val))
+    lines = report_inference_delay.inference_delay_section(Context(tmp_path, tmp_path / "BENCHMARKS.md"))
+    start = lines.index("#### RTC by replacement")
+    guided_rtc = [line for line in lines[:start] if line.startswith("| 2 | RTC |")]
+    assert guided_rtc == [guided_rtc[0]] and guided_rtc[0].startswith("| 2 | RTC | 50.0 |")
+    test_rows = [line for line in lines[start:] if line.startswith("| 2 | RTC | 64.0 ± 2.8 |")]
+    val_rows = [line for line in lines[start:] if "replacement, ZEROS weights | 51.0 |" in line]
+    assert len(test_rows) == 1 and len(val_rows) == 1
+    assert lines.index(test_rows[0]) < lines.index(val_rows[0])
