@@ -174,13 +174,14 @@ def inference_delay_section(ctx: Context) -> list[str]:
         ctx,
         folder / "replacement" / "validation",
         " `--rtc-inpainting replacement --rtc-schedule S` for the replacement rows), every mode on the same "
-        "checkpoint; validation only, nothing of it on the test range yet:",
+        "checkpoint; where the schedule was chosen:",
     )
     replaced_runs = _runs(ctx, folder / "replacement")
     if replaced_runs:
         replaced = [
-            "On the test range, the schedule chosen below (ZEROS), the same kind of checkpoint per training seed "
-            "(`--group replacement --rtc-inpainting replacement --rtc-schedule ZEROS`):",
+            "On the test range, the schedule chosen on the validation range below (ZEROS; its seed-1 checkpoint is "
+            "the one it was chosen on, at other env seeds), one checkpoint of the same recipe per training seed "
+            "(`--group replacement --rtc-inpainting replacement --rtc-schedule ZEROS`; 'RTC' rows: replacement):",
             "",
             *results_lines(replaced_runs),
             *replaced,
