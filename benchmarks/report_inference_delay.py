@@ -178,10 +178,18 @@ def inference_delay_section(ctx: Context) -> list[str]:
     )
     replaced_runs = _runs(ctx, folder / "replacement")
     if replaced_runs:
+        schedule = "/".join(sorted({r["rtc"]["prefix_attention_schedule"] for r in replaced_runs}))
+        chosen_on = {
+            run_folder(r["checkpoint"])
+            for r in read_json_files(folder / "replacement" / "validation")
+            if r.get("benchmark") == "inference_delay"
+        }
+        reused = sorted(chosen_on & {run_folder(r["checkpoint"]) for r in replaced_runs})
         replaced = [
-            "On the test range, the schedule chosen on the validation range below (ZEROS; its seed-1 checkpoint is "
-            "the one it was chosen on, at other env seeds), one checkpoint of the same recipe per training seed "
-            "(`--group replacement --rtc-inpainting replacement --rtc-schedule ZEROS`; 'RTC' rows: replacement):",
+            f"On the test range, the schedule chosen on the validation range below ({schedule}"
+            + (f"; `{'`, `'.join(reused)}` is the checkpoint it was chosen on, at other env seeds" if reused else "")
+            + "), one checkpoint of the same recipe per training seed "
+            f"(`--group replacement --rtc-inpainting replacement --rtc-schedule {schedule}`; 'RTC' rows: replacement):",
             "",
             *results_lines(replaced_runs),
             *replaced,

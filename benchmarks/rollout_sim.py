@@ -54,8 +54,11 @@ def parse_summary(text: str) -> dict:
     return out
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+def build_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n")[0],
+        epilog="Any other `--name=value` flag goes to lerobot-rollout unchanged (e.g. --inference.queue_threshold=8).",
+    )
     p.add_argument("--checkpoint", type=Path, required=True, help="a pretrained_model folder")
     p.add_argument("--env", default="pusht", help="--robot.env.type")
     p.add_argument("--fps", type=int, default=10)
@@ -65,10 +68,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--inference", default="sync", help="--inference.type")
     p.add_argument("--label", default="", help="free text recorded with the result (what the checkpoint is)")
     p.add_argument("--out", type=Path, required=True)
-    args = p.parse_args(argv)
+    return p
+
+
+def rollout_command(args: argparse.Namespace, extra: list[str]) -> list[str]:
+    """lerobot-rollout's command line for `args`; `extra` (LeRobot's `--name=value` flags) is appended unchanged."""
+    bad = [a for a in extra if not (a.startswith("--") and "=" in a)]
+    if bad:
+        raise SystemExit(f"{bad[0]!r}: flags passed on to lerobot-rollout must be written --name=value.")
     exe = shutil.which("lerobot-rollout") or str(Path(sys.executable).parent / "lerobot-rollout")
     rename = args.rename_map if args.rename_map is not None else (PUSHT_RENAME if args.env == "pusht" else "")
-    cmd = [
+    return [
         exe,
         "--strategy.type=base",
         "--robot.type=sim",
@@ -81,7 +91,13 @@ def main(argv: list[str] | None = None) -> int:
         f"--inference.type={args.inference}",
         "--return_to_initial_position=false",
         *([f"--rename_map={rename}"] if rename else []),
+        *extra,
     ]
+
+
+def main(argv: list[str] | None = None) -> int:
+    args, extra = build_parser().parse_known_args(argv)
+    cmd = rollout_command(args, extra)
     t0 = time.perf_counter()
     try:
         proc = subprocess.run(cmd, capture_output=True, text=True, timeout=args.duration + 600)

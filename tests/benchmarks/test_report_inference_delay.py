@@ -71,6 +71,10 @@ def test_replacement_runs_get_their_own_subsection_test_range_before_validation(
     _run(folder, "state_seed0", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): 50.0})
     for s, rtc in ((1, 66.0), (2, 62.0)):
         _run(folder / "replacement", f"para_std_seed{s}", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): rtc})
+        run = json.loads((folder / "replacement" / f"para_std_seed{s}.json").read_text())
+        run["rtc"] = {"prefix_attention_schedule": "ZEROS", "max_guidance_weight": 10.0, "inpainting": "replacement"}
+        run["checkpoint"] = f"/runs/para_std_seed{s}/train/checkpoints/last/pretrained_model"
+        (folder / "replacement" / f"para_std_seed{s}.json").write_text(json.dumps(run))
     _run(folder / "replacement" / "validation", "replacement_zeros", {(2, "rtc"): 51.0})
     val = json.loads((folder / "replacement" / "validation" / "replacement_zeros.json").read_text())
     val["rtc"] = {"prefix_attention_schedule": "ZEROS", "max_guidance_weight": 10.0, "inpainting": "replacement"}
@@ -84,3 +88,6 @@ def test_replacement_runs_get_their_own_subsection_test_range_before_validation(
     val_rows = [line for line in lines[start:] if "replacement, ZEROS weights | 51.0 |" in line]
     assert len(test_rows) == 1 and len(val_rows) == 1
     assert lines.index(test_rows[0]) < lines.index(val_rows[0])
+    caption = next(line for line in lines[start:] if line.startswith("On the test range"))
+    assert "(ZEROS; `para_std_seed1` is the checkpoint it was chosen on" in caption
+    assert "--rtc-schedule ZEROS`" in caption
