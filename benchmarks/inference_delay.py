@@ -26,7 +26,8 @@ lerobot-eval's. Also timed: one chunk at batch 1 with and without RTC's guidance
     python benchmarks/inference_delay.py --checkpoint ... --name quick --delays 0 2 --episodes 2 --episode-length 20
 
 Writes `<out>/inference_delay/<name>.json` when every cell is done; `<name>.partial.json` holds the finished cells
-meanwhile (written atomically after each), and a rerun skips them.
+meanwhile (written atomically after each), and a rerun skips them; a later command that adds cells (another
+delay) is recorded in the file's `extended_by`, with the cells it added.
 """
 
 from __future__ import annotations
@@ -211,10 +212,11 @@ def main(argv: list[str] | None = None) -> int:
     if args.rtc_inpainting != "guidance":  # files made before the option keep their settings key
         rtc["inpainting"] = args.rtc_inpainting
     settings = (budget, str(args.checkpoint), {**rtc, "execution_horizon": "leftover"})
+    command = ["python", "benchmarks/inference_delay.py", *(argv if argv is not None else sys.argv[1:])]
     if result is None or (result.get("budget"), result.get("checkpoint"), result.get("rtc")) != settings:
         result = {
             "benchmark": "inference_delay",
-            "command": ["python", "benchmarks/inference_delay.py", *(argv if argv is not None else sys.argv[1:])],
+            "command": command,
             "checkpoint": str(args.checkpoint),
             "budget": budget,
             "policy_config": policy_cfg,
@@ -243,6 +245,12 @@ def main(argv: list[str] | None = None) -> int:
         cell = {"delay": delay, "mode": mode, **{k: numbers[k] for k in ("pc_success", "avg_max_reward", "eval_ep_s")}}
         cell.update({k: numbers[k] for k in ("successes", "max_rewards", "seeds")})
         result["cells"].append(cell)
+        if command != result["command"]:  # a later command added cells to the file: say which, and when
+            added = result.setdefault("extended_by", [])
+            if not added or added[-1]["command"] != command:
+                now = datetime.now(UTC).isoformat(timespec="seconds")
+                added.append({"command": command, "created_utc": now, "git": git_info(), "cells": []})
+            added[-1]["cells"].append([delay, mode])
         result.update(machine=machine_info("cpu"), git=git_info())
         write_json_atomic(partial, result)
         logger.info(

@@ -10,6 +10,7 @@ evaluation (`EVAL_ONLY=1`) of another run's checkpoint.
 from __future__ import annotations
 
 import json
+import re
 import statistics
 from pathlib import Path
 
@@ -47,10 +48,25 @@ def recipe_line(run: dict) -> str:
     )
 
 
+def policy_flags_off_config(command: str, policy: dict) -> list[str]:
+    """The `--policy.<field>=<value>` flags of a recorded main-job command that the config's `policy` does not
+    hold (a field it leaves at the default, or another value): such a run is a variant, not the main job."""
+    off = []
+    for name, text in re.findall(r"--policy\.(\w+)=([^\s']+)", command):
+        try:
+            value = json.loads(text)
+        except json.JSONDecodeError:
+            value = text
+        if name not in policy or policy[name] != value:
+            off.append(f"--policy.{name}={text}")
+    return off
+
+
 def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str | None:
     """The recipe whose policy/training settings equal the committed state config's, if any; of several (the
     config's settings run as flags and as the config itself), the one with the most training seeds. A run
-    on another dataset (`--dataset.*` flags) is never the default."""
+    on another dataset (`--dataset.*` flags) or with a policy flag the config does not hold (e.g.
+    `--policy.instruction_paraphrases=...`) is never the default."""
     if not config_path.is_file():
         return None
     cfg = json.loads(config_path.read_text())
@@ -62,7 +78,8 @@ def default_recipe(by_recipe: dict[str, list[dict]], config_path: Path) -> str |
         train = r["train_config"]
         same_training = (train["steps"], train["batch_size"]) == (cfg["steps"], cfg["batch_size"])
         other_data = "--dataset." in r.get("command", "")  # e.g. fbc: the config's settings on other data
-        if same_policy and same_training and not other_data:
+        variant = policy_flags_off_config(r.get("command", ""), cfg["policy"])  # e.g. para: a field set by flag
+        if same_policy and same_training and not other_data and not variant:
             matching.append((-len(runs), recipe))
     return min(matching)[1] if matching else None
 

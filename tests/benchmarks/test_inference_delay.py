@@ -106,6 +106,15 @@ def test_the_runner_end_to_end_on_a_quick_checkpoint(tmp_path):
     assert r["latency"]["plain_ms_median"] > 0 and r["latency"]["rtc_ms_median"] > 0 and r["git"]["commit"]
     again = run_script(cmd, timeout=300)
     assert again.returncode == 0 and again.stderr.count("done, skipped") == 3, again.stderr[-2000:]
+    assert "extended_by" not in json.loads((out / "inference_delay" / "quick.json").read_text())
+    # A later command with another delay adds its cells and is recorded beside the first one.
+    more = run_script([*cmd, "--delays", "0", "1", "2", "--modes", "naive", "--latency-chunks", "0"], timeout=600)
+    assert more.returncode == 0, more.stderr[-4000:]
+    r = json.loads((out / "inference_delay" / "quick.json").read_text())
+    assert [(c["delay"], c["mode"]) for c in r["cells"]] == [(0, "sync"), (2, "naive"), (2, "rtc"), (1, "naive")]
+    assert r["command"] == ["python", "benchmarks/inference_delay.py", *map(str, cmd[2:])]
+    (added,) = r["extended_by"]
+    assert added["cells"] == [[1, "naive"]] and added["command"][-3:] == ["naive", "--latency-chunks", "0"]
     # RTC by replacement: its own file, the method recorded in the settings (argparse: the last flag wins)
     replaced = [*cmd, "--name", "quick_replacement", "--delays", "2", "--modes", "rtc", "--rtc-inpainting",
                 "replacement", "--latency-chunks", "0"]  # fmt: skip

@@ -30,7 +30,17 @@ def test_the_default_recipe_is_the_config_match_with_most_seeds_and_the_demonstr
         "w64_b128": [_main_job_run("w64_b128", s, 10000) for s in range(3)],
     }
     assert report_main_job.default_recipe(by_recipe, config) == "w64_b128"
-    del by_recipe["w64_b128"]
+    # A variant with as many seeds, its policy field set by a flag the config does not hold, is not the main job;
+    # flags that restate the config's own values are.
+    by_recipe["para"] = [
+        _main_job_run("para", s, 10000, "TRAIN_FLAGS='--policy.instruction_paraphrases=/x/pusht.json' bash ...")
+        for s in range(3)
+    ]
+    assert report_main_job.default_recipe(by_recipe, config) == "w64_b128"
+    restated = "TRAIN_FLAGS='--policy.down_dims=[64,128,256] --policy.optimizer_lr=1.4e-3 --steps=10000' bash ..."
+    assert report_main_job.policy_flags_off_config(restated, policy) == []
+    assert report_main_job.policy_flags_off_config("--policy.down_dims=[1,2]", policy) == ["--policy.down_dims=[1,2]"]
+    del by_recipe["para"], by_recipe["w64_b128"]
     assert report_main_job.default_recipe(by_recipe, config) == "config"
     assert report_main_job.default_recipe({"fbc": by_recipe["fbc"]}, config) is None
 
