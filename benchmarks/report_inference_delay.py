@@ -177,6 +177,15 @@ def inference_delay_section(ctx: Context) -> list[str]:
         "checkpoint; where the schedule was chosen:",
     )
     replaced_runs = _runs(ctx, folder / "replacement")
+    main_job_runs = _runs(ctx, folder / "replacement" / "main_job")
+    if main_job_runs:  # the same setting on the one-sentence main job's own checkpoints
+        replaced = [
+            "On the main job's own checkpoints (one sentence, `configs/pusht_state_cpu.json`; `--group "
+            "replacement/main_job`), test range, the same setting:",
+            "",
+            *results_lines(main_job_runs),
+            *replaced,
+        ]
     if replaced_runs:
         schedule = "/".join(sorted({r["rtc"]["prefix_attention_schedule"] for r in replaced_runs}))
         chosen_on = {

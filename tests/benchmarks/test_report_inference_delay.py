@@ -80,14 +80,19 @@ def test_replacement_runs_get_their_own_subsection_test_range_before_validation(
     val["rtc"] = {"prefix_attention_schedule": "ZEROS", "max_guidance_weight": 10.0, "inpainting": "replacement"}
     val["checkpoint"] = "/runs/para_std_seed1/train/checkpoints/last/pretrained_model"
     (folder / "replacement" / "validation" / "replacement_zeros.json").write_text(json.dumps(val))
+    (folder / "replacement" / "main_job").mkdir()
+    _run(folder / "replacement" / "main_job", "state_seed0", {(0, "sync"): 70.0, (2, "naive"): 66.0, (2, "rtc"): 68.0})
     lines = report_inference_delay.inference_delay_section(Context(tmp_path, tmp_path / "BENCHMARKS.md"))
     start = lines.index("#### RTC by replacement")
+    main_job = next(i for i, line in enumerate(lines) if line.startswith("On the main job's own checkpoints"))
+    assert lines[main_job + 2].startswith("Runs: `state_seed0`;")
+    assert "| 2 | RTC | 68.0 |" in "\n".join(lines[main_job:])
     guided_rtc = [line for line in lines[:start] if line.startswith("| 2 | RTC |")]
     assert guided_rtc == [guided_rtc[0]] and guided_rtc[0].startswith("| 2 | RTC | 50.0 |")
     test_rows = [line for line in lines[start:] if line.startswith("| 2 | RTC | 64.0 ± 2.8 |")]
     val_rows = [line for line in lines[start:] if "replacement, ZEROS weights | 51.0 |" in line]
     assert len(test_rows) == 1 and len(val_rows) == 1
-    assert lines.index(test_rows[0]) < lines.index(val_rows[0])
+    assert lines.index(test_rows[0]) < main_job < lines.index(val_rows[0])
     caption = next(line for line in lines[start:] if line.startswith("On the test range"))
     assert "(ZEROS; `para_std_seed1` is the checkpoint it was chosen on" in caption
     assert "--rtc-schedule ZEROS`" in caption
