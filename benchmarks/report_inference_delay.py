@@ -170,22 +170,14 @@ def inference_delay_section(ctx: Context) -> list[str]:
             *results_lines(guided),
             *validation_lines(ctx, folder / "validation"),
         ]
-    replaced = validation_lines(
+    validation = validation_lines(
         ctx,
         folder / "replacement" / "validation",
         " `--rtc-inpainting replacement --rtc-schedule S` for the replacement rows), every mode on the same "
         "checkpoint; where the schedule was chosen:",
     )
+    test_range, main_job = [], []
     replaced_runs = _runs(ctx, folder / "replacement")
-    main_job_runs = _runs(ctx, folder / "replacement" / "main_job")
-    if main_job_runs:  # the same setting on the one-sentence main job's own checkpoints
-        replaced = [
-            "On the main job's own checkpoints (one sentence, `configs/pusht_state_cpu.json`; `--group "
-            "replacement/main_job`), test range, the same setting:",
-            "",
-            *results_lines(main_job_runs),
-            *replaced,
-        ]
     if replaced_runs:
         schedule = "/".join(sorted({r["rtc"]["prefix_attention_schedule"] for r in replaced_runs}))
         chosen_on = {
@@ -194,15 +186,23 @@ def inference_delay_section(ctx: Context) -> list[str]:
             if r.get("benchmark") == "inference_delay"
         }
         reused = sorted(chosen_on & {run_folder(r["checkpoint"]) for r in replaced_runs})
-        replaced = [
+        test_range = [
             f"On the test range, the schedule chosen on the validation range below ({schedule}"
             + (f"; `{'`, `'.join(reused)}` is the checkpoint it was chosen on, at other env seeds" if reused else "")
             + "), one checkpoint of the same recipe per training seed "
             f"(`--group replacement --rtc-inpainting replacement --rtc-schedule {schedule}`; 'RTC' rows: replacement):",
             "",
             *results_lines(replaced_runs),
-            *replaced,
         ]
+    main_job_runs = _runs(ctx, folder / "replacement" / "main_job")
+    if main_job_runs:  # the same setting on the one-sentence main job's own checkpoints
+        main_job = [
+            "On the main job's own checkpoints (one sentence, `configs/pusht_state_cpu.json`; `--group "
+            "replacement/main_job`), test range, the same setting:",
+            "",
+            *results_lines(main_job_runs),
+        ]
+    replaced = [*test_range, *main_job, *validation]
     if replaced:
         lines += [
             "#### RTC by replacement",
