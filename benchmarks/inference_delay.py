@@ -18,9 +18,11 @@ later; meanwhile the robot runs the previous chunk's next d actions. Execution m
   moved on its straight path to the leftover instead (`--policy.rtc_inpainting`; no guidance weight).
 
 Every episode's first chunk is planned with the robot at rest (synchronous). d <= H_p - H_o + 1 - H_a (7 for the
-main job's 16 / 2 / 8). The rollouts go through LeRobot's own eval code (`lerobot_tcfmp.rollout.evaluate`), the
-policy's `select_action` replaced by `DelayedChunks.select_action` on the loaded instance, so the metrics are
-lerobot-eval's. Also timed: one chunk at batch 1 with and without RTC's guidance (its per-chunk cost).
+main job's 16 / 2 / 8). `--n-action-steps` plans every H_a steps instead of the checkpoint's H_a, in every mode (a
+deployment setting: with H_a = d the next chunk is asked for as soon as the last one arrives). The rollouts go
+through LeRobot's own eval code (`lerobot_tcfmp.rollout.evaluate`), the policy's `select_action` replaced by
+`DelayedChunks.select_action` on the loaded instance, so the metrics are lerobot-eval's. Also timed: one chunk at
+batch 1 with and without RTC's guidance (its per-chunk cost).
 
     python benchmarks/inference_delay.py --checkpoint outputs/.../pretrained_model --name state_seed0
     python benchmarks/inference_delay.py --checkpoint ... --name quick --delays 0 2 --episodes 2 --episode-length 20
@@ -68,10 +70,16 @@ class DelayedChunks:
     the normalised action (B, A), as the policy's own does.
     """
 
-    def __init__(self, policy, delay: int, mode: str, rtc: dict | None = None):
+    def __init__(self, policy, delay: int, mode: str, rtc: dict | None = None, n_action_steps: int | None = None):
         if mode not in MODES:
             raise ValueError(f"mode must be one of {MODES}, got {mode!r}")
         cfg = policy.config
+        if n_action_steps is not None:  # another execution horizon than the checkpoint's (inference only)
+            if not 1 <= n_action_steps <= policy.executable_steps:
+                raise ValueError(
+                    f"n_action_steps {n_action_steps} must be in [1, H_p - H_o + 1 = {policy.executable_steps}]"
+                )
+            cfg.n_action_steps = n_action_steps
         self.policy, self.delay, self.mode = policy, delay, mode
         self.n_obs_steps, self.n_action_steps = cfg.n_obs_steps, cfg.n_action_steps
         spare = policy.executable_steps - cfg.n_action_steps
@@ -108,6 +116,9 @@ class DelayedChunks:
         while len(self.history) < self.n_obs_steps - 1:  # the first observation fills the history, as LeRobot's
             self.history.append(step)
         self.history.append(step)
+        # switch first: with H_a = d the chunk that arrives now is the one the next plan's leftover comes from
+        if self.pending is not None and self.step == self.switch_at:
+            self.chunk, self.index, self.pending = self.pending, self.delay, None
         if self.step % self.n_action_steps == 0:
             stacked = {k: torch.stack([h[k] for h in self.history], dim=1) for k in step}  # (B, S, ...)
             if TASK in batch:
@@ -118,8 +129,6 @@ class DelayedChunks:
                 leftover = self.chunk[:, self.index :]  # the previous chunk from this step on
                 rtc = {"inference_delay": self.delay, "prev_chunk_left_over": leftover} if self.mode == "rtc" else {}
                 self.pending, self.switch_at = self.policy.predict_action_chunk(stacked, **rtc), self.step + self.delay
-        if self.pending is not None and self.step == self.switch_at:
-            self.chunk, self.index, self.pending = self.pending, self.delay, None
         action = self.chunk[:, self.index]
         self.index += 1
         self.step += 1
@@ -182,6 +191,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--episode-length", type=int, default=PUSHT_EPISODE_LENGTH)
     p.add_argument("--latency-chunks", type=int, default=50, help="chunks timed at batch 1 (0: skip)")
     p.add_argument("--modes", nargs="+", default=list(MODES), choices=MODES, help="execution modes to run")
+    p.add_argument(
+        "--n-action-steps",
+        type=int,
+        default=None,
+        help="H_a: plan every H_a steps in every mode (default: the checkpoint's; inference only)",
+    )
     p.add_argument("--rtc-schedule", default="LINEAR", choices=SCHEDULES, help="RTC's prefix weights")
     p.add_argument("--rtc-max-guidance-weight", type=float, default=10.0, help="RTC's cap of the guidance weight")
     p.add_argument(
@@ -211,6 +226,8 @@ def main(argv: list[str] | None = None) -> int:
     rtc = {"prefix_attention_schedule": args.rtc_schedule, "max_guidance_weight": args.rtc_max_guidance_weight}
     if args.rtc_inpainting != "guidance":  # files made before the option keep their settings key
         rtc["inpainting"] = args.rtc_inpainting
+    if args.n_action_steps is not None:  # files made before the option keep their budget key
+        budget["n_action_steps"] = args.n_action_steps
     settings = (budget, str(args.checkpoint), {**rtc, "execution_horizon": "leftover"})
     command = ["python", "benchmarks/inference_delay.py", *(argv if argv is not None else sys.argv[1:])]
     if result is None or (result.get("budget"), result.get("checkpoint"), result.get("rtc")) != settings:
@@ -240,7 +257,9 @@ def main(argv: list[str] | None = None) -> int:
             n_episodes=args.episodes,
             batch_size=args.batch_size,
             start_seed=args.start_seed,
-            prepare_policy=lambda policy, d=delay, m=mode: DelayedChunks(policy, d, m, rtc).attach(),
+            prepare_policy=lambda policy, d=delay, m=mode: DelayedChunks(
+                policy, d, m, rtc, args.n_action_steps
+            ).attach(),
         )
         cell = {"delay": delay, "mode": mode, **{k: numbers[k] for k in ("pc_success", "avg_max_reward", "eval_ep_s")}}
         cell.update({k: numbers[k] for k in ("successes", "max_rewards", "seeds")})

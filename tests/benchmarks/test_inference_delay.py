@@ -33,9 +33,11 @@ class FakePolicy:
         return (100 * planned_at + k).reshape(1, -1, 1)
 
 
-def _run(delay: int, mode: str, steps: int = 3 * H_A) -> tuple[list[int], FakePolicy]:
+def _run(
+    delay: int, mode: str, steps: int = 3 * H_A, n_action_steps: int | None = None
+) -> tuple[list[int], FakePolicy]:
     policy = FakePolicy()
-    runner = DelayedChunks(policy, delay, mode)
+    runner = DelayedChunks(policy, delay, mode, n_action_steps=n_action_steps)
     runner.attach()
     policy.reset()
     executed = [
@@ -66,6 +68,20 @@ def test_a_delayed_chunk_runs_the_old_chunk_meanwhile_then_switches_at_its_index
         assert first["inference_delay"] == second["inference_delay"] == d
         torch.testing.assert_close(first["prev_chunk_left_over"][0, :, 0], torch.arange(8, 15, dtype=torch.float32))
         torch.testing.assert_close(second["prev_chunk_left_over"][0, :, 0], 800 + torch.arange(8, 15.0))
+
+
+def test_another_execution_horizon_plans_every_h_a_steps():
+    """H_a = d = 4: each chunk is asked for as soon as the previous one arrives and runs from its index 4 to 7."""
+    executed, policy = _run(4, "rtc", steps=16, n_action_steps=4)
+    want = list(range(8)) + [400 + k for k in range(4, 8)] + [800 + k for k in range(4, 8)]
+    assert executed == want
+    assert [c[0] for c in policy.calls] == [0, 4, 8, 12]
+    torch.testing.assert_close(policy.calls[2][1]["prev_chunk_left_over"][0, :, 0], 400 + torch.arange(4, 15.0))
+    assert policy.config.n_action_steps == 4
+    with pytest.raises(ValueError, match=r"must be in \[0, 11\]"):
+        DelayedChunks(FakePolicy(), 12, "rtc", n_action_steps=4)
+    with pytest.raises(ValueError, match="n_action_steps 16"):
+        DelayedChunks(FakePolicy(), 0, "sync", n_action_steps=16)
 
 
 def test_a_reset_starts_the_episode_synchronously_again():
