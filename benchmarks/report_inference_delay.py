@@ -44,6 +44,12 @@ def rtc_setting(run: dict) -> str:
     return f"{rtc['prefix_attention_schedule']}, max guidance weight {rtc['max_guidance_weight']:g}"
 
 
+def execution_label(run: dict, mode: str) -> str:
+    """The execution mode, with the execution horizon where the run set one (`--n-action-steps`)."""
+    horizon = run["budget"].get("n_action_steps")
+    return MODE_LABELS[mode] + (f", H_a = {horizon}" if horizon is not None else "")
+
+
 def run_folder(checkpoint: str) -> str:
     """The training run a `<run>[/train]/checkpoints/<step>/pretrained_model` folder belongs to."""
     return next(p for p in reversed(Path(checkpoint).parts[:-3]) if p != "train")
@@ -70,7 +76,7 @@ def validation_lines(ctx: Context, folder: Path, note: str | None = None) -> lis
         for c in r["cells"]:
             setting = "none" if c["mode"] != "rtc" else rtc_setting(r)
             rows.append(
-                f"| {c['delay']} | {MODE_LABELS[c['mode']]} | {setting} | {c['pc_success']:.1f} | "
+                f"| {c['delay']} | {execution_label(r, c['mode'])} | {setting} | {c['pc_success']:.1f} | "
                 f"{100 * c['avg_max_reward']:.1f} | `{Path(r['_path']).name}` |"
             )
             seeds += c["seeds"]
@@ -202,6 +208,23 @@ def inference_delay_section(ctx: Context) -> list[str]:
             "",
             *results_lines(main_job_runs),
         ]
+    horizon_runs = _runs(ctx, folder / "replacement" / "main_job_horizon")
+    if horizon_runs:  # another execution horizon, chosen on the validation range
+        horizons = "/".join(sorted({str(r["budget"]["n_action_steps"]) for r in horizon_runs}))
+        main_job += [
+            f"The same checkpoints and setting with the execution horizon H_a = {horizons} in every mode "
+            f"(`--n-action-steps {horizons} --group replacement/main_job_horizon`; a deployment setting: with H_a = "
+            "d the next chunk is asked for as soon as the last one arrives), test range. H_a was chosen on the "
+            "validation range below by a rule fixed before the run: the H_a with the highest RTC success at d = 4 "
+            "(ties: the larger H_a, fewer chunks):",
+            "",
+            *results_lines(horizon_runs),
+        ]
+    validation += validation_lines(
+        ctx,
+        folder / "replacement" / "horizon_validation",
+        " `--n-action-steps H`, replacement with ZEROS weights), where the execution horizon was chosen:",
+    )
     replaced = [*test_range, *main_job, *validation]
     if replaced:
         lines += [
