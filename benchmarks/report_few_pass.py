@@ -209,9 +209,14 @@ def few_pass_headline(ctx: Context) -> list[HeadlineRow]:
         f"{fmt_mean_std(spread(two))} ({len(two)} training seeds)"
     )
     for label in sorted({key[0] for key in rows if key[0] != "teacher"}):
-        one = _cell(rows, label, "uniform", 1)
-        if one:
-            result += f"; 1 pass (student of `tcfmp-distill`) {fmt_mean_std(spread(one))} ({len(one)} seeds)"
+        for steps in (1, 2):
+            cell = _cell(rows, label, "uniform", steps)
+            if cell:
+                passes = "1 pass" if steps == 1 else f"{steps} passes of batch B"
+                result += (
+                    f"; {passes} ({steps}-step student of `tcfmp-distill`) {fmt_mean_std(spread(cell))} "
+                    f"({len(cell)} seed{'s' if len(cell) > 1 else ''})"
+                )
     return [
         HeadlineRow(
             52,
