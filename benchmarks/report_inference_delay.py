@@ -208,23 +208,6 @@ def inference_delay_section(ctx: Context) -> list[str]:
             "",
             *results_lines(main_job_runs),
         ]
-    horizon_runs = _runs(ctx, folder / "replacement" / "main_job_horizon")
-    if horizon_runs:  # another execution horizon, chosen on the validation range
-        horizons = "/".join(sorted({str(r["budget"]["n_action_steps"]) for r in horizon_runs}))
-        main_job += [
-            f"The same checkpoints and setting with the execution horizon H_a = {horizons} in every mode "
-            f"(`--n-action-steps {horizons} --group replacement/main_job_horizon`; a deployment setting: with H_a = "
-            "d the next chunk is asked for as soon as the last one arrives), test range. H_a was chosen on the "
-            "validation range below by a rule fixed before the run: the H_a with the highest RTC success at d = 4 "
-            "(ties: the larger H_a, fewer chunks):",
-            "",
-            *results_lines(horizon_runs),
-        ]
-    validation += validation_lines(
-        ctx,
-        folder / "replacement" / "horizon_validation",
-        " `--n-action-steps H`, replacement with ZEROS weights), where the execution horizon was chosen:",
-    )
     replaced = [*test_range, *main_job, *validation]
     if replaced:
         lines += [

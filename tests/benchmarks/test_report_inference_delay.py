@@ -96,30 +96,3 @@ def test_replacement_runs_get_their_own_subsection_test_range_before_validation(
     caption = next(line for line in lines[start:] if line.startswith("On the test range"))
     assert "(ZEROS; `para_std_seed1` is the checkpoint it was chosen on" in caption
     assert "--rtc-schedule ZEROS`" in caption
-
-
-def test_another_execution_horizon_gets_its_rows_after_the_main_job_and_its_validation_labelled(tmp_path):
-    """`replacement/main_job_horizon/` (test range, `--n-action-steps`) follows the main job's table;
-    `replacement/horizon_validation/` rows name their H_a."""
-    folder = tmp_path / "inference_delay"
-    for sub in ("main_job", "main_job_horizon", "horizon_validation"):
-        (folder / "replacement" / sub).mkdir(parents=True)
-    _run(folder, "state_seed0", {(0, "sync"): 70.0, (2, "naive"): 60.0, (2, "rtc"): 50.0})
-    _run(folder / "replacement" / "main_job", "state_seed0", {(0, "sync"): 70.0, (4, "rtc"): 63.0})
-    for s, rtc in ((0, 68.0), (1, 66.0)):
-        _run(folder / "replacement" / "main_job_horizon", f"state_seed{s}", {(0, "sync"): 71.0, (4, "rtc"): rtc})
-    _run(folder / "replacement" / "horizon_validation", "ha4_seed0", {(4, "naive"): 60.0, (4, "rtc"): 69.0})
-    for path in [*(folder / "replacement" / "main_job_horizon").glob("*.json"), folder / "replacement" /
-                 "horizon_validation" / "ha4_seed0.json"]:  # fmt: skip
-        run = json.loads(path.read_text())
-        run["budget"]["n_action_steps"] = 4
-        run["checkpoint"] = "/runs/main_seed0/train/checkpoints/last/pretrained_model"
-        run["rtc"] = {"prefix_attention_schedule": "ZEROS", "max_guidance_weight": 10.0, "inpainting": "replacement"}
-        path.write_text(json.dumps(run))
-    lines = report_inference_delay.inference_delay_section(Context(tmp_path, tmp_path / "BENCHMARKS.md"))
-    main_job = next(i for i, line in enumerate(lines) if line.startswith("On the main job's own checkpoints"))
-    horizon = next(i for i, line in enumerate(lines) if "execution horizon H_a = 4 in every mode" in line)
-    assert main_job < horizon and "| 4 | RTC | 67.0 ± 1.4 |" in "\n".join(lines[horizon:])
-    val = [line for line in lines[horizon:] if line.startswith("| 4 | RTC, H_a = 4 | replacement, ZEROS weights")]
-    assert len(val) == 1 and "| 69.0 |" in val[0]
-    assert any(line.startswith("| 4 | naive switching, H_a = 4 | none | 60.0 |") for line in lines)
